@@ -1,0 +1,224 @@
+"""The controller: one method (and solver) with a persistent workspace, called once per control step.
+
+``Controller.solve(problem)`` formulates cost (3) (:func:`~qpredund.formulation.formulate`), solves
+it with the chosen method, checks the answer and returns a :class:`~qpredund.result.Result`:
+
+* ``qp``: the bounded QP with OSQP or ProxSuite. When the bounds cannot meet ``J_n qd = Xd_n``, the
+  end-effector speed is scaled by the largest feasible ``s*`` (:mod:`qpredund.scaling`) and the QP is
+  solved again (status ``scaled``), or, with ``strict``, status ``infeasible`` and no ``qd``.
+* the closed forms of :mod:`qpredund.closed_form` (Eq. (21) and the variants of Figs. 3-5), which
+  ignore the bounds by construction: joints beyond a bound are listed in ``active_bounds``.
+
+Every returned ``qd`` is finite; a QP ``qd`` is within its bounds (solver noise up to
+:data:`BOUND_NOISE` is clipped; more is a solver failure) and meets the task to :data:`TASK_TOLERANCE`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import closed_form
+from .formulation import QuadraticProgram, formulate
+from .problem import FloatArray, Problem
+from .result import Method, Result, Solver, Status
+from .scaling import largest_task_scale
+from .solvers import QPSolver, SolverOutcome, SolverSettings, make_solver
+
+#: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
+BOUND_NOISE = 1e-6
+#: Largest accepted ``|J_n qd - s Xd_n| / max(1, |Xd_n|)`` of a QP answer.
+TASK_TOLERANCE = 1e-5
+#: Largest accepted violation of an extra inequality row, relative to ``max(1, |h|)``.
+INEQUALITY_TOLERANCE = 1e-6
+#: A joint within this (absolute + relative) distance of a bound counts as at the bound.
+ACTIVE_TOLERANCE = 1e-7
+#: Back-off from ``s*`` so that the scaled QP is strictly feasible; well inside the 1e-4 promised.
+SCALE_MARGIN = 1e-7
+
+_CLOSED_FORMS = {
+    Method.CLOSED_FORM: closed_form.weighted_closed_form,
+    Method.CLOSED_FORM_PARTICULAR: closed_form.weighted_particular,
+    Method.MOORE_PENROSE: closed_form.moore_penrose,
+    Method.MOORE_PENROSE_PARTICULAR: closed_form.moore_penrose_particular,
+}
+
+
+@dataclass(frozen=True)
+class _Answer:
+    qdot: FloatArray | None
+    status: Status
+    message: str
+    task_scale: float
+    iterations: int = 0
+
+
+def relative_difference(a: FloatArray, b: FloatArray) -> float:
+    """``max|a - b| / max(1, max|a|)``: the cross-check measure."""
+    return float(np.max(np.abs(a - b), initial=0.0) / max(1.0, float(np.max(np.abs(a), initial=0.0))))
+
+
+class Controller:
+    """Solves :class:`~qpredund.Problem` instances with one method; keeps the solver warm.
+
+    Args:
+        method: ``"qp"`` (default), ``"closed-form"``, ``"closed-form-particular"``,
+            ``"moore-penrose"`` or ``"moore-penrose-particular"`` (or a :class:`Method`).
+        solver: ``"osqp"`` (default) or ``"proxsuite"``; used by ``"qp"`` only.
+        strict: infeasible bounds give status ``infeasible`` instead of a scaled task.
+        cross_check: also evaluate Eq. (21) and report the largest difference.
+        settings: solver tolerances.
+    """
+
+    def __init__(self, method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP, *,
+                 strict: bool = False, cross_check: bool = False,
+                 settings: SolverSettings | None = None) -> None:
+        self.method = Method(method)
+        self.solver = Solver(solver) if self.method is Method.QP else None
+        self.strict = strict
+        self.cross_check = cross_check
+        self._backend: QPSolver | None = (
+            make_solver(self.solver.value, settings) if self.solver is not None else None)
+
+    def reset(self) -> None:
+        """Drop the solver workspace and warm start."""
+        if self._backend is not None:
+            self._backend.reset()
+
+    def solve(self, problem: Problem, *, strict: bool | None = None,
+              cross_check: bool | None = None) -> Result:
+        """Joint velocities for ``problem``; see the module docstring."""
+        started = time.perf_counter()
+        qp = formulate(problem)
+        if self.method is Method.QP:
+            answer = self._solve_qp(qp, self.strict if strict is None else strict)
+        else:
+            answer = self._solve_closed_form(qp)
+        check = self.cross_check if cross_check is None else cross_check
+        difference = None
+        if check and answer.qdot is not None:
+            try:
+                difference = relative_difference(answer.qdot, closed_form.weighted_closed_form(qp))
+            except closed_form.NotPositiveDefinite:
+                difference = None
+        elapsed = time.perf_counter() - started
+        return self._result(problem, qp, answer, elapsed, difference)
+
+    # -- the QP ------------------------------------------------------------------------------
+
+    def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
+        assert self._backend is not None
+        output = self._backend.solve(qp)
+        qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        if qdot is None and output.outcome is SolverOutcome.FAILED:
+            self._backend.reset()  # one cold retry: a stale warm start can stall ADMM
+            output = self._backend.solve(qp)
+            qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        if qdot is not None:
+            return _Answer(qdot, Status.OK, output.detail, 1.0, output.iterations)
+        scale = largest_task_scale(qp)
+        if scale.scale is None:
+            return _Answer(None, Status.INFEASIBLE, scale.detail, 0.0, output.iterations)
+        if scale.scale >= 1.0 - SCALE_MARGIN:
+            return _Answer(None, Status.SOLVER_FAILED,
+                           f"{output.detail} on a feasible problem", 0.0, output.iterations)
+        if strict:
+            return _Answer(None, Status.INFEASIBLE,
+                           f"bounds allow at most {scale.scale:.6g} of the end-effector velocity",
+                           scale.scale, output.iterations)
+        task_scale = max(0.0, scale.scale - SCALE_MARGIN)
+        scaled = qp.with_task_scale(task_scale)
+        output = self._backend.solve(scaled)
+        qdot = _checked(scaled, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        if qdot is not None:
+            return _Answer(qdot, Status.SCALED,
+                           f"end-effector speed scaled to {task_scale:.6g} to fit the bounds",
+                           task_scale, output.iterations)
+        vertex = _checked(qp.with_task_scale(scale.scale), scale.qdot)
+        if vertex is not None:
+            return _Answer(vertex, Status.SCALED,
+                           f"end-effector speed scaled to {scale.scale:.6g} to fit the bounds "
+                           f"(LP vertex: {output.detail} on the thin scaled feasible set)",
+                           scale.scale, output.iterations)
+        return _Answer(None, Status.SOLVER_FAILED,
+                       f"{output.detail} on the scaled task (s = {task_scale:.6g})", 0.0,
+                       output.iterations)
+
+    # -- the closed forms --------------------------------------------------------------------
+
+    def _solve_closed_form(self, qp: QuadraticProgram) -> _Answer:
+        try:
+            qdot = _CLOSED_FORMS[self.method](qp)
+        except closed_form.NotPositiveDefinite as exc:
+            return _Answer(None, Status.SINGULAR, str(exc), 0.0)
+        if not np.all(np.isfinite(qdot)):
+            return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)
+        return _Answer(qdot, Status.OK, "", 1.0)
+
+    def _result(self, problem: Problem, qp: QuadraticProgram, answer: _Answer, elapsed: float,
+                difference: float | None) -> Result:
+        common = dict(status=answer.status, method=self.method, solver=self.solver,
+                      message=answer.message, solve_time_s=elapsed, iterations=answer.iterations,
+                      cross_check_max_diff=difference)
+        if answer.qdot is None:
+            return Result(qdot=None, task_scale=answer.task_scale, **common)
+        qdot = answer.qdot
+        qdot.setflags(write=False)
+        residual = float(np.linalg.norm(qp.A @ qdot - answer.task_scale * qp.b))
+        at_bound = _active_bounds(qp, qdot)
+        active_rows = _active_inequalities(problem, qp, qdot)
+        message = answer.message
+        if self.method is not Method.QP:
+            beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
+            if beyond.size:
+                message = (f"{beyond.size} joint(s) beyond their velocity bounds "
+                           f"(the closed form ignores bounds): {beyond.tolist()}")
+        return Result(qdot=qdot, task_scale=answer.task_scale, ee_residual=residual,
+                      cost=problem.reference_cost(qdot), active_bounds=at_bound,
+                      active_constraints=active_rows, **{**common, "message": message})
+
+
+def _checked(qp: QuadraticProgram, x: FloatArray | None) -> FloatArray | None:
+    """``x`` with bound noise clipped, or ``None`` when it is not a trustworthy answer."""
+    if x is None or x.shape != (qp.n,) or not np.all(np.isfinite(x)):
+        return None
+    slack = BOUND_NOISE * (1.0 + np.abs(np.where(np.isfinite(qp.lb), qp.lb, 0.0)))
+    if np.any(x < qp.lb - slack):
+        return None
+    slack = BOUND_NOISE * (1.0 + np.abs(np.where(np.isfinite(qp.ub), qp.ub, 0.0)))
+    if np.any(x > qp.ub + slack):
+        return None
+    x = np.clip(x, qp.lb, qp.ub)
+    if qp.n_in:
+        finite = np.isfinite(qp.h)
+        excess = qp.G[finite] @ x - qp.h[finite]
+        if np.any(excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(qp.h[finite]))):
+            return None
+    scale = max(1.0, float(np.linalg.norm(qp.b)))
+    if np.linalg.norm(qp.A @ x - qp.b) > TASK_TOLERANCE * scale:
+        return None
+    return x
+
+
+def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
+    tol_lo = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(qp.lb), qp.lb, 0.0)))
+    tol_hi = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(qp.ub), qp.ub, 0.0)))
+    at = (qdot <= qp.lb + tol_lo) | (qdot >= qp.ub - tol_hi)
+    return tuple(int(j) for j in np.flatnonzero(at))
+
+
+def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray) -> tuple[str, ...]:
+    if not qp.n_in:
+        return ()
+    slack = qp.h - qp.G @ qdot
+    active = np.flatnonzero(slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h)))
+    labels = problem.inequality_labels or tuple(f"row{i}" for i in range(qp.n_in))
+    return tuple(labels[i] for i in active)
+
+
+def solve(problem: Problem, method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+          *, strict: bool = False, cross_check: bool = False) -> Result:
+    """One-shot :meth:`Controller.solve` (sets a solver up each call: use a Controller in a loop)."""
+    return Controller(method, solver, strict=strict, cross_check=cross_check).solve(problem)

@@ -1,0 +1,109 @@
+"""Cost (3) as a quadratic program: the one formulation used by every QP solver.
+
+Expanding cost (3) with the term the paper adds in Eq. (12) (zero on the feasible set)::
+
+    G^(qd) = sum_{i<n} k_i |Xd_i - J_i qd|^2 + k_n |Xd_n - J_n qd|^2
+           = 1/2 qd' Sigma1^ qd - Sigma2^' qd + const
+
+with, as in Eqs. (9) and (15),
+
+    Sigma1  = sum_{i<n} 2 k_i J_i' J_i        Sigma1^ = Sigma1 + 2 k_n J_n' J_n
+    Sigma2  = sum_{i<n} 2 k_i J_i' Xd_i       Sigma2^ = Sigma2 + 2 k_n J_n' Xd_n
+
+so the QP handed to a solver is::
+
+    minimise    1/2 x' P x + q' x      P = Sigma1^,  q = -Sigma2^
+    subject to  A x = b                A = J_n,      b = Xd_n            (7)
+                lb <= x <= ub          joint-velocity bounds, rad/s
+                G x <= h               extra rows (collision, position, acceleration limits)
+
+The ``k_n`` term only makes ``P`` positive definite (when the stacked Jacobians have full column rank);
+on ``J_n x = b`` it is a constant, so it never changes the minimiser (paper notes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .problem import FloatArray, Problem
+
+
+@dataclass(frozen=True)
+class QuadraticProgram:
+    """``min 1/2 x'Px + q'x  s.t.  A x = b,  lb <= x <= ub,  G x <= h`` (G, h may be empty).
+
+    Also keeps ``sigma1`` and ``sigma2`` (reference terms only, Eq. (9)) because the Moore-Penrose
+    variants of Figs. 4-5 use them.
+    """
+
+    P: FloatArray
+    q: FloatArray
+    A: FloatArray
+    b: FloatArray
+    lb: FloatArray
+    ub: FloatArray
+    G: FloatArray
+    h: FloatArray
+    sigma1: FloatArray
+    sigma2: FloatArray
+
+    @property
+    def n(self) -> int:
+        return int(self.P.shape[0])
+
+    @property
+    def n_eq(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
+    def n_in(self) -> int:
+        return int(self.G.shape[0])
+
+    def with_task_scale(self, scale: float) -> "QuadraticProgram":
+        """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
+
+        ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
+        constant either way, so the minimiser is the same.
+        """
+        return QuadraticProgram(self.P, self.q, self.A, scale * self.b, self.lb, self.ub,
+                                self.G, self.h, self.sigma1, self.sigma2)
+
+    def describe(self) -> str:
+        """A printable summary of the matrices (for ``qpredund solve --pretty`` and debugging)."""
+        with np.printoptions(precision=6, suppress=True, linewidth=120):
+            parts = [f"QP: n={self.n} n_eq={self.n_eq} n_in={self.n_in}",
+                     f"P = Sigma1^ =\n{self.P}", f"q = -Sigma2^ = {self.q}",
+                     f"A = J_n =\n{self.A}", f"b = Xd_n = {self.b}",
+                     f"lb = {self.lb}", f"ub = {self.ub}"]
+            if self.n_in:
+                parts += [f"G =\n{self.G}", f"h = {self.h}"]
+        return "\n".join(parts)
+
+
+def formulate(problem: Problem) -> QuadraticProgram:
+    """Build the QP of cost (3) for ``problem`` (Eqs. (9), (12)-(15)); see the module docstring."""
+    n = problem.dof
+    sigma1 = np.zeros((n, n))
+    sigma2 = np.zeros(n)
+    for term in problem.terms:
+        if term.weight == 0.0:
+            continue
+        weighted = (2.0 * term.weight) * term.jacobian.T
+        sigma1 += weighted @ term.jacobian
+        sigma2 += weighted @ term.velocity
+    ee_weighted = (2.0 * problem.ee_weight) * problem.ee_jacobian.T
+    hessian = sigma1 + ee_weighted @ problem.ee_jacobian
+    # Symmetrise: the sum of products is symmetric only up to rounding, and Cholesky and the
+    # solvers read one triangle.
+    hessian = 0.5 * (hessian + hessian.T)
+    sigma1 = 0.5 * (sigma1 + sigma1.T)
+    linear = -(sigma2 + ee_weighted @ problem.ee_velocity)
+    if problem.inequality_matrix is None:
+        G, h = np.zeros((0, n)), np.zeros(0)
+    else:
+        G, h = problem.inequality_matrix, problem.inequality_bound
+    return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
+                            lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
+                            sigma1=sigma1, sigma2=sigma2)

@@ -1,0 +1,268 @@
+"""The problem of the seed paper, as values: the terms of cost (3) and the end-effector constraint.
+
+Cost (3) of the paper, for control points ``i = 1 .. n-1`` with Jacobians ``J_i`` (m_i x dof) and
+reference velocities ``Xd_i`` (m/s)::
+
+    G(qd) = sum_i k_i |Xd_i - J_i qd|^2                                   (3)
+
+is minimised over the joint velocities ``qd`` (rad/s) subject to the end-effector equality
+
+    J_n qd = Xd_n                                                          (7), (11)
+
+and, beyond the paper, the joint-velocity bounds ``qdot_min <= qd <= qdot_max`` and optional extra
+inequality rows ``G_in qd <= h_in`` (collision constraints, position and acceleration limits).
+
+Construction validates everything and raises :class:`~qpredund.errors.InvalidProblem` naming the
+field and the value; a constructed :class:`Problem` is immutable (read-only arrays).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InvalidProblem
+
+#: Largest number of joints accepted; a bigger problem is a request error, not a slow solve.
+MAX_DOF = 512
+#: Largest number of rows of any one Jacobian (a 6-D pose task is the usual maximum).
+MAX_TASK_ROWS = 64
+#: Largest number of reference terms in one problem.
+MAX_TERMS = 256
+#: Largest number of extra inequality rows.
+MAX_INEQUALITIES = 4096
+
+FloatArray = NDArray[np.float64]
+
+
+def _frozen(array: FloatArray) -> FloatArray:
+    array.setflags(write=False)
+    return array
+
+
+def _preview(values: ArrayLike, limit: int = 6) -> str:
+    flat = np.asarray(values, dtype=object).ravel()
+    shown = ", ".join(repr(v) for v in flat[:limit])
+    return f"[{shown}{', ...' if flat.size > limit else ''}]"
+
+
+def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
+              max_rows: int = MAX_TASK_ROWS) -> FloatArray:
+    """Return ``value`` as a finite 2-D float64 array, or raise :class:`InvalidProblem`."""
+    try:
+        matrix = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidProblem(f"{field_name}: not a numeric matrix ({exc})") from None
+    if matrix.ndim != 2:
+        raise InvalidProblem(f"{field_name}: expected a 2-D matrix, got shape {matrix.shape}")
+    rows, n_cols = matrix.shape
+    if rows < 1:
+        raise InvalidProblem(f"{field_name}: has no rows, shape {matrix.shape}")
+    if rows > max_rows:
+        raise InvalidProblem(f"{field_name}: {rows} rows exceed the limit of {max_rows}")
+    if n_cols < 1:
+        raise InvalidProblem(f"{field_name}: has no columns (at least one DoF), shape {matrix.shape}")
+    if n_cols > MAX_DOF:
+        raise InvalidProblem(f"{field_name}: {n_cols} columns exceed the limit of {MAX_DOF} DoF")
+    if cols is not None and n_cols != cols:
+        raise InvalidProblem(f"{field_name}: has {n_cols} columns, expected {cols} (the DoF)")
+    bad = ~np.isfinite(matrix)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        raise InvalidProblem(f"{field_name}: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
+    return _frozen(matrix)
+
+
+def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
+              allow: str = "finite") -> FloatArray:
+    """Return ``value`` as a 1-D float64 array of length ``size``, or raise :class:`InvalidProblem`.
+
+    ``allow`` is ``"finite"``, ``"finite or -inf"`` (lower bounds) or ``"finite or +inf"`` (upper
+    bounds): an infinite bound means that joint is unbounded on that side.
+    """
+    try:
+        vector = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidProblem(f"{field_name}: not a numeric vector ({exc})") from None
+    if vector.ndim != 1:
+        raise InvalidProblem(f"{field_name}: expected a 1-D vector, got shape {vector.shape}")
+    if size is not None and vector.size != size:
+        raise InvalidProblem(f"{field_name}: has {vector.size} values, expected {size}")
+    if allow == "finite":
+        bad = ~np.isfinite(vector)
+    elif allow == "finite or -inf":
+        bad = np.isnan(vector) | (vector == np.inf)
+    elif allow == "finite or +inf":
+        bad = np.isnan(vector) | (vector == -np.inf)
+    else:  # pragma: no cover - programming error
+        raise ValueError(f"allow: unknown value {allow!r}")
+    if bad.any():
+        index = int(np.flatnonzero(bad)[0])
+        raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} ({allow} required)")
+    return _frozen(vector)
+
+
+def as_weight(value: float, field_name: str) -> float:
+    """Return ``value`` as a finite float >= 0, or raise :class:`InvalidProblem`."""
+    try:
+        weight = float(value)
+    except (TypeError, ValueError):
+        raise InvalidProblem(f"{field_name}: not a number: {value!r}") from None
+    if not np.isfinite(weight) or weight < 0.0:
+        raise InvalidProblem(f"{field_name}: must be finite and >= 0, got {weight!r}")
+    return weight
+
+
+@dataclass(frozen=True)
+class Term:
+    """One term ``k_i |Xd_i - J_i qd|^2`` of cost (3).
+
+    Attributes:
+        jacobian: ``J_i``, the linear-velocity Jacobian of control point ``i`` (m_i x dof), m/rad.
+        velocity: ``Xd_i``, its reference velocity (m_i,), m/s: a safe direction and a limited speed.
+        weight: ``k_i >= 0``, dimensionless (relative to the end-effector weight ``k_n``).
+        point: the control point's name (informational in raw mode; the model key in model mode).
+    """
+
+    jacobian: FloatArray
+    velocity: FloatArray
+    weight: float = 1.0
+    point: str = ""
+
+    def __post_init__(self) -> None:
+        label = f"term {self.point!r}" if self.point else "term"
+        jacobian = as_matrix(self.jacobian, f"{label}.jacobian")
+        velocity = as_vector(self.velocity, f"{label}.velocity", size=jacobian.shape[0])
+        object.__setattr__(self, "jacobian", jacobian)
+        object.__setattr__(self, "velocity", velocity)
+        object.__setattr__(self, "weight", as_weight(self.weight, f"{label}.weight"))
+        object.__setattr__(self, "point", str(self.point))
+
+    @property
+    def dof(self) -> int:
+        return int(self.jacobian.shape[1])
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Minimise cost (3) subject to ``J_n qd = Xd_n``, joint-velocity bounds and extra inequalities.
+
+    Attributes:
+        terms: the reference terms of cost (3), ``i = 1 .. n-1`` (may be empty).
+        ee_jacobian: ``J_n``, the end-effector Jacobian (m x dof).
+        ee_velocity: ``Xd_n``, the desired end-effector velocity (m,), m/s (or rad/s rows of a pose).
+        qdot_min, qdot_max: joint-velocity bounds (dof,), rad/s; ``None`` = unbounded. ``-inf`` /
+            ``+inf`` entries leave a joint unbounded on that side.
+        ee_weight: ``k_n >= 0``, the weight of the term the paper adds in Eq. (12) to make
+            ``Sigma1^`` invertible; it never changes the constrained optimum.
+        inequality_matrix, inequality_bound: extra rows ``G_in qd <= h_in`` (k x dof), (k,), used by
+            the QP only (collision dampers, position and acceleration limits).
+        inequality_labels: one name per extra row, reported when the row is active.
+    """
+
+    terms: tuple[Term, ...]
+    ee_jacobian: FloatArray
+    ee_velocity: FloatArray
+    qdot_min: FloatArray | None = None
+    qdot_max: FloatArray | None = None
+    ee_weight: float = 1.0
+    inequality_matrix: FloatArray | None = None
+    inequality_bound: FloatArray | None = None
+    inequality_labels: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        ee_jacobian = as_matrix(self.ee_jacobian, "ee_jacobian")
+        dof = int(ee_jacobian.shape[1])
+        object.__setattr__(self, "ee_jacobian", ee_jacobian)
+        object.__setattr__(self, "ee_velocity",
+                           as_vector(self.ee_velocity, "ee_velocity", size=ee_jacobian.shape[0]))
+        terms = tuple(self.terms) if not isinstance(self.terms, Term) else (self.terms,)
+        if len(terms) > MAX_TERMS:
+            raise InvalidProblem(f"terms: {len(terms)} terms exceed the limit of {MAX_TERMS}")
+        for index, term in enumerate(terms):
+            if not isinstance(term, Term):
+                raise InvalidProblem(f"terms[{index}]: expected a Term, got {type(term).__name__}")
+            if term.dof != dof:
+                raise InvalidProblem(
+                    f"terms[{index}].jacobian: has {term.dof} columns, expected {dof} "
+                    f"(the columns of ee_jacobian)")
+        object.__setattr__(self, "terms", terms)
+        object.__setattr__(self, "ee_weight", as_weight(self.ee_weight, "ee_weight"))
+        self._set_bounds(dof)
+        self._set_inequalities(dof)
+
+    def _set_bounds(self, dof: int) -> None:
+        lower = None if self.qdot_min is None else as_vector(
+            self.qdot_min, "qdot_min", size=dof, allow="finite or -inf")
+        upper = None if self.qdot_max is None else as_vector(
+            self.qdot_max, "qdot_max", size=dof, allow="finite or +inf")
+        if lower is not None and upper is not None:
+            crossed = np.flatnonzero(lower > upper)
+            if crossed.size:
+                j = int(crossed[0])
+                raise InvalidProblem(
+                    f"qdot_min[{j}] = {float(lower[j])!r} > qdot_max[{j}] = {float(upper[j])!r}")
+        object.__setattr__(self, "qdot_min", lower)
+        object.__setattr__(self, "qdot_max", upper)
+
+    def _set_inequalities(self, dof: int) -> None:
+        if self.inequality_matrix is None and self.inequality_bound is None:
+            if self.inequality_labels:
+                raise InvalidProblem("inequality_labels: given without inequality_matrix")
+            return
+        if self.inequality_matrix is None or self.inequality_bound is None:
+            raise InvalidProblem("inequality_matrix and inequality_bound: give both or neither")
+        matrix = as_matrix(self.inequality_matrix, "inequality_matrix", cols=dof,
+                           max_rows=MAX_INEQUALITIES)
+        bound = as_vector(self.inequality_bound, "inequality_bound", size=matrix.shape[0],
+                          allow="finite or +inf")
+        labels = tuple(str(label) for label in self.inequality_labels)
+        if labels and len(labels) != matrix.shape[0]:
+            raise InvalidProblem(
+                f"inequality_labels: has {len(labels)} names, expected {matrix.shape[0]}")
+        object.__setattr__(self, "inequality_matrix", matrix)
+        object.__setattr__(self, "inequality_bound", bound)
+        object.__setattr__(self, "inequality_labels", labels)
+
+    @property
+    def dof(self) -> int:
+        """Number of joints (columns of every Jacobian)."""
+        return int(self.ee_jacobian.shape[1])
+
+    @property
+    def task_size(self) -> int:
+        """Rows of the end-effector equality."""
+        return int(self.ee_jacobian.shape[0])
+
+    @property
+    def has_bounds(self) -> bool:
+        return self.qdot_min is not None or self.qdot_max is not None
+
+    @property
+    def inequality_count(self) -> int:
+        return 0 if self.inequality_matrix is None else int(self.inequality_matrix.shape[0])
+
+    def lower_bounds(self) -> FloatArray:
+        """``qdot_min`` with ``-inf`` where there is none."""
+        return np.full(self.dof, -np.inf) if self.qdot_min is None else self.qdot_min
+
+    def upper_bounds(self) -> FloatArray:
+        """``qdot_max`` with ``+inf`` where there is none."""
+        return np.full(self.dof, np.inf) if self.qdot_max is None else self.qdot_max
+
+    def reference_cost(self, qdot: ArrayLike) -> float:
+        """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
+        qd = np.asarray(qdot, dtype=np.float64)
+        return float(sum(t.weight * float(np.sum((t.velocity - t.jacobian @ qd) ** 2))
+                         for t in self.terms))
+
+
+def stack_terms(terms: Sequence[Term]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Stack terms into ``(J, Xd, k)`` with one row per Jacobian row (weights repeated per row)."""
+    jacobians = np.vstack([t.jacobian for t in terms])
+    velocities = np.concatenate([t.velocity for t in terms])
+    weights = np.concatenate([np.full(t.jacobian.shape[0], t.weight) for t in terms])
+    return jacobians, velocities, weights

@@ -1,0 +1,70 @@
+"""The answer of a :class:`~qpredund.Controller`: the joint velocity and how it was reached."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from .problem import FloatArray
+
+
+class Method(enum.Enum):
+    """How ``qd`` is computed; the values are the command-line names."""
+
+    QP = "qp"                                              # cost (3) as a bounded QP
+    CLOSED_FORM = "closed-form"                            # Eq. (21), Fig. 2
+    CLOSED_FORM_PARTICULAR = "closed-form-particular"      # J+ Xd_n, Fig. 3
+    MOORE_PENROSE = "moore-penrose"                        # Fig. 4
+    MOORE_PENROSE_PARTICULAR = "moore-penrose-particular"  # J* Xd_n, Fig. 5
+
+
+class Solver(enum.Enum):
+    OSQP = "osqp"
+    PROXSUITE = "proxsuite"
+
+
+class Status(enum.Enum):
+    OK = "ok"
+    SCALED = "scaled"                # task speed scaled by task_scale < 1 to fit the bounds
+    INFEASIBLE = "infeasible"        # no qd returned
+    SINGULAR = "singular"            # a matrix that must be positive definite is not
+    SOLVER_FAILED = "solver_failed"
+    INVALID_REQUEST = "invalid_request"
+
+
+@dataclass(frozen=True)
+class Result:
+    """Outcome of one solve.
+
+    Attributes:
+        qdot: joint velocities (dof,), rad/s; ``None`` unless the status is ``ok`` or ``scaled``.
+            Always finite; for the QP within the bounds (to 1e-9 after clipping solver noise).
+        status, message: what happened, in words.
+        task_scale: ``s`` with ``J_n qd = s Xd_n`` (1 unless ``scaled``; 0 when no ``qd``).
+        ee_residual: ``|J_n qd - s Xd_n|`` (2-norm, m/s).
+        cost: value of cost (3) at ``qd`` (reference terms only).
+        active_bounds: joints at (or, for the closed forms, beyond) a velocity bound.
+        active_constraints: labels of the extra inequality rows that are active.
+        solve_time_s: wall time of the solve, s.
+        cross_check_max_diff: ``max|qd - qd_21| / max(1, max|qd|)`` against Eq. (21), if asked.
+        iterations: solver iterations (0 for the closed forms).
+    """
+
+    qdot: FloatArray | None
+    status: Status
+    method: Method
+    solver: Solver | None
+    message: str = ""
+    task_scale: float = 1.0
+    ee_residual: float = 0.0
+    cost: float = 0.0
+    active_bounds: tuple[int, ...] = ()
+    active_constraints: tuple[str, ...] = ()
+    solve_time_s: float = 0.0
+    cross_check_max_diff: float | None = None
+    iterations: int = 0
+
+    @property
+    def ok(self) -> bool:
+        """True when a ``qdot`` was returned (``ok`` or ``scaled``)."""
+        return self.qdot is not None

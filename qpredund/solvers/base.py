@@ -1,0 +1,54 @@
+"""What every QP solver backend returns, and the settings they share."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Protocol
+
+from ..formulation import QuadraticProgram
+from ..problem import FloatArray
+
+
+class SolverOutcome(enum.Enum):
+    """A backend's verdict, before the controller checks the answer itself."""
+
+    SOLVED = "solved"
+    INFEASIBLE = "infeasible"   # primal infeasible (the bounds cannot meet the task)
+    FAILED = "failed"           # iteration limit, numerical trouble, dual infeasible
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Tolerances shared by the backends.
+
+    The defaults make the QP agree with Eq. (21) to 1e-6 relative when no bound binds, also on
+    Hessians with condition numbers near 1e6: OSQP's defaults (1e-3) are far too loose for that, so
+    it runs at 1e-8 and polishes with 20 refinement steps (5 left 5e-5 errors there); ProxQP runs
+    at 1e-10 absolute.
+    """
+
+    osqp_eps: float = 1e-8
+    osqp_polish: bool = True
+    osqp_polish_refine_iter: int = 20
+    proxsuite_eps: float = 1e-10
+    max_iter: int = 20_000
+
+
+@dataclass(frozen=True)
+class SolverOutput:
+    x: FloatArray | None
+    outcome: SolverOutcome
+    iterations: int
+    detail: str
+
+
+class QPSolver(Protocol):
+    """A persistent solver workspace: set up on the first call, updated and warm-started after."""
+
+    name: str
+
+    def solve(self, qp: QuadraticProgram) -> SolverOutput: ...
+
+    def reset(self) -> None:
+        """Forget the workspace and the warm start (the next call sets up again)."""

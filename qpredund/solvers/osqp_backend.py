@@ -1,0 +1,111 @@
+"""OSQP through its native API with a persistent workspace.
+
+OSQP solves ``min 1/2 x'Px + q'x  s.t.  l <= C x <= u``; the QP of :mod:`qpredund.formulation` is
+stacked as ``C = [A; I; G]``, ``l = [b; lb; -inf]``, ``u = [b; ub; h]``. The sparsity pattern is
+fixed per dimension triple ``(n, n_eq, n_in)`` (dense ``A`` and ``G`` blocks, the identity, the upper
+triangle of ``P``), so a later call with the same dimensions only updates the values and OSQP
+warm-starts from its previous iterate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from ..formulation import QuadraticProgram
+from .base import SolverOutcome, SolverOutput, SolverSettings
+
+_INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent
+
+_OUTCOMES = {
+    "solved": SolverOutcome.SOLVED,
+    "solved inaccurate": SolverOutcome.SOLVED,
+    "primal infeasible": SolverOutcome.INFEASIBLE,
+    "primal infeasible inaccurate": SolverOutcome.INFEASIBLE,
+}
+
+
+class _Pattern:
+    """Index arrays that gather the CSC values of ``P`` (upper triangle) and ``C`` from dense blocks."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int) -> None:
+        self.key = (n, n_eq, n_in)
+        rows, cols = np.triu_indices(n)
+        order = np.lexsort((rows, cols))           # CSC: column-major, rows ascending
+        self.p_rows, self.p_cols = rows[order], cols[order]
+        self.p_indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+        c_rows = []
+        for j in range(n):
+            c_rows.append(np.concatenate([np.arange(n_eq), [n_eq + j],
+                                          n_eq + n + np.arange(n_in)]))
+        per_column = n_eq + 1 + n_in
+        self.c_rows = np.concatenate(c_rows).astype(np.int64)
+        self.c_cols = np.repeat(np.arange(n), per_column)
+        self.c_indptr = np.arange(0, n * per_column + 1, per_column)
+        self.c_shape = (n_eq + n + n_in, n)
+        self.n = n
+
+    def p_values(self, P: np.ndarray) -> np.ndarray:
+        return P[self.p_rows, self.p_cols]
+
+    def c_values(self, qp: QuadraticProgram) -> np.ndarray:
+        dense = np.vstack([qp.A, np.eye(self.n), qp.G])
+        return dense[self.c_rows, self.c_cols]
+
+    def p_matrix(self, P: np.ndarray) -> sp.csc_matrix:
+        return sp.csc_matrix((self.p_values(P), self.p_rows, self.p_indptr), shape=(self.n, self.n))
+
+    def c_matrix(self, qp: QuadraticProgram) -> sp.csc_matrix:
+        return sp.csc_matrix((self.c_values(qp), self.c_rows, self.c_indptr), shape=self.c_shape)
+
+
+def _bounds(qp: QuadraticProgram) -> tuple[np.ndarray, np.ndarray]:
+    lower = np.concatenate([qp.b, qp.lb, np.full(qp.n_in, -np.inf)])
+    upper = np.concatenate([qp.b, qp.ub, qp.h])
+    return np.clip(lower, -_INFINITY, _INFINITY), np.clip(upper, -_INFINITY, _INFINITY)
+
+
+class OsqpSolver:
+    """A persistent OSQP workspace (see the module docstring)."""
+
+    name = "osqp"
+
+    def __init__(self, settings: SolverSettings | None = None) -> None:
+        self.settings = settings or SolverSettings()
+        self._pattern: _Pattern | None = None
+        self._workspace: osqp.OSQP | None = None
+
+    def reset(self) -> None:
+        self._pattern = None
+        self._workspace = None
+
+    def _setup(self, qp: QuadraticProgram) -> None:
+        pattern = _Pattern(qp.n, qp.n_eq, qp.n_in)
+        workspace = osqp.OSQP()
+        lower, upper = _bounds(qp)
+        s = self.settings
+        workspace.setup(pattern.p_matrix(qp.P), qp.q, pattern.c_matrix(qp), lower, upper,
+                        verbose=False, eps_abs=s.osqp_eps, eps_rel=s.osqp_eps, max_iter=s.max_iter,
+                        polishing=s.osqp_polish, polish_refine_iter=s.osqp_polish_refine_iter,
+                        warm_starting=True,
+                        eps_prim_inf=1e-7, eps_dual_inf=1e-7)
+        self._pattern, self._workspace = pattern, workspace
+
+    def solve(self, qp: QuadraticProgram) -> SolverOutput:
+        if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
+            self._setup(qp)
+        else:
+            lower, upper = _bounds(qp)
+            self._workspace.update(q=qp.q, l=lower, u=upper,
+                                   Px=self._pattern.p_values(qp.P),
+                                   Ax=self._pattern.c_values(qp))
+        result = self._workspace.solve(raise_error=False)
+        info = result.info
+        outcome = _OUTCOMES.get(info.status, SolverOutcome.FAILED)
+        if outcome is not SolverOutcome.SOLVED:
+            # A failed iterate is a poor start for the next, different problem.
+            self._workspace.warm_start(x=np.zeros(qp.n), y=np.zeros(qp.n_eq + qp.n + qp.n_in))
+            return SolverOutput(None, outcome, int(info.iter), f"OSQP: {info.status}")
+        detail = f"OSQP: {info.status}, polish {'ok' if info.status_polish == 1 else 'not applied'}"
+        return SolverOutput(np.array(result.x, dtype=np.float64), outcome, int(info.iter), detail)

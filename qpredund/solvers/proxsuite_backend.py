@@ -1,0 +1,67 @@
+"""ProxSuite (ProxQP, dense backend) through its native API with a persistent workspace.
+
+ProxQP solves ``min 1/2 x'Hx + g'x  s.t.  A x = b,  l <= C x <= u,  l_box <= x <= u_box`` — the
+formulation maps one to one (``C = G``, ``l = -inf``, ``u = h``, box = joint-velocity bounds). The
+workspace is kept per dimension triple; later calls update the matrices and warm-start from the
+previous result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import proxsuite
+
+from ..formulation import QuadraticProgram
+from .base import SolverOutcome, SolverOutput, SolverSettings
+
+_proxqp = proxsuite.proxqp
+
+_OUTCOMES = {
+    _proxqp.PROXQP_SOLVED: SolverOutcome.SOLVED,
+    _proxqp.PROXQP_PRIMAL_INFEASIBLE: SolverOutcome.INFEASIBLE,
+    _proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: SolverOutcome.INFEASIBLE,
+}
+
+
+class ProxsuiteSolver:
+    """A persistent ProxQP dense workspace (see the module docstring)."""
+
+    name = "proxsuite"
+
+    def __init__(self, settings: SolverSettings | None = None) -> None:
+        self.settings = settings or SolverSettings()
+        self._key: tuple[int, int, int] | None = None
+        self._workspace = None
+
+    def reset(self) -> None:
+        self._key = None
+        self._workspace = None
+
+    def _setup(self, qp: QuadraticProgram) -> None:
+        workspace = _proxqp.dense.QP(qp.n, qp.n_eq, qp.n_in, True)
+        s = self.settings
+        workspace.settings.eps_abs = s.proxsuite_eps
+        workspace.settings.eps_rel = 0.0
+        workspace.settings.max_iter = s.max_iter
+        workspace.settings.verbose = False
+        workspace.settings.initial_guess = _proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        workspace.init(qp.P, qp.q, qp.A, qp.b, qp.G, np.full(qp.n_in, -np.inf), qp.h, qp.lb, qp.ub)
+        self._key, self._workspace = (qp.n, qp.n_eq, qp.n_in), workspace
+
+    def solve(self, qp: QuadraticProgram) -> SolverOutput:
+        if self._key != (qp.n, qp.n_eq, qp.n_in):
+            self._setup(qp)
+        else:
+            self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, C=qp.G,
+                                   l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb, u_box=qp.ub)
+        self._workspace.solve()
+        results = self._workspace.results
+        status = results.info.status
+        outcome = _OUTCOMES.get(status, SolverOutcome.FAILED)
+        iterations = int(results.info.iter)
+        if outcome is not SolverOutcome.SOLVED:
+            # The next problem should not start from a diverged iterate.
+            self.reset()
+            return SolverOutput(None, outcome, iterations, f"ProxQP: {status.name}")
+        return SolverOutput(np.array(results.x, dtype=np.float64), outcome, iterations,
+                            f"ProxQP: {status.name}")
