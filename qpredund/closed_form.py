@@ -24,7 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve, cholesky
+from scipy.linalg import LinAlgError
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from .formulation import QuadraticProgram
 from .problem import FloatArray
@@ -40,7 +41,11 @@ class NotPositiveDefinite(LinAlgError):
 
 @dataclass(frozen=True)
 class Cholesky:
-    """Upper Cholesky factor ``U`` of a symmetric positive-definite ``M = U'U``."""
+    """Upper Cholesky factor ``U`` of a symmetric positive-definite ``M = U'U``.
+
+    LAPACK ``dpotrf``/``dpotrs`` are called directly: this runs once or twice per control step, and
+    ``scipy.linalg.cholesky``'s argument checks cost more than the factorisation of a 7 x 7 matrix.
+    """
 
     factor: FloatArray
 
@@ -48,21 +53,24 @@ class Cholesky:
     def of(cls, matrix: FloatArray, name: str) -> "Cholesky":
         if matrix.shape[0] == 0:
             return cls(np.zeros((0, 0)))
-        try:
-            factor = cholesky(matrix, lower=False, check_finite=False)
-        except LinAlgError:
-            raise NotPositiveDefinite(f"{name} is not positive definite") from None
-        pivots = np.abs(np.diag(factor))
-        if not np.all(np.isfinite(factor)) or pivots.min() ** 2 < PIVOT_RATIO_TOLERANCE * pivots.max() ** 2:
+        factor, info = dpotrf(matrix, lower=0, clean=1)
+        if info != 0:
+            raise NotPositiveDefinite(f"{name} is not positive definite")
+        pivots = np.abs(factor.diagonal())
+        smallest, largest = pivots.min(), pivots.max()
+        if not np.isfinite(largest) or smallest * smallest < PIVOT_RATIO_TOLERANCE * largest * largest:
             raise NotPositiveDefinite(
-                f"{name} is numerically singular (pivot ratio {pivots.min() / pivots.max():.3g})")
+                f"{name} is numerically singular (pivot ratio {smallest / largest:.3g})")
         return cls(factor)
 
     def solve(self, rhs: FloatArray) -> FloatArray:
-        """``M^-1 rhs`` by two triangular solves."""
+        """``M^-1 rhs`` by two triangular solves (``rhs`` a vector or a matrix of columns)."""
         if self.factor.shape[0] == 0:
             return np.zeros_like(rhs)
-        return cho_solve((self.factor, False), rhs, check_finite=False)
+        solution, info = dpotrs(self.factor, rhs, lower=0)
+        if info != 0:  # pragma: no cover - dpotrs fails only on malformed arguments
+            raise LinAlgError(f"dpotrs failed with info = {info}")
+        return solution
 
 
 def _hessian(qp: QuadraticProgram) -> Cholesky:

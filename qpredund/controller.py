@@ -122,6 +122,12 @@ class Controller:
         if scale.scale is None:
             return _Answer(None, Status.INFEASIBLE, scale.detail, 0.0, output.iterations)
         if scale.scale >= 1.0 - SCALE_MARGIN:
+            if output.outcome is SolverOutcome.INFEASIBLE:  # a false verdict: one cold retry
+                self._backend.reset()
+                output = self._backend.solve(qp)
+                qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
+                if qdot is not None:
+                    return _Answer(qdot, Status.OK, output.detail, 1.0, output.iterations)
             return _Answer(None, Status.SOLVER_FAILED,
                            f"{output.detail} on a feasible problem", 0.0, output.iterations)
         if strict:
@@ -166,47 +172,43 @@ class Controller:
             return Result(qdot=None, task_scale=answer.task_scale, **common)
         qdot = answer.qdot
         qdot.setflags(write=False)
-        residual = float(np.linalg.norm(qp.A @ qdot - answer.task_scale * qp.b))
+        task_error = qp.A @ qdot - answer.task_scale * qp.b
+        residual = float(np.sqrt(task_error @ task_error))
         at_bound = _active_bounds(qp, qdot)
         active_rows = _active_inequalities(problem, qp, qdot)
         message = answer.message
-        if self.method is not Method.QP:
+        if self.method is not Method.QP and problem.has_bounds:
             beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
             if beyond.size:
                 message = (f"{beyond.size} joint(s) beyond their velocity bounds "
                            f"(the closed form ignores bounds): {beyond.tolist()}")
         return Result(qdot=qdot, task_scale=answer.task_scale, ee_residual=residual,
-                      cost=problem.reference_cost(qdot), active_bounds=at_bound,
+                      cost=qp.reference_cost(qdot), active_bounds=at_bound,
                       active_constraints=active_rows, **{**common, "message": message})
 
 
 def _checked(qp: QuadraticProgram, x: FloatArray | None) -> FloatArray | None:
     """``x`` with bound noise clipped, or ``None`` when it is not a trustworthy answer."""
-    if x is None or x.shape != (qp.n,) or not np.all(np.isfinite(x)):
+    if x is None or x.shape != (qp.n,) or not np.isfinite(x).all():
         return None
-    slack = BOUND_NOISE * (1.0 + np.abs(np.where(np.isfinite(qp.lb), qp.lb, 0.0)))
-    if np.any(x < qp.lb - slack):
+    clipped = np.clip(x, qp.lb, qp.ub)
+    if (np.abs(clipped - x) > BOUND_NOISE * (1.0 + np.abs(x))).any():
         return None
-    slack = BOUND_NOISE * (1.0 + np.abs(np.where(np.isfinite(qp.ub), qp.ub, 0.0)))
-    if np.any(x > qp.ub + slack):
-        return None
-    x = np.clip(x, qp.lb, qp.ub)
     if qp.n_in:
         finite = np.isfinite(qp.h)
-        excess = qp.G[finite] @ x - qp.h[finite]
-        if np.any(excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(qp.h[finite]))):
+        excess = qp.G[finite] @ clipped - qp.h[finite]
+        if (excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(qp.h[finite]))).any():
             return None
-    scale = max(1.0, float(np.linalg.norm(qp.b)))
-    if np.linalg.norm(qp.A @ x - qp.b) > TASK_TOLERANCE * scale:
+    residual = qp.A @ clipped - qp.b
+    if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)):
         return None
-    return x
+    return clipped
 
 
 def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
-    tol_lo = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(qp.lb), qp.lb, 0.0)))
-    tol_hi = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(qp.ub), qp.ub, 0.0)))
-    at = (qdot <= qp.lb + tol_lo) | (qdot >= qp.ub - tol_hi)
-    return tuple(int(j) for j in np.flatnonzero(at))
+    tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
+    at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
+    return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
 
 
 def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray) -> tuple[str, ...]:

@@ -23,7 +23,7 @@ on ``J_n x = b`` it is a constant, so it never changes the minimiser (paper note
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +35,8 @@ class QuadraticProgram:
     """``min 1/2 x'Px + q'x  s.t.  A x = b,  lb <= x <= ub,  G x <= h`` (G, h may be empty).
 
     Also keeps ``sigma1`` and ``sigma2`` (reference terms only, Eq. (9)) because the Moore-Penrose
-    variants of Figs. 4-5 use them.
+    variants of Figs. 4-5 use them, and the stacked reference terms (``reference_jacobian``,
+    ``reference_velocity``, ``reference_weight`` per row) to evaluate cost (3).
     """
 
     P: FloatArray
@@ -48,6 +49,9 @@ class QuadraticProgram:
     h: FloatArray
     sigma1: FloatArray
     sigma2: FloatArray
+    reference_jacobian: FloatArray
+    reference_velocity: FloatArray
+    reference_weight: FloatArray
 
     @property
     def n(self) -> int:
@@ -67,11 +71,15 @@ class QuadraticProgram:
         ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
         constant either way, so the minimiser is the same.
         """
-        return QuadraticProgram(self.P, self.q, self.A, scale * self.b, self.lb, self.ub,
-                                self.G, self.h, self.sigma1, self.sigma2)
+        return replace(self, b=scale * self.b)
+
+    def reference_cost(self, x: FloatArray) -> float:
+        """Cost (3) at ``x``: ``sum_i k_i |Xd_i - J_i x|^2`` over the reference terms."""
+        residual = self.reference_velocity - self.reference_jacobian @ x
+        return float(self.reference_weight @ (residual * residual))
 
     def describe(self) -> str:
-        """A printable summary of the matrices (for ``qpredund solve --pretty`` and debugging)."""
+        """A printable summary of the matrices (for debugging and ``QuadraticProgram`` inspection)."""
         with np.printoptions(precision=6, suppress=True, linewidth=120):
             parts = [f"QP: n={self.n} n_eq={self.n_eq} n_in={self.n_in}",
                      f"P = Sigma1^ =\n{self.P}", f"q = -Sigma2^ = {self.q}",
@@ -85,20 +93,23 @@ class QuadraticProgram:
 def formulate(problem: Problem) -> QuadraticProgram:
     """Build the QP of cost (3) for ``problem`` (Eqs. (9), (12)-(15)); see the module docstring."""
     n = problem.dof
-    sigma1 = np.zeros((n, n))
-    sigma2 = np.zeros(n)
-    for term in problem.terms:
-        if term.weight == 0.0:
-            continue
-        weighted = (2.0 * term.weight) * term.jacobian.T
-        sigma1 += weighted @ term.jacobian
-        sigma2 += weighted @ term.velocity
-    ee_weighted = (2.0 * problem.ee_weight) * problem.ee_jacobian.T
+    terms = problem.terms
+    if terms:
+        jacobian = np.vstack([t.jacobian for t in terms]) if len(terms) > 1 else terms[0].jacobian
+        velocity = (np.concatenate([t.velocity for t in terms]) if len(terms) > 1
+                    else terms[0].velocity)
+        weight = np.repeat([t.weight for t in terms], [t.jacobian.shape[0] for t in terms])
+    else:
+        jacobian, velocity, weight = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+    weighted = jacobian.T * (2.0 * weight)              # sum_i 2 k_i J_i' as one block
+    sigma1 = weighted @ jacobian
+    sigma2 = weighted @ velocity
+    ee_weighted = problem.ee_jacobian.T * (2.0 * problem.ee_weight)
     hessian = sigma1 + ee_weighted @ problem.ee_jacobian
-    # Symmetrise: the sum of products is symmetric only up to rounding, and Cholesky and the
-    # solvers read one triangle.
-    hessian = 0.5 * (hessian + hessian.T)
-    sigma1 = 0.5 * (sigma1 + sigma1.T)
+    # Symmetrise: the products are symmetric only up to rounding, and ProxQP reads the whole
+    # matrix.
+    hessian += hessian.T
+    hessian *= 0.5
     linear = -(sigma2 + ee_weighted @ problem.ee_velocity)
     if problem.inequality_matrix is None:
         G, h = np.zeros((0, n)), np.zeros(0)
@@ -106,4 +117,5 @@ def formulate(problem: Problem) -> QuadraticProgram:
         G, h = problem.inequality_matrix, problem.inequality_bound
     return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
                             lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
-                            sigma1=sigma1, sigma2=sigma2)
+                            sigma1=sigma1, sigma2=sigma2, reference_jacobian=jacobian,
+                            reference_velocity=velocity, reference_weight=weight)

@@ -69,9 +69,8 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
         raise InvalidProblem(f"{field_name}: {n_cols} columns exceed the limit of {MAX_DOF} DoF")
     if cols is not None and n_cols != cols:
         raise InvalidProblem(f"{field_name}: has {n_cols} columns, expected {cols} (the DoF)")
-    bad = ~np.isfinite(matrix)
-    if bad.any():
-        r, c = np.argwhere(bad)[0]
+    if not np.isfinite(matrix).all():
+        r, c = np.argwhere(~np.isfinite(matrix))[0]
         raise InvalidProblem(f"{field_name}: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
     return _frozen(matrix)
 
@@ -92,6 +91,8 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
     if size is not None and vector.size != size:
         raise InvalidProblem(f"{field_name}: has {vector.size} values, expected {size}")
     if allow == "finite":
+        if np.isfinite(vector).all():
+            return _frozen(vector)
         bad = ~np.isfinite(vector)
     elif allow == "finite or -inf":
         bad = np.isnan(vector) | (vector == np.inf)

@@ -19,39 +19,46 @@ from .base import SolverOutcome, SolverOutput, SolverSettings
 _INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent
 
 _OUTCOMES = {
-    "solved": SolverOutcome.SOLVED,
-    "solved inaccurate": SolverOutcome.SOLVED,
-    "primal infeasible": SolverOutcome.INFEASIBLE,
-    "primal infeasible inaccurate": SolverOutcome.INFEASIBLE,
+    osqp.SolverStatus.OSQP_SOLVED: SolverOutcome.SOLVED,
+    osqp.SolverStatus.OSQP_SOLVED_INACCURATE: SolverOutcome.SOLVED,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE: SolverOutcome.INFEASIBLE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: SolverOutcome.INFEASIBLE,
 }
 
 
 class _Pattern:
-    """Index arrays that gather the CSC values of ``P`` (upper triangle) and ``C`` from dense blocks."""
+    """Index arrays that gather the CSC values of ``P`` (upper triangle) and ``C`` from dense blocks.
+
+    ``C``'s dense buffer keeps its identity block between calls; only ``A`` and ``G`` are copied in.
+    """
 
     def __init__(self, n: int, n_eq: int, n_in: int) -> None:
         self.key = (n, n_eq, n_in)
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))           # CSC: column-major, rows ascending
-        self.p_rows, self.p_cols = rows[order], cols[order]
+        p_rows, p_cols = rows[order], cols[order]
+        self.p_rows = p_rows
+        self.p_flat = p_rows * n + p_cols
         self.p_indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
-        c_rows = []
-        for j in range(n):
-            c_rows.append(np.concatenate([np.arange(n_eq), [n_eq + j],
-                                          n_eq + n + np.arange(n_in)]))
         per_column = n_eq + 1 + n_in
-        self.c_rows = np.concatenate(c_rows).astype(np.int64)
-        self.c_cols = np.repeat(np.arange(n), per_column)
+        c_rows = np.concatenate([np.concatenate([np.arange(n_eq), [n_eq + j],
+                                                 n_eq + n + np.arange(n_in)]) for j in range(n)])
+        self.c_rows = c_rows.astype(np.int64)
+        self.c_flat = self.c_rows * n + np.repeat(np.arange(n), per_column)
         self.c_indptr = np.arange(0, n * per_column + 1, per_column)
         self.c_shape = (n_eq + n + n_in, n)
-        self.n = n
+        self._dense = np.zeros(self.c_shape)
+        self._dense[n_eq:n_eq + n] = np.eye(n)
+        self.n, self.n_eq = n, n_eq
 
     def p_values(self, P: np.ndarray) -> np.ndarray:
-        return P[self.p_rows, self.p_cols]
+        return P.ravel()[self.p_flat]
 
     def c_values(self, qp: QuadraticProgram) -> np.ndarray:
-        dense = np.vstack([qp.A, np.eye(self.n), qp.G])
-        return dense[self.c_rows, self.c_cols]
+        self._dense[:self.n_eq] = qp.A
+        if qp.n_in:
+            self._dense[self.n_eq + self.n:] = qp.G
+        return self._dense.ravel()[self.c_flat]
 
     def p_matrix(self, P: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((self.p_values(P), self.p_rows, self.p_indptr), shape=(self.n, self.n))
@@ -75,6 +82,7 @@ class OsqpSolver:
         self.settings = settings or SolverSettings()
         self._pattern: _Pattern | None = None
         self._workspace: osqp.OSQP | None = None
+        self._fresh = False
 
     def reset(self) -> None:
         self._pattern = None
@@ -91,21 +99,29 @@ class OsqpSolver:
                         warm_starting=True,
                         eps_prim_inf=1e-7, eps_dual_inf=1e-7)
         self._pattern, self._workspace = pattern, workspace
+        self._fresh = True  # set up with this QP's values: the first solve needs no update
 
     def solve(self, qp: QuadraticProgram) -> SolverOutput:
         if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
             self._setup(qp)
+        # The extension object behind osqp.OSQP: its Python wrapper rebuilds a namespace of every
+        # info field and re-reads OSQP_INFTY on each call, which costs more than a 7-DoF solve.
+        native = self._workspace._solver
+        if self._fresh:
+            self._fresh = False
         else:
             lower, upper = _bounds(qp)
-            self._workspace.update(q=qp.q, l=lower, u=upper,
-                                   Px=self._pattern.p_values(qp.P),
-                                   Ax=self._pattern.c_values(qp))
-        result = self._workspace.solve(raise_error=False)
-        info = result.info
-        outcome = _OUTCOMES.get(info.status, SolverOutcome.FAILED)
+            native.update_data_vec(q=qp.q, l=lower, u=upper)
+            native.update_data_mat(P_x=self._pattern.p_values(qp.P), P_i=None,
+                                   A_x=self._pattern.c_values(qp), A_i=None)
+        native.solve()
+        info = native.info
+        status = osqp.SolverStatus(info.status_val)
+        outcome = _OUTCOMES.get(status, SolverOutcome.FAILED)
         if outcome is not SolverOutcome.SOLVED:
             # A failed iterate is a poor start for the next, different problem.
-            self._workspace.warm_start(x=np.zeros(qp.n), y=np.zeros(qp.n_eq + qp.n + qp.n_in))
+            native.warm_start(np.zeros(qp.n), np.zeros(qp.n_eq + qp.n + qp.n_in))
             return SolverOutput(None, outcome, int(info.iter), f"OSQP: {info.status}")
-        detail = f"OSQP: {info.status}, polish {'ok' if info.status_polish == 1 else 'not applied'}"
-        return SolverOutput(np.array(result.x, dtype=np.float64), outcome, int(info.iter), detail)
+        polished = "ok" if info.status_polish == 1 else "not applied"
+        return SolverOutput(np.array(native.solution.x, dtype=np.float64), outcome, int(info.iter),
+                            f"OSQP: {info.status}, polish {polished}")

@@ -44,6 +44,10 @@ class ProxsuiteSolver:
         workspace.settings.eps_rel = 0.0
         workspace.settings.max_iter = s.max_iter
         workspace.settings.verbose = False
+        # The default infeasibility thresholds (1e-4) declare some feasible problems with bounds
+        # that bind hard infeasible (found by the hypothesis tests); 1e-12 does not.
+        workspace.settings.eps_primal_inf = 1e-12
+        workspace.settings.eps_dual_inf = 1e-12
         workspace.settings.initial_guess = _proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         workspace.init(qp.P, qp.q, qp.A, qp.b, qp.G, np.full(qp.n_in, -np.inf), qp.h, qp.lb, qp.ub)
         self._key, self._workspace = (qp.n, qp.n_eq, qp.n_in), workspace

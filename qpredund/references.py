@@ -1,0 +1,187 @@
+"""Reference velocities ``Xd_i`` of the control points: "a safe direction and a limited speed".
+
+The single source of truth for the ``Xd_i`` of cost (3) (the paper's Eqs. (2)-(3)); the paper gives
+no formula, only that each ``Xd_i`` carries "safety direction and limited velocity" of link ``i``,
+so both sources it implies are offered:
+
+* :func:`explicit_references`: a chosen direction and magnitude per control point (as for the four
+  reference-velocity levels of Figs. 6-7): ``Xd_i = m_i u_i / |u_i|`` (m/s).
+* :class:`ReferenceLaw`: computed from the obstacles. For control point ``i`` at ``p_i`` and each
+  obstacle ``o`` with signed distance ``d_io`` (m) and unit normal ``n_io`` (from the obstacle
+  towards ``p_i``, :func:`~qpredund.geometry.point_proximity`)::
+
+      u_io  = clip((d_influence - d_io) / (d_influence - d_safe), 0, 1)
+      v_io  = v_max_i * profile(u_io)                             [m/s]
+      Xd_i  = cap(sum_o v_io n_io, v_max_i)                       [m/s]
+
+  ``profile`` is ``linear`` (``u``) or ``smoothstep`` (``3u^2 - 2u^3``, continuous slope at both
+  ends of the ramp, so the reference, hence ``qd``, has no kink at ``d_influence``); ``cap`` scales
+  a vector longer than ``v_max_i`` down to it. So the speed is 0 ("keep still") outside
+  ``d_influence``, grows monotonically as the point approaches, and is the full ``v_max_i`` at or
+  inside ``d_safe`` (and in penetration); the direction is away from the nearest obstacle point
+  (the resultant when several are near; opposite pulls can cancel). The end-effector point gets no
+  reference: its velocity is the constraint ``J_n qd = Xd_n``.
+
+Flexible obstacles are treated like rigid ones here: the extended workspace they give (brushing at
+no more than ``max_impact_speed``) is a matter of the controller's collision rows and the simulation's
+contact check, not of the reference direction.
+
+Parameters are validated at construction and raise :class:`~qpredund.errors.InvalidScenario` naming
+the field and the value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Iterable, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InvalidScenario
+from .geometry.distance import check_dimensions, point_proximity
+from .geometry.obstacles import Obstacle
+from .problem import FloatArray
+from .robots.base import Robot
+
+#: Speed profiles of the ramp, ``u`` in [0, 1] -> fraction of ``v_max``.
+PROFILES = ("linear", "smoothstep")
+
+
+def _number(value: object, field_name: str, *, positive: bool = False) -> float:
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidScenario(f"{field_name}: not a number: {value!r}") from None
+    if not np.isfinite(number) or number < 0.0 or (positive and number == 0.0):
+        raise InvalidScenario(
+            f"{field_name}: must be finite and {'> 0' if positive else '>= 0'}, got {value!r}")
+    return number
+
+
+@dataclass(frozen=True)
+class ReferenceLaw:
+    """Obstacle-driven reference velocities (formula in the module docstring).
+
+    Attributes:
+        d_influence: distance (m) beyond which an obstacle does not push a point.
+        d_safe: distance (m), ``0 <= d_safe < d_influence``, at and inside which it pushes at full speed.
+        v_max: the speed cap of every control point, m/s (``>= 0``).
+        profile: ``"linear"`` or ``"smoothstep"``.
+        point_speed_limits: per-point caps (point name -> m/s) replacing ``v_max`` for those points;
+            given as a mapping, stored as sorted ``(name, m/s)`` pairs (so the law is hashable).
+    """
+
+    d_influence: float
+    d_safe: float
+    v_max: float
+    profile: str = "linear"
+    point_speed_limits: Mapping[str, float] | tuple[tuple[str, float], ...] = ()
+    _limit_by_point: Mapping[str, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        d_influence = _number(self.d_influence, "reference.d_influence", positive=True)
+        d_safe = _number(self.d_safe, "reference.d_safe")
+        if not d_safe < d_influence:
+            raise InvalidScenario(
+                f"reference.d_safe: {d_safe!r} m must be below d_influence = {d_influence!r} m")
+        if self.profile not in PROFILES:
+            raise InvalidScenario(
+                f"reference.profile: unknown profile {self.profile!r} (known: {', '.join(PROFILES)})")
+        try:
+            given = dict(self.point_speed_limits)
+        except (TypeError, ValueError):
+            raise InvalidScenario(
+                f"reference.point_speed_limits: expected a table of point -> m/s, "
+                f"got {self.point_speed_limits!r}") from None
+        limits = {str(point): _number(limit, f"reference.point_speed_limits[{point!r}]")
+                  for point, limit in given.items()}
+        object.__setattr__(self, "d_influence", d_influence)
+        object.__setattr__(self, "d_safe", d_safe)
+        object.__setattr__(self, "v_max", _number(self.v_max, "reference.v_max"))
+        object.__setattr__(self, "point_speed_limits", tuple(sorted(limits.items())))
+        object.__setattr__(self, "_limit_by_point", MappingProxyType(limits))
+
+    def speed_limit(self, point: str) -> float:
+        """``v_max_i`` of control point ``point``, m/s."""
+        return self._limit_by_point.get(point, self.v_max)
+
+    def speed_fraction(self, distance: float) -> float:
+        """``profile(u(d))`` in [0, 1] for a signed distance ``d`` (m); non-increasing in ``d``."""
+        ramp = (self.d_influence - distance) / (self.d_influence - self.d_safe)
+        u = min(1.0, max(0.0, ramp))
+        return u if self.profile == "linear" else u * u * (3.0 - 2.0 * u)
+
+    def __call__(self, robot: Robot, q: ArrayLike,
+                 obstacles: Iterable[Obstacle]) -> dict[str, FloatArray]:
+        """``Xd_i`` (workspace_dim,), m/s, of every control point but the end-effector, at ``q``.
+
+        Raises:
+            InvalidScenario: a ``point_speed_limits`` name the robot does not have, or an obstacle
+                of the wrong dimension.
+            InvalidProblem: a malformed ``q``.
+        """
+        obstacles = tuple(obstacles)
+        check_dimensions(obstacles, robot.workspace_dim, f"robot {robot.name!r}")
+        for point in self._limit_by_point:
+            if point not in robot.control_points:
+                raise InvalidScenario(
+                    f"reference.point_speed_limits: unknown control point {point!r} of robot "
+                    f"{robot.name!r} (known: {', '.join(robot.control_points)})")
+        references = {}
+        for point, position in robot.point_positions(q).items():
+            if point == robot.ee_point:
+                continue
+            limit = self.speed_limit(point)
+            velocity = np.zeros(robot.workspace_dim)
+            for obstacle in obstacles:
+                proximity = point_proximity(position, obstacle)
+                velocity += limit * self.speed_fraction(proximity.distance) * proximity.normal
+            speed = float(np.linalg.norm(velocity))
+            references[point] = velocity * (limit / speed) if speed > limit else velocity
+        return references
+
+
+def explicit_references(directions: Mapping[str, ArrayLike],
+                        magnitudes: Mapping[str, float] | float) -> dict[str, FloatArray]:
+    """``Xd_i = m_i u_i / |u_i|`` (m/s) for each point ``i`` of ``directions``.
+
+    Args:
+        directions: point name -> direction ``u_i`` (any non-zero length; normalised here).
+        magnitudes: point name -> speed ``m_i >= 0`` (m/s) for exactly the points of ``directions``,
+            or one speed for all of them. A zero speed gives a zero reference ("keep still"), and
+            then the direction may be zero too.
+
+    Raises:
+        InvalidScenario: a point with a direction but no magnitude or the reverse, a non-finite or
+            zero direction with a non-zero speed, a negative or non-finite speed.
+    """
+    if isinstance(magnitudes, Mapping):
+        for point in magnitudes:
+            if point not in directions:
+                raise InvalidScenario(f"magnitudes[{point!r}]: no direction given for this point")
+        speeds = dict(magnitudes)
+    else:
+        speeds = {point: magnitudes for point in directions}
+    references = {}
+    for point, direction in directions.items():
+        if point not in speeds:
+            raise InvalidScenario(f"directions[{point!r}]: no magnitude given for this point")
+        speed = _number(speeds[point], f"magnitudes[{point!r}]")
+        try:
+            vector = np.array(direction, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidScenario(f"directions[{point!r}]: not a numeric vector ({exc})") from None
+        if vector.ndim != 1 or vector.size < 1 or not np.isfinite(vector).all():
+            raise InvalidScenario(
+                f"directions[{point!r}]: expected a finite vector, got {direction!r}")
+        length = float(np.linalg.norm(vector))
+        if speed == 0.0:
+            references[point] = np.zeros_like(vector)
+        elif length == 0.0:
+            raise InvalidScenario(
+                f"directions[{point!r}]: zero vector with magnitude {speed!r} m/s (no direction)")
+        else:
+            references[point] = vector * (speed / length)
+    return references
