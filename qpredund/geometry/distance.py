@@ -37,7 +37,8 @@ if TYPE_CHECKING:
 
 #: Below this core-to-core distance (m) the direction between them is undefined (see above).
 DEGENERATE_DISTANCE = 1e-12
-#: Relative size of ``a e - b^2`` (vs ``a e``) below which two segments count as parallel.
+#: Relative size of ``|d1 x d2|`` (vs ``|d1| |d2|``) below which a link and a branch axis count as
+#: parallel when choosing the fallback normal.
 PARALLEL_TOLERANCE = 1e-12
 
 
@@ -160,14 +161,15 @@ def _fallback_normal(link_direction: FloatArray, axis_direction: FloatArray) -> 
     """The normal when the link and the obstacle's core meet (module docstring)."""
     link_norm = float(np.linalg.norm(link_direction))
     axis_norm = float(np.linalg.norm(axis_direction))
-    if link_direction.size == 3 and link_norm > 0.0 and axis_norm > 0.0:
+    # A direction shorter than DEGENERATE_DISTANCE is no direction: normalising it loses precision.
+    if link_direction.size == 3 and link_norm > DEGENERATE_DISTANCE and axis_norm > DEGENERATE_DISTANCE:
         cross = np.cross(link_direction, axis_direction)
         cross_norm = float(np.linalg.norm(cross))
         if cross_norm > PARALLEL_TOLERANCE * link_norm * axis_norm:
             return cross / cross_norm
-    if link_norm > 0.0:
+    if link_norm > DEGENERATE_DISTANCE:
         return _perpendicular(link_direction)
-    if axis_norm > 0.0:
+    if axis_norm > DEGENERATE_DISTANCE:
         return _perpendicular(axis_direction)
     normal = np.zeros(link_direction.size)
     normal[-1] = 1.0
