@@ -97,6 +97,10 @@ class OsqpSolver:
                         verbose=False, eps_abs=s.osqp_eps, eps_rel=s.osqp_eps, max_iter=s.max_iter,
                         polishing=s.osqp_polish, polish_refine_iter=s.osqp_polish_refine_iter,
                         warm_starting=True,
+                        # A fixed rho-update interval: the default (0) derives it from the measured
+                        # setup time, which makes iterates depend on machine load, and stalled
+                        # some feasible problems at max_iter in the hypothesis tests.
+                        adaptive_rho_interval=25,
                         eps_prim_inf=1e-7, eps_dual_inf=1e-7)
         self._pattern, self._workspace = pattern, workspace
         self._fresh = True  # set up with this QP's values: the first solve needs no update
