@@ -1,0 +1,74 @@
+"""``qpredund compare``: every method on the same scenario, as a table or JSON rows."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = """\
+Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
+(closed-form-particular, Fig. 3), the Moore-Penrose variants (Figs. 4-5) and the bounded QP with
+OSQP and with ProxSuite. Print one row per run.
+--json prints a list of rows with the keys method, solver (proto enum names; solver "" for the
+non-QP methods), collided, min_clearance_m, max_ee_error_m, max_abs_qdot,
+max_qdot_diff_vs_closed_form (QP rows: the largest per-step |qd - qd21| in rad/s, with Eq. (21)
+on the same state; 0 for closed-form itself; null for the other closed forms), mean_step_us, plus
+extras (see qpredund.compare).
+Exit codes: 0 done, 2 invalid scenario or arguments."""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "compare", help="every method on one scenario (table or --json)", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
+                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    parser.add_argument("--magnitude", type=float, metavar="M/S",
+                        help="set every explicit reference to this magnitude (same directions)")
+    parser.add_argument("--variant", metavar="LABEL",
+                        help="a [sweep] label of the scenario (paper: a, b, c, d)")
+    parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    parser.set_defaults(func=run)
+
+
+def resolve_scenario(args: argparse.Namespace):
+    """The scenario of ``--scenario`` with ``--magnitude`` / ``--variant`` applied."""
+    from ..errors import InvalidScenario
+    from ..scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    magnitude = getattr(args, "magnitude", None)
+    variant = getattr(args, "variant", None)
+    if magnitude is not None and variant is not None:
+        raise InvalidScenario("--magnitude and --variant: give at most one")
+    if variant is not None:
+        for label, _, sweep_scenario in scenario.sweep():
+            if label == variant:
+                return sweep_scenario
+        known = ", ".join(scenario.sweep_labels) or "none"
+        raise InvalidScenario(f"--variant: unknown label {variant!r} of {scenario.name} (known: {known})")
+    if magnitude is not None:
+        return scenario.with_reference_magnitude(magnitude)
+    return scenario
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from ..compare import compare, format_rows
+    from ..errors import InvalidScenario
+
+    try:
+        scenario = resolve_scenario(args)
+    except InvalidScenario as exc:
+        print(f"qpredund compare: {exc}", file=sys.stderr)
+        return 2
+    rows = compare(scenario)
+    if args.json:
+        print(json.dumps(rows, indent=2, allow_nan=False))
+    else:
+        magnitude = scenario.nominal_magnitude()
+        extra = f", reference magnitude {magnitude:g} m/s" if magnitude is not None else ""
+        print(f"scenario {scenario.name}: {scenario.steps} steps of {scenario.dt:g} s{extra}")
+        print(format_rows(rows))
+    return 0

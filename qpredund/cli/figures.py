@@ -1,0 +1,59 @@
+"""``qpredund figures``: the paper's Figs. 2-7 again, as PNG files."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = """\
+Simulate the scenario (default: paper) and write to DIR:
+  fig2_closed_form.png               Eq. (21)                        (paper Fig. 2)
+  fig3_closed_form_particular.png    J+ Xd_n                         (paper Fig. 3)
+  fig4_moore_penrose.png             J* Xd_n + (I - J* J) W^-1 S2    (paper Fig. 4)
+  fig5_moore_penrose_particular.png  J* Xd_n                         (paper Fig. 5)
+  fig6_joint_velocities.png          qd(t), Eq. (21), magnitudes a-d (paper Fig. 6)
+  fig6b_joint_velocities_qp.png      the same with the bounded QP
+  fig7_reference_magnitudes.png      configurations, Eq. (21), a-d   (paper Fig. 7)
+  fig7b_reference_magnitudes_qp.png  the same with the bounded QP
+Figs. 2-5 are stroboscopic arm configurations with the obstacles, the end-effector path and the
+contacts. Figs. 6-7 need a [sweep] in the scenario.
+Exit codes: 0 done, 2 invalid scenario or arguments."""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "figures", help="write the paper's Figs. 2-7 as PNG", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
+                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from ..errors import InvalidScenario
+    from ..figures import paper_figures
+    from ..scenario import load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except InvalidScenario as exc:
+        print(f"qpredund figures: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"qpredund figures: --out: cannot create {str(out)!r} ({exc.strerror or exc})",
+              file=sys.stderr)
+        return 2
+    try:
+        written = paper_figures(scenario, out)
+    except InvalidScenario as exc:
+        print(f"qpredund figures: {exc}", file=sys.stderr)
+        return 2
+    for path in written:
+        print(path)
+    return 0

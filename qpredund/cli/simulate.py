@@ -1,0 +1,67 @@
+"""``qpredund simulate``: one method on one scenario; the trace as CSV and JSON, and its plots."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = """\
+Simulate a scenario with one method and write to DIR:
+  trace.csv    one row per state: t, q, qd, ee position/desired/error, clearance of every link to
+               every obstacle, status, solve/step time, bound activity, |qd - qd21| (QP runs)
+  trace.json   the summary and every recorded array
+  arm.png      stroboscopic arm configurations with the obstacles, the path and the contacts
+  timeseries.png  joint velocities, end-effector error and clearances over time
+and print the summary. Exit codes: 0 done, 2 invalid scenario or arguments."""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "simulate", help="simulate one method on a scenario, write trace and plots",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
+                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    parser.add_argument("--method", default="closed-form",
+                        choices=["closed-form", "closed-form-particular", "moore-penrose",
+                                 "moore-penrose-particular", "qp"],
+                        help="how qd is computed (default: closed-form, Eq. (21))")
+    parser.add_argument("--solver", default="osqp", choices=["osqp", "proxsuite"],
+                        help="QP solver (method qp only; default osqp)")
+    parser.add_argument("--magnitude", type=float, metavar="M/S",
+                        help="set every explicit reference to this magnitude (same directions)")
+    parser.add_argument("--variant", metavar="LABEL",
+                        help="a [sweep] label of the scenario (paper: a, b, c, d)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    parser.add_argument("--no-plots", action="store_true", help="write the trace only")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+    from pathlib import Path
+
+    from ..errors import InvalidScenario
+    from ..simulation import simulate
+    from .compare import resolve_scenario
+
+    try:
+        scenario = resolve_scenario(args)
+    except InvalidScenario as exc:
+        print(f"qpredund simulate: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"qpredund simulate: --out: cannot create {str(out)!r} ({exc.strerror or exc})",
+              file=sys.stderr)
+        return 2
+    trace = simulate(scenario, args.method, args.solver if args.method == "qp" else None)
+    written = [trace.write_csv(out / "trace.csv"), trace.write_json(out / "trace.json")]
+    if not args.no_plots:
+        from ..figures import trace_figures
+        written += trace_figures(trace, scenario, out)
+    print(json.dumps(trace.summary(), indent=2, allow_nan=False))
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)
+    return 0

@@ -1,0 +1,600 @@
+"""Scenarios: a robot, a start, an end-effector path, obstacles and reference velocities, from TOML.
+
+NOTE to the robots/references owner: ``PlanarArm`` lists ``linkN`` (the last link's end) as a control
+point although it *is* the end-effector, and ``ReferenceLaw`` returns a reference for it. Under the
+constraint ``J_n qd = Xd_n`` such a term is constant (no effect on Eq. (21) or the QP), but it does
+enter ``Sigma2`` of the Moore-Penrose variant. This module therefore treats every control point that
+coincides with ``ee`` (same position and Jacobian at two configurations) as the end-effector: it
+cannot be referenced here, and the obstacle law's output for it is dropped. Consider excluding
+such aliases in ``ReferenceLaw`` (and/or a ``Robot.reference_points`` attribute).
+
+A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the seed paper's case)::
+
+    name = "paper"                  # optional, default the file's stem
+    description = "..."             # optional
+    duration = 5.0                  # s, simulated time
+    dt = 0.01                       # s, control period (also the integration step)
+    tracking_gain = 20.0            # K, 1/s: Xd_n = xdot_d + K (x_d - x)
+    link_radius = 0.0               # m, links as capsules of this radius (0: thin rods)
+
+    [robot]                         # passed to qpredund.robots.load_robot (relative URDF paths
+    kind = "planar"                 #  are resolved against the scenario file's directory)
+    link_lengths = [1.0, 1.0, 1.0]
+
+    [initial]
+    q0_deg = [180.0, -90.0, 0.0]    # or q0 = [...] in rad (exactly one of the two)
+
+    [path]                          # the end-effector (task-space) path
+    waypoints = [[-1.0, 2.0], [1.0, 2.0]]
+    times = [0.0, 5.0]              # optional, s; default: spread over `duration` by length
+    time_law = "quintic"            # optional; the only law (rest to rest on every segment)
+
+    [[obstacles]]                   # any number
+    id = "branch"
+    kind = "circle"                 # circle (center), sphere (center), capsule (a, b)
+    center = [0.35, 1.1]
+    radius = 0.1
+    flexible = false                # true: may be brushed at <= max_impact_speed (m/s)
+    max_impact_speed = 0.0
+
+    [references]
+    source = "explicit"             # "explicit", "obstacles" or "none"
+    [references.points.link1]       # explicit: per control point, a direction and a speed (m/s)
+    direction = [-1.0, 1.0]
+    magnitude = 0.2
+    # source = "obstacles": d_influence, d_safe, v_max, profile, point_speed_limits (the
+    # parameters of qpredund.references.ReferenceLaw) and optionally points = ["link1", ...]
+
+    [weights]                       # k_i per control point (default 1), and "ee" = k_n
+    link1 = 1.0
+
+    [limits]                        # optional
+    use_velocity_limits = true      # bound the QP by the robot's qdot_max
+    qdot_max = 1.0                  # optional override, rad/s (scalar or per joint)
+    qdot_min = -1.0                 # optional override, rad/s (default -qdot_max)
+
+    [sweep]                         # optional: the Figs. 6-7 family (explicit references only)
+    reference_magnitudes = [0.05, 0.2, 0.5, 1.5]
+    labels = ["a", "b", "c", "d"]
+
+Every key is checked. A missing required key, an unknown key (typos are errors), or a bad value
+raises :class:`~qpredund.errors.InvalidScenario` naming the key, e.g.
+``paper.toml: path.times[1]: ...``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InvalidScenario
+from .geometry import Capsule, Circle, Obstacle, Sphere
+from .problem import FloatArray, Problem
+from .references import ReferenceLaw, explicit_references
+from .robots import Robot, build_problem, load_robot
+from .trajectory import TIME_LAWS, Trajectory
+
+#: Reference sources of ``[references].source``.
+REFERENCE_SOURCES = ("explicit", "obstacles", "none")
+#: Largest number of simulation steps a scenario may ask for (duration / dt).
+MAX_STEPS = 1_000_000
+
+_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
+             "initial", "path", "obstacles", "references", "weights", "limits", "sweep"}
+_REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
+_OBSTACLE_KEYS = {
+    "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+    "sphere": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+    "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+}
+_LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits"}
+
+
+# -- small validators -------------------------------------------------------------------------------
+
+
+def _table(value: Any, key: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise InvalidScenario(f"{key}: expected a table, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _check_keys(table: Mapping[str, Any], key: str, allowed: set[str],
+                required: Sequence[str] = ()) -> None:
+    prefix = f"{key}." if key else ""
+    for name in required:
+        if name not in table:
+            raise InvalidScenario(f"{prefix}{name}: required")
+    for name in sorted(set(table) - allowed):
+        raise InvalidScenario(f"{prefix}{name}: unknown key (known: {', '.join(sorted(allowed))})")
+
+
+def _number(value: Any, key: str, *, minimum: float | None = None, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidScenario(f"{key}: expected a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise InvalidScenario(f"{key}: must be finite, got {value!r}")
+    if positive and not number > 0.0:
+        raise InvalidScenario(f"{key}: must be > 0, got {value!r}")
+    if minimum is not None and number < minimum:
+        raise InvalidScenario(f"{key}: must be >= {minimum}, got {value!r}")
+    return number
+
+
+def _vector(value: Any, key: str, size: int | None = None) -> FloatArray:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise InvalidScenario(f"{key}: expected a list of numbers, got {value!r}")
+    vector = np.array([_number(v, f"{key}[{i}]") for i, v in enumerate(value)], dtype=np.float64)
+    if size is not None and vector.size != size:
+        raise InvalidScenario(f"{key}: has {vector.size} values, expected {size}")
+    vector.setflags(write=False)
+    return vector
+
+
+def _text(value: Any, key: str) -> str:
+    if not isinstance(value, str):
+        raise InvalidScenario(f"{key}: expected a string, got {value!r}")
+    return value
+
+
+def _bool(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise InvalidScenario(f"{key}: expected true or false, got {value!r}")
+    return value
+
+
+# -- the scenario -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ExplicitReference:
+    """A fixed reference velocity of one control point: ``magnitude`` (m/s) along ``direction``."""
+
+    direction: FloatArray
+    magnitude: float
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A parsed, validated scenario; see the module docstring for the file format.
+
+    Attributes:
+        name, description: labels.
+        robot: the kinematic model (:func:`qpredund.robots.load_robot` of ``robot_spec``).
+        q0: start joint positions, rad.
+        path: the end-effector path (:class:`~qpredund.trajectory.Trajectory`), m.
+        duration, dt: simulated time and control period, s.
+        tracking_gain: ``K``, 1/s.
+        link_radius: m.
+        obstacles: the obstacles.
+        reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
+        explicit: point -> :class:`ExplicitReference` (explicit source).
+        law: the :class:`~qpredund.references.ReferenceLaw` (obstacles source) and ``law_points``,
+            the control points it applies to (default all but the end-effector).
+        weights: ``k_i`` per referenced point (default 1); ``ee_weight``: ``k_n``.
+        use_velocity_limits, qdot_min, qdot_max: the joint-velocity bounds (rad/s) of the problems.
+        sweep_magnitudes, sweep_labels: the Figs. 6-7 family (may be empty).
+        reference_magnitude: the common magnitude when a sweep value was applied, else ``None``.
+        source_path: the file it came from, if any.
+    """
+
+    name: str
+    description: str
+    robot_spec: Mapping[str, Any]
+    robot: Robot
+    q0: FloatArray
+    path: Trajectory
+    duration: float
+    dt: float
+    tracking_gain: float
+    link_radius: float = 0.0
+    obstacles: tuple[Obstacle, ...] = ()
+    reference_source: str = "none"
+    explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
+    law: ReferenceLaw | None = None
+    law_points: tuple[str, ...] = ()
+    weights: Mapping[str, float] = field(default_factory=dict)
+    ee_weight: float = 1.0
+    use_velocity_limits: bool = True
+    qdot_min: FloatArray | None = None
+    qdot_max: FloatArray | None = None
+    sweep_magnitudes: tuple[float, ...] = ()
+    sweep_labels: tuple[str, ...] = ()
+    reference_magnitude: float | None = None
+    source_path: Path | None = None
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps, ``ceil(duration / dt)``."""
+        return int(math.ceil(self.duration / self.dt - 1e-9))
+
+    @property
+    def velocity_limit(self) -> FloatArray:
+        """The upper joint-velocity limit used for the problems and the reports, rad/s."""
+        return self.robot.qdot_max if self.qdot_max is None else self.qdot_max
+
+    @property
+    def velocity_floor(self) -> FloatArray:
+        """The lower joint-velocity limit, rad/s."""
+        return -self.velocity_limit if self.qdot_min is None else self.qdot_min
+
+    @property
+    def referenced_points(self) -> tuple[str, ...]:
+        """Control points that carry a term of cost (3)."""
+        if self.reference_source == "explicit":
+            return tuple(self.explicit)
+        if self.reference_source == "obstacles":
+            return self.law_points
+        return ()
+
+    def references(self, q: ArrayLike) -> dict[str, FloatArray]:
+        """``Xd_i`` (m/s) of every referenced point at ``q`` (rad)."""
+        if self.reference_source == "explicit":
+            return explicit_references({p: r.direction for p, r in self.explicit.items()},
+                                       {p: r.magnitude for p, r in self.explicit.items()})
+        if self.reference_source == "obstacles":
+            assert self.law is not None
+            computed = self.law(self.robot, q, self.obstacles)
+            return {point: computed[point] for point in self.law_points}
+        return {}
+
+    def build_problem(self, q: ArrayLike, ee_velocity: ArrayLike,
+                      references: Mapping[str, ArrayLike] | None = None) -> Problem:
+        """The problem of cost (3) at ``q`` for end-effector velocity ``ee_velocity`` (m/s)."""
+        refs = self.references(q) if references is None else references
+        return build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
+                             ee_velocity, qdot_min=self.qdot_min if self.use_velocity_limits else None,
+                             qdot_max=self.qdot_max if self.use_velocity_limits else None,
+                             ee_weight=self.ee_weight,
+                             use_velocity_limits=self.use_velocity_limits)
+
+    def with_reference_magnitude(self, magnitude: float) -> "Scenario":
+        """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""
+        if self.reference_source != "explicit":
+            raise InvalidScenario(
+                f"{self.name}: references.source is {self.reference_source!r}; a reference "
+                f"magnitude applies to explicit references only")
+        value = _number(magnitude, "reference magnitude", minimum=0.0)
+        explicit = {p: ExplicitReference(r.direction, value) for p, r in self.explicit.items()}
+        return replace(self, explicit=explicit, reference_magnitude=value)
+
+    def sweep(self) -> list[tuple[str, float, "Scenario"]]:
+        """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
+        return [(label, value, self.with_reference_magnitude(value))
+                for label, value in zip(self.sweep_labels, self.sweep_magnitudes)]
+
+    def nominal_magnitude(self) -> float | None:
+        """The common magnitude of the explicit references (``None`` if they differ or none)."""
+        if self.reference_magnitude is not None:
+            return self.reference_magnitude
+        values = {r.magnitude for r in self.explicit.values()}
+        return values.pop() if len(values) == 1 else None
+
+
+# -- loading ----------------------------------------------------------------------------------------
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios (the ``.toml`` files shipped in ``qpredund/scenarios``)."""
+    folder = resources.files("qpredund") / "scenarios"
+    return sorted(entry.name[:-5] for entry in folder.iterdir() if entry.name.endswith(".toml"))
+
+
+def builtin_path(name: str) -> Path:
+    """The file of built-in scenario ``name``; raises InvalidScenario for an unknown name."""
+    if name not in builtin_names():
+        raise InvalidScenario(
+            f"scenario: unknown built-in {name!r} (known: {', '.join(builtin_names())}; "
+            f"or give a .toml file)")
+    return Path(str(resources.files("qpredund") / "scenarios" / f"{name}.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (``"paper"``), or a TOML file by path.
+
+    A string without a ``/`` and without a ``.toml`` suffix is a built-in name; anything else is a
+    path.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, str) and "/" not in text and not text.endswith(".toml"):
+        path = builtin_path(text)
+    else:
+        path = Path(name_or_path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InvalidScenario(f"scenario: cannot read {str(path)!r} ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InvalidScenario(f"{path.name}: not valid TOML ({exc})") from None
+    try:
+        return parse_scenario(data, default_name=path.stem, base_dir=path.parent, source_path=path)
+    except InvalidScenario as exc:
+        raise InvalidScenario(f"{path.name}: {exc}") from None
+
+
+def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
+                   base_dir: str | Path | None = None,
+                   source_path: Path | None = None) -> Scenario:
+    """Validate a scenario mapping (a parsed TOML document) and build the :class:`Scenario`."""
+    data = _table(data, "scenario")
+    _check_keys(data, "", _TOP_KEYS, _REQUIRED_TOP)
+    name = _text(data.get("name", default_name), "name")
+    description = _text(data.get("description", ""), "description")
+    duration = _number(data["duration"], "duration", positive=True)
+    dt = _number(data["dt"], "dt", positive=True)
+    if dt > duration:
+        raise InvalidScenario(f"dt: {dt!r} s is longer than duration = {duration!r} s")
+    if duration / dt > MAX_STEPS:
+        raise InvalidScenario(
+            f"dt: duration / dt = {duration / dt:.0f} steps exceed the limit of {MAX_STEPS}")
+    gain = _number(data["tracking_gain"], "tracking_gain", minimum=0.0)
+    if gain * dt >= 2.0:
+        raise InvalidScenario(
+            f"tracking_gain: K dt = {gain * dt:.3g} >= 2 makes the discrete tracking loop unstable")
+    link_radius = _number(data.get("link_radius", 0.0), "link_radius", minimum=0.0)
+
+    robot_spec = dict(_table(data["robot"], "robot"))
+    robot = load_robot(robot_spec, base_dir=base_dir)
+    q0 = _initial(_table(data["initial"], "initial"), robot)
+    path = _path(_table(data["path"], "path"), robot, duration)
+    obstacles = _obstacles(data.get("obstacles", []), robot)
+
+    references = _table(data.get("references", {"source": "none"}), "references")
+    source, explicit, law, law_points = _references(references, robot)
+    weights, ee_weight = _weights(_table(data.get("weights", {}), "weights"), robot)
+    use_limits, qdot_min, qdot_max = _limits(_table(data.get("limits", {}), "limits"), robot)
+    magnitudes, labels = _sweep(data.get("sweep"), source)
+
+    return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
+                    q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
+                    link_radius=link_radius, obstacles=obstacles, reference_source=source,
+                    explicit=explicit, law=law, law_points=law_points, weights=weights,
+                    ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
+                    qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
+                    source_path=source_path)
+
+
+def _initial(table: Mapping[str, Any], robot: Robot) -> FloatArray:
+    _check_keys(table, "initial", {"q0", "q0_deg"})
+    if ("q0" in table) == ("q0_deg" in table):
+        raise InvalidScenario("initial.q0: give exactly one of q0 (rad) and q0_deg (degrees)")
+    if "q0" in table:
+        q0 = np.array(_vector(table["q0"], "initial.q0", robot.dof))
+    else:
+        q0 = np.radians(_vector(table["q0_deg"], "initial.q0_deg", robot.dof))
+    key = "initial.q0" if "q0" in table else "initial.q0_deg"
+    outside = np.flatnonzero((q0 < robot.q_min) | (q0 > robot.q_max))
+    if outside.size:
+        j = int(outside[0])
+        raise InvalidScenario(
+            f"{key}[{j}]: {q0[j]!r} rad is outside the joint limits "
+            f"[{robot.q_min[j]!r}, {robot.q_max[j]!r}]")
+    q0.setflags(write=False)
+    return q0
+
+
+def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory:
+    _check_keys(table, "path", {"waypoints", "times", "time_law"}, ("waypoints",))
+    law = _text(table.get("time_law", "quintic"), "path.time_law")
+    if law not in TIME_LAWS:
+        raise InvalidScenario(f"path.time_law: unknown law {law!r} (known: {', '.join(TIME_LAWS)})")
+    points = table["waypoints"]
+    if isinstance(points, (str, bytes)) or not isinstance(points, Sequence) or not points:
+        raise InvalidScenario(f"path.waypoints: expected a non-empty list of points, got {points!r}")
+    waypoints = np.array([_vector(p, f"path.waypoints[{i}]", robot.ee_task_size)
+                          for i, p in enumerate(points)])
+    times = None
+    if "times" in table:
+        times = _vector(table["times"], "path.times", len(points))
+    trajectory = Trajectory.through(waypoints, times, duration=duration)
+    if trajectory.end_time > duration + 1e-9:
+        raise InvalidScenario(
+            f"path.times: the last waypoint time {trajectory.end_time!r} s is after "
+            f"duration = {duration!r} s")
+    return trajectory
+
+
+def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
+    if isinstance(value, Mapping) or isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise InvalidScenario(f"obstacles: expected an array of tables ([[obstacles]]), got {value!r}")
+    obstacles: list[Obstacle] = []
+    seen: set[str] = set()
+    for index, entry in enumerate(value):
+        key = f"obstacles[{index}]"
+        entry = _table(entry, key)
+        kind = entry.get("kind")
+        if kind not in _OBSTACLE_KEYS:
+            raise InvalidScenario(
+                f"{key}.kind: unknown kind {kind!r} (known: {', '.join(_OBSTACLE_KEYS)})")
+        required, optional = _OBSTACLE_KEYS[kind]
+        _check_keys(entry, key, required | optional, sorted(required))
+        obstacle_id = _text(entry.get("id", f"{kind}{index}"), f"{key}.id")
+        if obstacle_id in seen:
+            raise InvalidScenario(f"{key}.id: duplicate obstacle id {obstacle_id!r}")
+        seen.add(obstacle_id)
+        common = dict(radius=_number(entry["radius"], f"{key}.radius", minimum=0.0), id=obstacle_id,
+                      flexible=_bool(entry.get("flexible", False), f"{key}.flexible"),
+                      max_impact_speed=_number(entry.get("max_impact_speed", 0.0),
+                                               f"{key}.max_impact_speed", minimum=0.0))
+        dim = robot.workspace_dim
+        try:
+            if kind == "circle":
+                obstacle: Obstacle = Circle(_vector(entry["center"], f"{key}.center", 2), **common)
+            elif kind == "sphere":
+                obstacle = Sphere(_vector(entry["center"], f"{key}.center", 3), **common)
+            else:
+                obstacle = Capsule(_vector(entry["a"], f"{key}.a", dim),
+                                   _vector(entry["b"], f"{key}.b", dim), **common)
+        except InvalidScenario as exc:
+            raise InvalidScenario(f"{key}: {exc}") from None
+        if obstacle.dim != dim:
+            raise InvalidScenario(
+                f"{key}.kind: a {kind} is {obstacle.dim}-D but robot {robot.name!r} works in {dim}-D")
+        obstacles.append(obstacle)
+    return tuple(obstacles)
+
+
+def _references(table: Mapping[str, Any], robot: Robot):
+    source = _text(table.get("source", "none"), "references.source")
+    if source not in REFERENCE_SOURCES:
+        raise InvalidScenario(
+            f"references.source: unknown source {source!r} (known: {', '.join(REFERENCE_SOURCES)})")
+    aliases = ee_aliases(robot)
+    referencable = [p for p in robot.control_points if p != robot.ee_point and p not in aliases]
+    if source == "none":
+        _check_keys(table, "references", {"source"})
+        return source, {}, None, ()
+    if source == "explicit":
+        _check_keys(table, "references", {"source", "points"}, ("points",))
+        points = _table(table["points"], "references.points")
+        explicit: dict[str, ExplicitReference] = {}
+        for point, entry in points.items():
+            key = f"references.points.{point}"
+            _check_point(point, key, robot, referencable)
+            entry = _table(entry, key)
+            _check_keys(entry, key, {"direction", "magnitude"}, ("direction", "magnitude"))
+            direction = _vector(entry["direction"], f"{key}.direction", robot.workspace_dim)
+            magnitude = _number(entry["magnitude"], f"{key}.magnitude", minimum=0.0)
+            if magnitude > 0.0 and not np.linalg.norm(direction) > 0.0:
+                raise InvalidScenario(f"{key}.direction: zero vector with a non-zero magnitude")
+            explicit[point] = ExplicitReference(direction, magnitude)
+        return source, explicit, None, ()
+    _check_keys(table, "references", {"source", "points"} | _LAW_KEYS,
+                ("d_influence", "d_safe", "v_max"))
+    law = ReferenceLaw(d_influence=table["d_influence"], d_safe=table["d_safe"],
+                       v_max=table["v_max"], profile=table.get("profile", "linear"),
+                       point_speed_limits=_table(table.get("point_speed_limits", {}),
+                                                 "references.point_speed_limits"))
+    for point in dict(law.point_speed_limits):
+        _check_point(point, f"references.point_speed_limits.{point}", robot, referencable)
+    if "points" in table:
+        value = table["points"]
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise InvalidScenario(f"references.points: expected a list of point names, got {value!r}")
+        law_points = tuple(_text(p, f"references.points[{i}]") for i, p in enumerate(value))
+        for i, point in enumerate(law_points):
+            _check_point(point, f"references.points[{i}]", robot, referencable)
+    else:
+        law_points = tuple(referencable)
+    return source, {}, law, law_points
+
+
+def ee_aliases(robot: Robot) -> tuple[str, ...]:
+    """Control points other than ``ee`` that are the end-effector point (e.g. ``PlanarArm``'s ``linkN``).
+
+    Decided by position and Jacobian at two generic configurations (mid-range and offset).
+    """
+    low = np.where(np.isfinite(robot.q_min), robot.q_min, -math.pi)
+    high = np.where(np.isfinite(robot.q_max), robot.q_max, math.pi)
+    mid = 0.5 * (low + high)
+    samples = (mid + 0.3137 * (high - mid), mid - 0.2718 * (high - mid))
+    candidates = [p for p in robot.control_points if p != robot.ee_point]
+    same = {p: True for p in candidates}
+    for q in samples:
+        positions = robot.point_positions(q)
+        jacobians = robot.point_jacobians(q)
+        for p in candidates:
+            same[p] = same[p] and bool(
+                np.allclose(positions[p], positions[robot.ee_point], atol=1e-12)
+                and np.allclose(jacobians[p], jacobians[robot.ee_point], atol=1e-12))
+    return tuple(p for p in candidates if same[p])
+
+
+def _check_point(point: str, key: str, robot: Robot, referencable: Sequence[str]) -> None:
+    if point == robot.ee_point or point not in referencable and point in robot.control_points:
+        raise InvalidScenario(
+            f"{key}: {point!r} is the end-effector, whose velocity is the constraint (the path)")
+    if point not in referencable:
+        raise InvalidScenario(
+            f"{key}: unknown control point {point!r} of robot {robot.name!r} "
+            f"(known: {', '.join(referencable)})")
+
+
+def _weights(table: Mapping[str, Any], robot: Robot) -> tuple[dict[str, float], float]:
+    weights: dict[str, float] = {}
+    ee_weight = 1.0
+    for point, value in table.items():
+        key = f"weights.{point}"
+        if point not in robot.control_points:
+            raise InvalidScenario(
+                f"{key}: unknown control point {point!r} of robot {robot.name!r} "
+                f"(known: {', '.join(robot.control_points)})")
+        number = _number(value, key, minimum=0.0)
+        if point == robot.ee_point:
+            ee_weight = number
+        else:
+            weights[point] = number
+    return weights, ee_weight
+
+
+def _limits(table: Mapping[str, Any], robot: Robot):
+    _check_keys(table, "limits", {"use_velocity_limits", "qdot_min", "qdot_max"})
+    use = _bool(table.get("use_velocity_limits", True), "limits.use_velocity_limits")
+
+    def per_joint(key: str) -> FloatArray | None:
+        if key not in table:
+            return None
+        value = table[key]
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return np.full(robot.dof, _number(value, f"limits.{key}"))
+        return np.array(_vector(value, f"limits.{key}", robot.dof))
+
+    upper = per_joint("qdot_max")
+    lower = per_joint("qdot_min")
+    if upper is not None and lower is None:
+        lower = -upper
+    if lower is not None and upper is None:
+        upper = np.array(robot.qdot_max)
+    if lower is not None and upper is not None:
+        crossed = np.flatnonzero(lower > upper)
+        if crossed.size:
+            j = int(crossed[0])
+            raise InvalidScenario(
+                f"limits.qdot_min[{j}]: {lower[j]!r} rad/s is above qdot_max[{j}] = {upper[j]!r}")
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+    return use, lower, upper
+
+
+def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    if value is None:
+        return (), ()
+    table = _table(value, "sweep")
+    _check_keys(table, "sweep", {"reference_magnitudes", "labels"}, ("reference_magnitudes",))
+    if source != "explicit":
+        raise InvalidScenario(
+            f"sweep.reference_magnitudes: needs references.source = \"explicit\", got {source!r}")
+    magnitudes = tuple(float(v) for v in _vector(table["reference_magnitudes"],
+                                                 "sweep.reference_magnitudes"))
+    if not magnitudes:
+        raise InvalidScenario("sweep.reference_magnitudes: empty")
+    for i, m in enumerate(magnitudes):
+        if m < 0.0:
+            raise InvalidScenario(f"sweep.reference_magnitudes[{i}]: must be >= 0, got {m!r}")
+    if "labels" in table:
+        labels_value = table["labels"]
+        if isinstance(labels_value, (str, bytes)) or not isinstance(labels_value, Sequence):
+            raise InvalidScenario(f"sweep.labels: expected a list of strings, got {labels_value!r}")
+        labels = tuple(_text(v, f"sweep.labels[{i}]") for i, v in enumerate(labels_value))
+        if len(labels) != len(magnitudes):
+            raise InvalidScenario(
+                f"sweep.labels: has {len(labels)} labels, expected {len(magnitudes)} "
+                f"(one per magnitude)")
+    else:
+        labels = tuple("abcdefghijklmnopqrstuvwxyz"[i] if i < 26 else str(i)
+                       for i in range(len(magnitudes)))
+    return magnitudes, labels
+
+
+__all__ = ["ExplicitReference", "REFERENCE_SOURCES", "Scenario",
+           "builtin_names", "builtin_path", "load_scenario", "parse_scenario"]

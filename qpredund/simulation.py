@@ -1,0 +1,438 @@
+"""Closed-loop kinematic simulation of a scenario with one method: the paper's Figs. 2-7 experiment.
+
+Step ``k`` (``t_k = k dt``, ``k = 0 .. N-1``, ``N = ceil(duration / dt)``), at the state ``q_k``:
+
+1. the desired point, velocity ``(x_d, xdot_d) = path(t_k)`` and the actual ``x_k = ee(q_k)``;
+2. the end-effector velocity with closed-loop tracking ``Xd_n = xdot_d + K (x_d - x_k)``;
+3. the references ``Xd_i`` (explicit, or from the obstacles at ``q_k``) and the
+   :class:`~qpredund.Problem` of cost (3) (:meth:`Scenario.build_problem`);
+4. ``qd_k`` from the method's :class:`~qpredund.Controller` (one per run, kept warm); for a QP
+   run also Eq. (21) on the *same* problem, for the step-by-step comparison;
+5. ``q_{k+1} = q_k + qd_k dt``. That is exact for a joint velocity held over the step, so the only
+   tracking error is the controller's linearisation, corrected by ``K`` on the next step.
+
+If a method returns no ``qd`` (status ``singular``, ``infeasible``, ``solver_failed``), the arm is
+stopped for that step (``qd = 0``) and the status is recorded.
+
+Recorded for every state ``k = 0 .. N``: ``q``, the end-effector position and its error
+``|x_d - x|``, and the signed clearance of every link segment to every obstacle
+(:func:`~qpredund.geometry.clearances`, exact). For every step: ``qd``, status, solve time, whole
+step time (references + problem + solve), whether a velocity bound was active, and for QP runs the
+difference ``max_j |qd_j - qd21_j|`` (rad/s) against Eq. (21) on the same state.
+
+Contacts, checked at every state (and the step that led to it):
+
+* rigid obstacle: clearance ``<= 0``;
+* flexible obstacle: clearance ``<= 0`` *and* the approach speed of the step that led there,
+  ``(c_{k-1} - c_k) / dt`` (m/s), above its ``max_impact_speed`` (the paper's extended workspace:
+  brushing slowly is allowed).
+
+Contacts between samples (a link passing through an obstacle within one step) are not detected;
+at the default ``dt`` a link moves a few cm per step, less than the obstacles' sizes.
+
+A progress bar (tqdm) is shown only when ``progress`` is true, or ``None`` and stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controller import Controller
+from .geometry import clearances
+from .problem import FloatArray
+from .result import Method, Solver, Status
+from .scenario import Scenario
+
+#: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
+TRACKING_TOLERANCE = 1e-3
+#: Largest |qd - qd21| (rad/s) for the QP to "agree with Eq. (21)" while no bound binds.
+AGREEMENT_TOLERANCE = 1e-6
+
+
+def progress_enabled(progress: bool | None) -> bool:
+    """``progress``, or when ``None`` whether stderr is a terminal."""
+    if progress is None:
+        try:
+            return sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            return False
+    return bool(progress)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact event: a link touching a rigid obstacle, or entering a flexible one too fast."""
+
+    step: int                 # state index k (t = k dt)
+    t: float                  # s
+    segment: str
+    obstacle: str
+    kind: str                 # "rigid" or "flexible"
+    clearance: float          # m (<= 0)
+    approach_speed: float     # m/s, (c_{k-1} - c_k) / dt; nan at k = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"step": self.step, "t": self.t, "segment": self.segment, "obstacle": self.obstacle,
+                "kind": self.kind, "clearance_m": self.clearance,
+                "approach_speed_mps": None if math.isnan(self.approach_speed) else self.approach_speed}
+
+
+@dataclass(eq=False)
+class Trace:
+    """Everything a run recorded; see the module docstring. Arrays: states (N+1) or steps (N)."""
+
+    scenario: str
+    method: Method
+    solver: Solver | None
+    reference_magnitude: float | None
+    dt: float
+    t: FloatArray                      # (N+1,) s
+    q: FloatArray                      # (N+1, dof) rad
+    qdot: FloatArray                   # (N, dof) rad/s, commanded over [t_k, t_k+1)
+    x: FloatArray                      # (N+1, m) m, end-effector
+    x_desired: FloatArray              # (N+1, m) m
+    ee_error: FloatArray               # (N+1,) m
+    segment_names: tuple[str, ...]
+    obstacle_ids: tuple[str, ...]
+    obstacle_flexible: tuple[bool, ...]
+    clearance: FloatArray              # (N+1, segments, obstacles) m
+    approach_speed: FloatArray         # (N, segments, obstacles) m/s, (c_k - c_k+1) / dt
+    status: list[Status]               # (N,)
+    solve_time_s: FloatArray           # (N,)
+    step_time_s: FloatArray            # (N,)
+    bound_active: FloatArray           # (N,) bool
+    task_scale: FloatArray             # (N,)
+    qdot_diff_vs_closed_form: FloatArray  # (N,) rad/s; nan unless a QP run
+    qdot_limit: FloatArray             # (dof,) rad/s, the scenario's upper velocity limit
+    contacts: list[Contact] = field(default_factory=list)
+
+    # -- summaries ------------------------------------------------------------------------------
+
+    @property
+    def label(self) -> str:
+        """``method`` or ``qp+solver``."""
+        return self.method.value if self.solver is None else f"{self.method.value}+{self.solver.value}"
+
+    @property
+    def collided(self) -> bool:
+        return bool(self.contacts)
+
+    @property
+    def first_contact(self) -> Contact | None:
+        return self.contacts[0] if self.contacts else None
+
+    def min_clearance(self, *, rigid_only: bool = False) -> float:
+        """Smallest signed clearance over every state, link and obstacle (of one kind), m."""
+        if not self.obstacle_ids:
+            return math.inf
+        clearance = self.clearance
+        if rigid_only:
+            mask = ~np.array(self.obstacle_flexible, dtype=bool)
+            if not mask.any():
+                return math.inf
+            clearance = clearance[:, :, mask]
+        return float(np.min(clearance))
+
+    @property
+    def max_ee_error(self) -> float:
+        return float(np.max(self.ee_error))
+
+    @property
+    def max_abs_qdot(self) -> float:
+        return float(np.max(np.abs(self.qdot), initial=0.0))
+
+    @property
+    def exceeds_velocity_limit(self) -> bool:
+        """A commanded ``|qd_j|`` above the scenario's limit (only the closed forms can do this)."""
+        return bool(np.any(np.abs(self.qdot) > self.qdot_limit * (1.0 + 1e-9) + 1e-12))
+
+    @property
+    def mean_step_us(self) -> float:
+        return float(np.mean(self.step_time_s) * 1e6) if self.step_time_s.size else 0.0
+
+    @property
+    def mean_solve_us(self) -> float:
+        return float(np.mean(self.solve_time_s) * 1e6) if self.solve_time_s.size else 0.0
+
+    @property
+    def is_qp(self) -> bool:
+        return self.method is Method.QP
+
+    def max_qdot_diff_vs_closed_form(self, *, unbound_only: bool = False) -> float | None:
+        """Largest per-step ``max_j |qd_j - qd21_j|`` (rad/s): QP runs only (``None`` otherwise).
+
+        With ``unbound_only``, over the steps where no velocity bound is active (``None`` if none).
+        """
+        if not self.is_qp:
+            return None
+        values = self.qdot_diff_vs_closed_form
+        if unbound_only:
+            values = values[~self.bound_active.astype(bool)]
+        values = values[np.isfinite(values)]
+        return float(np.max(values)) if values.size else None
+
+    def status_counts(self) -> dict[str, int]:
+        counts: dict[str, int] = {}
+        for status in self.status:
+            counts[status.value] = counts.get(status.value, 0) + 1
+        return counts
+
+    @property
+    def all_ok(self) -> bool:
+        return all(status is Status.OK for status in self.status)
+
+    def trouble(self) -> list[str]:
+        """Why the run is "in trouble" (empty when it is not), a definition fixed before any run:
+
+        ``collided`` (a contact), ``ee error > 1 mm``, ``|qd| above the velocity limit`` (a
+        command the arm cannot execute) and ``status not ok`` on some step.
+        """
+        reasons = []
+        if self.collided:
+            first = self.contacts[0]
+            reasons.append(f"collided ({first.segment} with {first.obstacle} at t = {first.t:.2f} s)")
+        if self.max_ee_error > TRACKING_TOLERANCE:
+            reasons.append(f"ee error {self.max_ee_error * 1e3:.3g} mm > 1 mm")
+        if self.exceeds_velocity_limit:
+            reasons.append(f"|qd| = {self.max_abs_qdot:.3g} rad/s above the limit "
+                           f"{float(np.min(self.qdot_limit)):.3g} rad/s")
+        bad = {k: v for k, v in self.status_counts().items() if k != Status.OK.value}
+        if bad:
+            reasons.append("status " + ", ".join(f"{k} x{v}" for k, v in sorted(bad.items())))
+        return reasons
+
+    def summary(self) -> dict[str, Any]:
+        """The run's numbers as a JSON-ready mapping."""
+        first = self.first_contact
+        return {
+            "scenario": self.scenario,
+            "method": self.method.value,
+            "solver": None if self.solver is None else self.solver.value,
+            "reference_magnitude_mps": self.reference_magnitude,
+            "steps": int(self.qdot.shape[0]),
+            "dt_s": self.dt,
+            "collided": self.collided,
+            "contacts": len(self.contacts),
+            "first_contact": None if first is None else first.as_dict(),
+            "min_clearance_m": _finite(self.min_clearance()),
+            "min_rigid_clearance_m": _finite(self.min_clearance(rigid_only=True)),
+            "max_ee_error_m": self.max_ee_error,
+            "max_abs_qdot": self.max_abs_qdot,
+            "exceeds_velocity_limit": self.exceeds_velocity_limit,
+            "bound_active_steps": int(np.sum(self.bound_active)),
+            "max_qdot_diff_vs_closed_form": self.max_qdot_diff_vs_closed_form(),
+            "max_qdot_diff_vs_closed_form_unbound":
+                self.max_qdot_diff_vs_closed_form(unbound_only=True),
+            "mean_step_us": self.mean_step_us,
+            "mean_solve_us": self.mean_solve_us,
+            "status_counts": self.status_counts(),
+            "trouble": self.trouble(),
+        }
+
+    # -- output ---------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary plus every recorded array (lists), for the JSON trace."""
+        return {
+            "summary": self.summary(),
+            "segments": list(self.segment_names),
+            "obstacles": list(self.obstacle_ids),
+            "qdot_limit": self.qdot_limit.tolist(),
+            "t": self.t.tolist(),
+            "q": self.q.tolist(),
+            "qdot": self.qdot.tolist(),
+            "x": self.x.tolist(),
+            "x_desired": self.x_desired.tolist(),
+            "ee_error": self.ee_error.tolist(),
+            "clearance": self.clearance.tolist(),
+            "approach_speed": self.approach_speed.tolist(),
+            "status": [s.value for s in self.status],
+            "solve_time_s": self.solve_time_s.tolist(),
+            "step_time_s": self.step_time_s.tolist(),
+            "bound_active": [bool(b) for b in self.bound_active],
+            "task_scale": self.task_scale.tolist(),
+            "qdot_diff_vs_closed_form": [None if not math.isfinite(v) else float(v)
+                                         for v in self.qdot_diff_vs_closed_form],
+            "contacts": [c.as_dict() for c in self.contacts],
+        }
+
+    def write_json(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), allow_nan=False) + "\n")
+        return path
+
+    def csv_header(self) -> list[str]:
+        dof = self.q.shape[1]
+        dim = self.x.shape[1]
+        axes = "xyz"[:dim] if dim <= 3 else [str(i) for i in range(dim)]
+        header = ["step", "t"] + [f"q{j + 1}" for j in range(dof)] + [f"qd{j + 1}" for j in range(dof)]
+        header += [f"ee_{a}" for a in axes] + [f"ee_desired_{a}" for a in axes] + ["ee_error"]
+        header += [f"clearance_{s}_{o}" for s in self.segment_names for o in self.obstacle_ids]
+        header += ["status", "solve_time_us", "step_time_us", "bound_active", "task_scale",
+                   "qdot_diff_vs_closed_form", "contact"]
+        return header
+
+    def write_csv(self, path: str | Path) -> Path:
+        """One row per state ``k = 0 .. N``; the step columns of the last row are empty."""
+        path = Path(path)
+        steps = self.qdot.shape[0]
+        contact_steps = {c.step for c in self.contacts}
+        with path.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.csv_header())
+            for k in range(steps + 1):
+                row: list[Any] = [k, f"{self.t[k]:.6g}"]
+                row += [f"{v:.10g}" for v in self.q[k]]
+                if k < steps:
+                    row += [f"{v:.10g}" for v in self.qdot[k]]
+                else:
+                    row += [""] * self.q.shape[1]
+                row += [f"{v:.10g}" for v in self.x[k]] + [f"{v:.10g}" for v in self.x_desired[k]]
+                row.append(f"{self.ee_error[k]:.6g}")
+                row += [f"{v:.6g}" for v in self.clearance[k].ravel()]
+                if k < steps:
+                    diff = self.qdot_diff_vs_closed_form[k]
+                    row += [self.status[k].value, f"{self.solve_time_s[k] * 1e6:.2f}",
+                            f"{self.step_time_s[k] * 1e6:.2f}", int(bool(self.bound_active[k])),
+                            f"{self.task_scale[k]:.6g}", "" if not math.isfinite(diff) else f"{diff:.3e}"]
+                else:
+                    row += [""] * 6
+                row.append(int(k in contact_steps))
+                writer.writerow(row)
+        return path
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
+             solver: Solver | str | None = None, *, progress: bool | None = None,
+             cross_check: bool | None = None) -> Trace:
+    """Run ``scenario`` with one method (and solver for the QP); see the module docstring.
+
+    Args:
+        cross_check: evaluate Eq. (21) on every state too (default: for QP runs only).
+    """
+    method = Method(method)
+    solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) if method is Method.QP else None
+    controller = Controller(method, solver_enum or Solver.OSQP)
+    check = method is Method.QP if cross_check is None else cross_check
+    reference = Controller(Method.CLOSED_FORM) if check else None
+
+    robot = scenario.robot
+    obstacles = scenario.obstacles
+    steps = scenario.steps
+    dt = scenario.dt
+    gain = scenario.tracking_gain
+    dof = robot.dof
+    dim = robot.ee_task_size
+    segment_names = tuple(name for name, _, _ in robot.segments(scenario.q0))
+    n_seg, n_obs = len(segment_names), len(obstacles)
+
+    t = np.arange(steps + 1) * dt
+    q_log = np.zeros((steps + 1, dof))
+    qdot_log = np.zeros((steps, dof))
+    x_log = np.zeros((steps + 1, dim))
+    xd_log = np.zeros((steps + 1, dim))
+    clearance = np.zeros((steps + 1, n_seg, n_obs))
+    status: list[Status] = []
+    solve_time = np.zeros(steps)
+    step_time = np.zeros(steps)
+    bound_active = np.zeros(steps, dtype=bool)
+    task_scale = np.ones(steps)
+    diff = np.full(steps, np.nan)
+
+    def record_state(k: int, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        q_log[k] = q
+        x = robot.ee_pose(q)
+        x_desired, xdot_desired, _ = scenario.path(float(t[k]))
+        x_log[k] = x
+        xd_log[k] = x_desired
+        if n_obs:
+            values = [c.distance for c in clearances(robot, q, obstacles, scenario.link_radius)]
+            clearance[k] = np.asarray(values).reshape(n_seg, n_obs)
+        return x, x_desired, xdot_desired
+
+    q = np.array(scenario.q0, dtype=np.float64)
+    iterator = range(steps)
+    bar = None
+    if progress_enabled(progress):
+        from tqdm import tqdm
+        bar = tqdm(iterator, desc=f"{scenario.name} {method.value}", unit="step", leave=False,
+                   file=sys.stderr)
+        iterator = bar
+    zero = np.zeros(dof)
+    try:
+        for k in iterator:
+            x, x_desired, xdot_desired = record_state(k, q)
+            started = time.perf_counter()
+            ee_velocity = xdot_desired + gain * (x_desired - x)
+            problem = scenario.build_problem(q, ee_velocity)
+            result = controller.solve(problem)
+            step_time[k] = time.perf_counter() - started
+            solve_time[k] = result.solve_time_s
+            status.append(result.status)
+            task_scale[k] = result.task_scale
+            bound_active[k] = bool(result.active_bounds)
+            qdot = zero if result.qdot is None else np.asarray(result.qdot)
+            if reference is not None and result.qdot is not None:
+                closed = reference.solve(problem)
+                if closed.qdot is not None:
+                    diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
+            qdot_log[k] = qdot
+            q = q + qdot * dt
+    finally:
+        if bar is not None:
+            bar.close()
+    record_state(steps, q)
+
+    ee_error = np.linalg.norm(xd_log - x_log, axis=1)
+    approach = (clearance[:-1] - clearance[1:]) / dt
+    contacts = detect_contacts(t, clearance, approach, segment_names, obstacles)
+    return Trace(scenario=scenario.name, method=method, solver=solver_enum,
+                 reference_magnitude=scenario.nominal_magnitude(), dt=dt, t=t, q=q_log,
+                 qdot=qdot_log, x=x_log, x_desired=xd_log, ee_error=ee_error,
+                 segment_names=segment_names, obstacle_ids=tuple(o.id for o in obstacles),
+                 obstacle_flexible=tuple(bool(o.flexible) for o in obstacles),
+                 clearance=clearance, approach_speed=approach, status=status,
+                 solve_time_s=solve_time, step_time_s=step_time, bound_active=bound_active,
+                 task_scale=task_scale, qdot_diff_vs_closed_form=diff,
+                 qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts)
+
+
+def detect_contacts(t: FloatArray, clearance: FloatArray, approach: FloatArray,
+                    segment_names: tuple[str, ...], obstacles) -> list[Contact]:
+    """Contact events from recorded clearances (N+1, S, O) and approach speeds (N, S, O), in time order.
+
+    Rigid: clearance <= 0. Flexible: clearance <= 0 reached at an approach speed above the
+    obstacle's ``max_impact_speed`` (see the module docstring).
+    """
+    contacts = []
+    touching = np.argwhere(clearance <= 0.0)  # rows (k, segment, obstacle), in k order
+    for k, s, o in touching:
+        obstacle = obstacles[o]
+        speed = float(approach[k - 1, s, o]) if k > 0 else math.nan
+        if obstacle.flexible:
+            if not (k > 0 and speed > obstacle.max_impact_speed):
+                continue
+            kind = "flexible"
+        else:
+            kind = "rigid"
+        contacts.append(Contact(step=int(k), t=float(t[k]), segment=segment_names[s],
+                                obstacle=obstacle.id, kind=kind, clearance=float(clearance[k, s, o]),
+                                approach_speed=speed))
+    return contacts
+
+
+#: Former private name, kept for callers (qpredund.service.remote).
+_contacts = detect_contacts
