@@ -27,3 +27,14 @@ proto: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info
+
+# Benchmarks (not part of `make test`): `make bench` or `make bench BENCH_ARGS=--quick`. Results go
+# to build/bench (JSON, plots, profiles of missed targets). OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE (set
+# on some processors for old OpenBLAS builds) slow a current numpy down: unset for this command only.
+.PHONY: bench
+BENCH_ARGS ?=
+bench: $(STAMP)
+	$(PY) -c "import pink, pyinstrument, threadpoolctl, psutil" 2>/dev/null || \
+		$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,bench]'
+	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE $(PY) -m qpredund bench --profile \
+		--json build/bench/results.json --out build/bench $(BENCH_ARGS)

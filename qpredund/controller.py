@@ -215,7 +215,9 @@ def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArra
     if not qp.n_in:
         return ()
     slack = qp.h - qp.G @ qdot
-    active = np.flatnonzero(slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h)))
+    # A row with h = +inf is absent (an inactive constraint row); it is never active.
+    active = np.flatnonzero(np.isfinite(qp.h)
+                            & (slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h))))
     labels = problem.inequality_labels or tuple(f"row{i}" for i in range(qp.n_in))
     return tuple(labels[i] for i in active)
 

@@ -42,13 +42,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from .controller import Controller
 from .geometry import clearances
-from .problem import FloatArray
+from .problem import FloatArray, Problem
 from .result import Method, Solver, Status
 from .scenario import Scenario
 
@@ -315,6 +315,22 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
+@dataclass(frozen=True)
+class StepOutcome:
+    """What one control step's solve returned (locally or through the server)."""
+
+    qdot: FloatArray | None
+    status: Status
+    solve_time_s: float
+    task_scale: float
+    bound_active: bool
+
+
+#: One control step: ``(k, q, ee_velocity) -> (outcome, problem)``; ``problem`` is the scenario's
+#: problem at that state (for the Eq. (21) cross-check), or ``None`` when the step did not build it.
+StepFunction = Callable[[int, FloatArray, FloatArray], tuple[StepOutcome, Optional[Problem]]]
+
+
 def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
              solver: Solver | str | None = None, *, progress: bool | None = None,
              cross_check: bool | None = None) -> Trace:
@@ -326,6 +342,25 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
     method = Method(method)
     solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) if method is Method.QP else None
     controller = Controller(method, solver_enum or Solver.OSQP)
+
+    def local_step(k: int, q: FloatArray, ee_velocity: FloatArray
+                   ) -> tuple[StepOutcome, Optional[Problem]]:
+        problem = scenario.build_problem(q, ee_velocity)
+        result = controller.solve(problem)
+        return StepOutcome(result.qdot, result.status, result.solve_time_s, result.task_scale,
+                           bool(result.active_bounds)), problem
+
+    return run_closed_loop(scenario, method, solver_enum, local_step, progress=progress,
+                           cross_check=cross_check)
+
+
+def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, step: StepFunction,
+                    *, progress: bool | None = None, cross_check: bool | None = None) -> Trace:
+    """The closed loop of the module docstring around any solve ``step`` (local or remote).
+
+    ``Xd_n = xdot_d + K (x_d - x)`` at each step, ``q`` integrated with the returned ``qd`` at ``dt``
+    (zero velocity when the step returned none); ``step_time_s`` is the whole step.
+    """
     check = method is Method.QP if cross_check is None else cross_check
     reference = Controller(Method.CLOSED_FORM) if check else None
 
@@ -377,15 +412,16 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
             x, x_desired, xdot_desired = record_state(k, q)
             started = time.perf_counter()
             ee_velocity = xdot_desired + gain * (x_desired - x)
-            problem = scenario.build_problem(q, ee_velocity)
-            result = controller.solve(problem)
+            outcome, problem = step(k, q, ee_velocity)
             step_time[k] = time.perf_counter() - started
-            solve_time[k] = result.solve_time_s
-            status.append(result.status)
-            task_scale[k] = result.task_scale
-            bound_active[k] = bool(result.active_bounds)
-            qdot = zero if result.qdot is None else np.asarray(result.qdot)
-            if reference is not None and result.qdot is not None:
+            solve_time[k] = outcome.solve_time_s
+            status.append(outcome.status)
+            task_scale[k] = outcome.task_scale
+            bound_active[k] = outcome.bound_active
+            qdot = zero if outcome.qdot is None else np.asarray(outcome.qdot, dtype=np.float64)
+            if reference is not None and outcome.qdot is not None:
+                if problem is None:
+                    problem = scenario.build_problem(q, ee_velocity)
                 closed = reference.solve(problem)
                 if closed.qdot is not None:
                     diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
@@ -399,7 +435,7 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
     ee_error = np.linalg.norm(xd_log - x_log, axis=1)
     approach = (clearance[:-1] - clearance[1:]) / dt
     contacts = detect_contacts(t, clearance, approach, segment_names, obstacles)
-    return Trace(scenario=scenario.name, method=method, solver=solver_enum,
+    return Trace(scenario=scenario.name, method=method, solver=solver,
                  reference_magnitude=scenario.nominal_magnitude(), dt=dt, t=t, q=q_log,
                  qdot=qdot_log, x=x_log, x_desired=xd_log, ee_error=ee_error,
                  segment_names=segment_names, obstacle_ids=tuple(o.id for o in obstacles),
@@ -433,6 +469,3 @@ def detect_contacts(t: FloatArray, clearance: FloatArray, approach: FloatArray,
                                 approach_speed=speed))
     return contacts
 
-
-#: Former private name, kept for callers (qpredund.service.remote).
-_contacts = detect_contacts

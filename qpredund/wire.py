@@ -4,26 +4,40 @@ The generated module is :data:`pb`; this file is the only place that converts be
 :class:`~qpredund.Problem` / :class:`~qpredund.Result`. Every conversion error is an
 :class:`~qpredund.errors.InvalidRequest` (or :class:`~qpredund.errors.InvalidProblem` from the
 problem's own validation) naming the field.
+
+Constraints (beyond the paper): a request may carry extra rows ``G qd <= h``
+(``inequality_matrix``, ``inequality_bound``, ``inequality_labels``; raw or model mode) and, in
+model mode, ``obstacles`` and a ``constraints`` message from which the server builds the collision,
+impact, position- and acceleration-limit rows (:func:`apply_request_constraints`, using
+:mod:`qpredund.constraints`). The response lists the binding rows by label in
+``active_constraints``.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from google.protobuf import json_format
 from google.protobuf.message import DecodeError
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
-from .errors import InvalidRequest
+from .errors import InvalidRequest, InvalidScenario
+from .geometry.obstacles import Capsule, Circle, Obstacle, Sphere
 from .problem import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS, Problem, Term
 from .result import Method, Result, Solver, Status
+
+if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used
+    from .constraints import ConstraintOptions
+    from .robots.base import Robot
 
 #: Largest accepted request, bytes (a 512-DoF problem with a few terms fits well within it).
 MAX_REQUEST_BYTES = 4 * 1024 * 1024
 #: Largest number of values in one wire matrix.
 MAX_MATRIX_VALUES = MAX_INEQUALITIES * MAX_DOF
+#: Largest number of obstacles in one request.
+MAX_OBSTACLES = 256
 
 METHOD_FROM_PROTO: dict[int, Method] = {
     pb.METHOD_UNSPECIFIED: Method.QP,
@@ -107,6 +121,12 @@ def _check_counts(request: pb.SolveRequest) -> None:
         raise InvalidRequest(f"solver: unknown value {request.solver}")
     if not math.isfinite(request.ee_weight) or request.ee_weight < 0:
         raise InvalidRequest(f"ee_weight: must be finite and >= 0, got {request.ee_weight!r}")
+    if len(request.obstacles) > MAX_OBSTACLES:
+        raise InvalidRequest(
+            f"obstacles: {len(request.obstacles)} obstacles exceed the limit of {MAX_OBSTACLES}")
+    if len(request.inequality_bound) > MAX_INEQUALITIES:
+        raise InvalidRequest(f"inequality_bound: {len(request.inequality_bound)} values exceed "
+                             f"the limit of {MAX_INEQUALITIES} rows")
 
 
 def bounds_from_request(request: pb.SolveRequest) -> tuple[list[float] | None, list[float] | None]:
@@ -134,11 +154,199 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
         label = f"terms[{index}]" + (f" ({term.point!r})" if term.point else "")
         terms.append(Term(jacobian=matrix_from_proto(term.jacobian, f"{label}.jacobian"),
                           velocity=list(term.velocity), weight=term.weight, point=term.point))
+    if request.obstacles:
+        raise InvalidRequest("obstacles: model mode only (the server needs the robot's geometry; "
+                             "raw mode carries its rows in inequality_matrix)")
+    if request.HasField("constraints"):
+        raise InvalidRequest("constraints: model mode only (raw mode carries its rows in "
+                             "inequality_matrix)")
     lower, upper = bounds_from_request(request)
-    return Problem(terms=tuple(terms),
-                   ee_jacobian=matrix_from_proto(request.ee_jacobian, "ee_jacobian"),
+    ee_jacobian = matrix_from_proto(request.ee_jacobian, "ee_jacobian")
+    matrix, bound, labels = inequalities_from_request(request, int(ee_jacobian.shape[1]))
+    return Problem(terms=tuple(terms), ee_jacobian=ee_jacobian,
                    ee_velocity=list(request.ee_velocity), qdot_min=lower, qdot_max=upper,
-                   ee_weight=ee_weight_from_request(request))
+                   ee_weight=ee_weight_from_request(request), inequality_matrix=matrix,
+                   inequality_bound=bound, inequality_labels=labels)
+
+
+def inequalities_from_request(request: pb.SolveRequest, dof: int
+                              ) -> tuple[np.ndarray | None, list[float] | None, tuple[str, ...]]:
+    """``(G, h, labels)`` of the request's extra rows ``G qd <= h``, or ``(None, None, ())``.
+
+    ``G`` must be ``k x dof`` (``rows * cols == len(data)``) and finite, ``h`` has ``k`` values,
+    finite or ``+inf`` (an inactive row), and ``inequality_labels`` is empty or has ``k`` names.
+    """
+    has_matrix = request.HasField("inequality_matrix")
+    if not has_matrix and not request.inequality_bound:
+        if request.inequality_labels:
+            raise InvalidRequest("inequality_labels: given without inequality_matrix")
+        return None, None, ()
+    if not has_matrix:
+        raise InvalidRequest("inequality_matrix: missing (inequality_bound was given)")
+    matrix = matrix_from_proto(request.inequality_matrix, "inequality_matrix")
+    rows, cols = matrix.shape
+    if cols != dof:
+        raise InvalidRequest(f"inequality_matrix: has {cols} columns, expected {dof} (the DoF)")
+    if rows > MAX_INEQUALITIES:
+        raise InvalidRequest(f"inequality_matrix: {rows} rows exceed the limit of {MAX_INEQUALITIES}")
+    if not np.isfinite(matrix).all():
+        r, c = np.argwhere(~np.isfinite(matrix))[0]
+        raise InvalidRequest(
+            f"inequality_matrix: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
+    bound = list(request.inequality_bound)
+    if len(bound) != rows:
+        raise InvalidRequest(
+            f"inequality_bound: has {len(bound)} values, expected {rows} (one per row)")
+    for index, value in enumerate(bound):
+        if math.isnan(value) or value == -math.inf:
+            raise InvalidRequest(
+                f"inequality_bound[{index}]: invalid value {value!r} (finite or +inf required)")
+    labels = tuple(request.inequality_labels)
+    if labels and len(labels) != rows:
+        raise InvalidRequest(
+            f"inequality_labels: has {len(labels)} names, expected {rows} (one per row) or none")
+    return matrix, bound, labels
+
+
+def _points(values: Sequence[float], field_name: str, sizes: tuple[int, ...]) -> list[float]:
+    if len(values) not in sizes:
+        raise InvalidRequest(f"{field_name}: has {len(values)} values, expected "
+                             f"{' or '.join(map(str, sizes))}")
+    return list(values)
+
+
+def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...]:
+    """The :mod:`~qpredund.geometry` obstacles of ``SolveRequest.obstacles``.
+
+    Raises:
+        InvalidRequest: naming ``obstacles[i]`` and the field: no geometry, wrong coordinate
+            counts, a negative or non-finite radius or speed, a rigid obstacle with a non-zero
+            impact speed, a duplicate id.
+    """
+    if len(messages) > MAX_OBSTACLES:
+        raise InvalidRequest(f"obstacles: {len(messages)} obstacles exceed the limit of {MAX_OBSTACLES}")
+    obstacles: list[Obstacle] = []
+    seen: set[str] = set()
+    for index, message in enumerate(messages):
+        key = f"obstacles[{index}]" + (f" ({message.id!r})" if message.id else "")
+        if message.id and message.id in seen:
+            raise InvalidRequest(f"{key}.id: duplicate obstacle id {message.id!r}")
+        seen.add(message.id)
+        kind = message.WhichOneof("geometry")
+        common = dict(id=message.id, flexible=message.flexible,
+                      max_impact_speed=message.max_impact_speed)
+        try:
+            if kind == "sphere":
+                obstacle: Obstacle = Sphere(
+                    _points(message.sphere.center, f"{key}.sphere.center", (3,)),
+                    message.sphere.radius, **common)
+            elif kind == "circle":
+                obstacle = Circle(_points(message.circle.center, f"{key}.circle.center", (2,)),
+                                  message.circle.radius, **common)
+            elif kind == "capsule":
+                obstacle = Capsule(_points(message.capsule.a, f"{key}.capsule.a", (2, 3)),
+                                   _points(message.capsule.b, f"{key}.capsule.b", (2, 3)),
+                                   message.capsule.radius, **common)
+            else:
+                raise InvalidRequest(f"{key}: no geometry (set one of sphere, capsule, circle)")
+        except InvalidScenario as exc:
+            raise InvalidRequest(f"{key}: {exc}") from None
+        obstacles.append(obstacle)
+    return tuple(obstacles)
+
+
+#: ``Constraints`` fields that are ``optional`` on the wire; an unset one keeps the default.
+_OPTIONAL_CONSTRAINT_FIELDS = ("influence_distance", "safety_distance", "damper_gain",
+                               "link_radius", "position_gain", "recovery_fraction", "dt")
+
+
+def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
+    """The ``Obstacle`` message of ``obstacle`` (the inverse of :func:`obstacles_from_proto`)."""
+    message = pb.Obstacle(id=obstacle.id, flexible=obstacle.flexible,
+                          max_impact_speed=obstacle.max_impact_speed)
+    if isinstance(obstacle, Capsule):
+        message.capsule.a[:] = obstacle.a.tolist()
+        message.capsule.b[:] = obstacle.b.tolist()
+        message.capsule.radius = obstacle.radius
+    elif isinstance(obstacle, Sphere):
+        message.sphere.center[:] = obstacle.center.tolist()
+        message.sphere.radius = obstacle.radius
+    else:
+        message.circle.center[:] = obstacle.center.tolist()
+        message.circle.radius = obstacle.radius
+    return message
+
+
+def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
+    """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
+    message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
+                             **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
+    if options.qddot_max is not None:
+        message.qddot_max[:] = options.qddot_max.tolist()
+    if options.qdot_previous is not None:
+        message.qdot_previous[:] = options.qdot_previous.tolist()
+    return message
+
+
+def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions":
+    """The :class:`~qpredund.constraints.ConstraintOptions` of a ``Constraints`` message.
+
+    ``collision`` and ``position_limits`` are as sent (opt-in); an unset optional number keeps the
+    :class:`ConstraintOptions` default; an empty ``qddot_max`` means no acceleration rows and an
+    empty ``qdot_previous`` means at rest.
+
+    Raises:
+        InvalidRequest: naming ``constraints.<field>`` and the value.
+    """
+    from .constraints import ConstraintOptions
+
+    values: dict[str, object] = {name: getattr(message, name)
+                                 for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
+    for name in ("qddot_max", "qdot_previous"):
+        if len(getattr(message, name)) > MAX_DOF:
+            raise InvalidRequest(f"constraints.{name}: {len(getattr(message, name))} values "
+                                 f"exceed {MAX_DOF} DoF")
+        if getattr(message, name):
+            values[name] = list(getattr(message, name))
+    try:
+        return ConstraintOptions(collision=message.collision,
+                                 position_limits=message.position_limits, **values)
+    except InvalidScenario as exc:
+        raise InvalidRequest(str(exc)) from None
+
+
+def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem) -> Problem:
+    """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
+
+    First the request's own ``inequality_matrix`` rows, then, when ``constraints`` is set, the rows
+    of :func:`qpredund.constraints.apply_constraints` for ``request.obstacles`` at ``request.q``.
+    Obstacles without ``constraints`` are an error (they would be silently ignored otherwise).
+
+    Raises:
+        InvalidRequest: naming the field (rows, obstacles, options, sizes against the robot).
+    """
+    from dataclasses import replace
+
+    from .constraints import apply_constraints
+    from .errors import InvalidProblem
+
+    matrix, bound, labels = inequalities_from_request(request, problem.dof)
+    try:
+        if matrix is not None:
+            problem = replace(problem, inequality_matrix=matrix, inequality_bound=bound,
+                              inequality_labels=labels)
+        if not request.HasField("constraints"):
+            if request.obstacles:
+                raise InvalidRequest("obstacles: given without constraints (set "
+                                     "constraints.collision = true to keep the links from them)")
+            return problem
+        obstacles = obstacles_from_proto(request.obstacles)
+        options = constraint_options_from_proto(request.constraints)
+        return apply_constraints(problem, robot, list(request.q), obstacles, options)
+    except InvalidRequest:
+        raise
+    except (InvalidProblem, InvalidScenario) as exc:
+        raise InvalidRequest(str(exc)) from None
 
 
 def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
@@ -146,8 +354,6 @@ def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
                          cross_check: bool = False, client_id: str = "", seq: int = 0
                          ) -> pb.SolveRequest:
     """The raw-mode request that describes ``problem`` (the inverse of :func:`problem_from_request`)."""
-    if problem.inequality_matrix is not None:
-        raise InvalidRequest("inequality_matrix: raw-mode inequality rows are not on the wire yet")
     request = pb.SolveRequest(method=METHOD_TO_PROTO[Method(method)],
                               solver=SOLVER_TO_PROTO[Solver(solver)], strict=strict,
                               cross_check=cross_check, client_id=client_id, seq=seq,
@@ -162,6 +368,10 @@ def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
         request.qdot_min[:] = problem.qdot_min.tolist()
     if problem.qdot_max is not None:
         request.qdot_max[:] = problem.qdot_max.tolist()
+    if problem.inequality_matrix is not None:
+        matrix_to_proto(problem.inequality_matrix, request.inequality_matrix)
+        request.inequality_bound[:] = problem.inequality_bound.tolist()
+        request.inequality_labels[:] = list(problem.inequality_labels)
     return request
 
 
@@ -175,6 +385,7 @@ def response_from_result(result: Result, seq: int = 0) -> pb.SolveResponse:
     if result.cross_check_max_diff is not None:
         response.cross_check_max_diff = result.cross_check_max_diff
     response.active_bounds[:] = list(result.active_bounds)
+    response.active_constraints[:] = list(result.active_constraints)
     return response
 
 

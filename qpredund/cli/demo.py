@@ -1,6 +1,16 @@
-"""``qpredund demo``: the main job on a built-in example (placeholder until the service lands).
+"""``qpredund demo`` (``make demo``): the main job end to end, through the service.
 
-Compares Eq. (21) with the bounded QP on the paper's planar 3-link arm at theta0.
+1. starts ``qpredund serve`` in the background on a free loopback port (scouting off);
+2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
+   every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
+   closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
+   (Fig. 7d), where the velocity limits bind;
+3. prints the comparison tables (those of ``qpredund compare``), checks each run against the same
+   run simulated locally (largest joint-position gap), and writes each run's trace (JSON and CSV)
+   under ``--out``;
+4. writes the paper's figures with ``qpredund figures --out <out>/figures`` (when that command is
+   installed);
+5. stops the server through its PID and checks that it exited cleanly.
 """
 
 from __future__ import annotations
@@ -9,24 +19,95 @@ import argparse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("demo", help="closed form vs QP on the paper's arm")
+    parser = subparsers.add_parser(
+        "demo", help="end to end: serve, run the paper scenario through the server, compare, "
+                     "write figures",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    parser.add_argument("--scenario", default="paper", help="built-in name or TOML file")
+    parser.add_argument("--robot", default="planar3", help="served robot the scenario runs on")
+    parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..controller import Controller
-    from ..examples import paper_example
-    from .table import format_table
+    import importlib.util
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
 
-    rows = []
-    for limit in (None, 0.12, 0.03):
-        problem = paper_example(qdot_limit=limit)
-        for method, solver in (("closed-form", "osqp"), ("qp", "osqp"), ("qp", "proxsuite")):
-            result = Controller(method, solver, cross_check=True).solve(problem)
-            rows.append((f"{limit}" if limit else "none", method, solver if method == "qp" else "",
-                         result.status.value, result.task_scale,
-                         None if result.qdot is None else ", ".join(f"{v:+.5f}" for v in result.qdot),
-                         result.cross_check_max_diff))
-    print(format_table(("qdot_limit", "method", "solver", "status", "task_scale", "qdot rad/s",
-                        "diff vs Eq.(21)"), rows))
-    return 0
+    import numpy as np
+
+    from ..client import Client
+    from ..compare import RUNS
+    from ..scenario import load_scenario
+    from ..service.process import start_server
+    from ..service.remote import check_robot, compare_table, simulate_remote
+    from ..simulation import simulate
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = load_scenario(args.scenario)
+    everything = [(m.value, s.value if s else None) for m, s in RUNS]  # compare's six runs
+    runs = (("closed-form", None), ("qp", "osqp"), ("qp", "proxsuite"))
+    # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
+    # there the velocity limits bind, which Eq. (21) cannot respect and the QP does
+    variants = [(f"{scenario.name}", scenario, everything)]
+    sweep = scenario.sweep()
+    if sweep:
+        label, magnitude, strongest = max(sweep, key=lambda item: item[1])
+        variants.append((f"{scenario.name}, reference magnitude {label} = {magnitude:g} m/s",
+                         strongest, runs))
+    tables: dict[str, list] = {}
+
+    started = time.monotonic()
+    print("demo: starting qpredund serve on a free loopback port ...", flush=True)
+    server = start_server()
+    try:
+        print(f"demo: server pid {server.pid} ready on {server.endpoint}", flush=True)
+        with Client(connect=[server.endpoint], timeout=5.0) as client:
+            info = check_robot(client, args.robot, scenario)
+            print(f"demo: {scenario.name!r} ({scenario.steps} steps of {scenario.dt * 1e3:g} ms) "
+                  f"on the served robot {info.name!r} ({info.dof} DoF), model mode", flush=True)
+            for title, variant, methods in variants:
+                for method, solver in methods:
+                    trace = simulate_remote(client, args.robot, variant, method, solver,
+                                            client_id=f"demo-{method}-{solver or ''}")
+                    tables.setdefault(title, []).append(trace)
+                    suffix = "" if variant is scenario else f"_m{variant.reference_magnitude:g}"
+                    stem = out / f"{scenario.name}{suffix}_{trace.label}"
+                    trace.write_json(stem.with_suffix(".json"))
+                    trace.write_csv(stem.with_suffix(".csv"))
+    finally:
+        code = server.stop()
+    for title, traces in tables.items():
+        print(f"\n{title}: through the server (the mean step includes the round trip)")
+        print(compare_table(traces))
+        width = max(len(trace.label) for trace in traces)
+        for trace in traces:
+            variant = next(v for t, v, _ in variants if t == title)
+            local = simulate(variant, trace.method, trace.solver, progress=False)
+            gap = float(np.max(np.abs(local.q - trace.q)))
+            verdict = "; ".join(trace.trouble()) or "tracks the path, no contact, within the limits"
+            print(f"  {trace.label:{width}s}  {verdict}  (max |q| gap to the local run: {gap:.1e} rad)")
+    print(f"\ndemo: traces written to {out}/ ; server stopped (exit code {code})")
+
+    status = 0 if code == 0 else 1
+    if args.no_figures:
+        pass
+    elif importlib.util.find_spec("qpredund.cli.figures") is None:
+        print("demo: `qpredund figures` is not installed yet; figures skipped")
+    else:
+        figures = out / "figures"
+        print(f"demo: writing the paper's figures to {figures}/ ...", flush=True)
+        done = subprocess.run([sys.executable, "-m", "qpredund", "figures", "--out", str(figures)],
+                              timeout=600)
+        if done.returncode != 0:
+            print(f"demo: `qpredund figures` failed (exit code {done.returncode})")
+            status = 1
+        else:
+            names = sorted(p.name for p in figures.glob("*.png"))
+            print(f"demo: {len(names)} figures: {', '.join(names)}")
+    print(f"demo: done in {time.monotonic() - started:.1f} s")
+    return status

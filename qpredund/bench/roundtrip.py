@@ -1,0 +1,312 @@
+"""Benchmark 4: the round trip through ``qpredund serve`` against a bare Zenoh echo, and throughput.
+
+Two processes on free loopback ports, scouting off, stopped by their PIDs: ``qpredund serve`` and the
+echo queryable of :mod:`qpredund.bench.echo` (the same Zenoh configuration: a peer listening on TCP
+loopback). The payloads are raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of benchmark 1
+(one ``client_id``, so the server keeps that session warm, as a control loop would).
+
+Paths, interleaved in rounds (a block of each per round, the order rotating), each request timed
+from the call to the decoded reply:
+
+* ``python-client/serve``: ``qpredund.client.Client.solve(problem)``, what a Python user calls
+  (request built and serialised, query, reply parsed and its ``seq`` checked);
+* ``zenoh-get/serve``: a bare Zenoh querier sending the prebuilt payload to the server;
+* ``zenoh-get/echo``: the same querier code and payload to the echo: the baseline;
+* ``zenoh-get/echo-via-thread``: a diagnostic, the echo replying from a worker thread fed by a
+  queue, as the server does (the cost of that hand-over);
+* ``rust-client/serve``: the ``qpredund-client`` binary (clients/rust), one run of N requests per
+  round (its own seeded random 7-DoF raw requests; it prints p50/p99/max per run, so its p50 and
+  p99 here are the medians over the runs and its max the largest). Its ratio is against the echo
+  measured from Python (no Rust echo client exists).
+
+Target: ``python-client/serve`` p50 <= 1.5x ``zenoh-get/echo`` p50.
+
+Also timed, in process: the server's request handler alone
+(:meth:`~qpredund.service.handlers.RequestHandler.handle` on the same payloads: parse, Problem,
+solve, reply bytes), so that ``serve - echo ~ handler + hand-over`` can be read off.
+
+Throughput: 1, 2 and 4 client processes (:mod:`qpredund.bench.load`), each a closed loop with its own
+``client_id``, started together, for a fixed time, against the server and against the echo.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .common import Progress, Stats, ratio, say, target, time_call
+from .procs import child_env, start_echo, start_server
+from .sequences import ControlSequence
+
+LIMIT = 1.5
+CLIENT_ID = "bench-roundtrip"
+_RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def find_rust_client() -> tuple[str | None, str]:
+    """The ``qpredund-client`` binary, or ``None`` and why not."""
+    explicit = os.environ.get("QPREDUND_CLIENT_BIN")
+    if explicit:
+        if os.access(explicit, os.X_OK):
+            return explicit, ""
+        return None, f"QPREDUND_CLIENT_BIN={explicit} is not executable"
+    roots = [os.environ.get("CARGO_TARGET_DIR"),
+             str(Path.home() / ".cache" / "qpredund" / "cargo-target"),
+             str(ROOT / "clients" / "rust" / "target")]
+    for root in filter(None, roots):
+        for profile in ("release", "debug"):
+            candidate = Path(root) / profile / "qpredund-client"
+            if candidate.is_file() and os.access(candidate, os.X_OK):
+                return str(candidate), ""
+    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
+    if not os.access(cargo, os.X_OK):
+        return None, "cargo not found and no qpredund-client binary built"
+    return None, ("no qpredund-client binary built; build it with `cargo build --release "
+                  "--manifest-path clients/rust/Cargo.toml` (CARGO_TARGET_DIR defaults to "
+                  "~/.cache/qpredund/cargo-target in the Makefile), or pass --build-rust")
+
+
+def build_rust_client(timeout: float = 1800.0) -> tuple[str | None, str]:
+    """Build the binary with cargo (release; the Makefile's target folder) and find it."""
+    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
+    if not os.access(cargo, os.X_OK):
+        return None, "cargo not found"
+    env = child_env()
+    env.setdefault("CARGO_TARGET_DIR", str(Path.home() / ".cache" / "qpredund" / "cargo-target"))
+    say("round trip: building the Rust client (cargo build --release), minutes on 2 cores")
+    try:
+        done = subprocess.run([cargo, "build", "--release", "--manifest-path",
+                               str(ROOT / "clients" / "rust" / "Cargo.toml"), "--bin",
+                               "qpredund-client"], env=env, capture_output=True, text=True,
+                              timeout=timeout, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return None, f"cargo build failed: {exc}"
+    if done.returncode != 0:
+        return None, f"cargo build failed: {done.stderr[-500:]}"
+    return find_rust_client()
+
+
+def payloads_of(sequence: ControlSequence, count: int) -> tuple[list, list[bytes]]:
+    from ..wire import request_from_problem
+
+    problems = list(sequence.problems[:count])
+    payloads = [request_from_problem(p, client_id=CLIENT_ID, seq=k + 1).SerializeToString()
+                for k, p in enumerate(problems)]
+    return problems, payloads
+
+
+class _Querier:
+    """A bare Zenoh querier, the same code against the server and the echo."""
+
+    def __init__(self, endpoint: str, key: str, timeout: float = 5.0) -> None:
+        import zenoh
+
+        from ..service.config import zenoh_config
+
+        self.session = zenoh.open(zenoh_config(mode="client", connect=[endpoint], scout=False))
+        self.querier = self.session.declare_querier(key, timeout=timeout)
+
+    def __call__(self, payload: bytes) -> bytes:
+        for reply in self.querier.get(payload=payload):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        raise RuntimeError("no reply")
+
+    def close(self) -> None:
+        self.querier.undeclare()
+        self.session.close()
+
+
+def _rust_batch(binary: str, endpoint: str, requests: int, seed: int) -> dict[str, Any]:
+    done = subprocess.run([binary, "--connect", endpoint, "--requests", str(requests),
+                           "--warmup", "20", "--seed", str(seed)], capture_output=True, text=True,
+                          timeout=300, check=False, env=child_env())
+    match = _RUST_LINE.search(done.stdout)
+    if done.returncode != 0 or match is None:
+        return {"error": f"exit {done.returncode}: {(done.stdout + done.stderr)[-400:]}"}
+    return {"p50_us": float(match.group(1)), "p99_us": float(match.group(2)),
+            "max_us": float(match.group(3))}
+
+
+def throughput(endpoint: str, key: str, payload_file: str, clients: int, duration: float,
+               check: bool) -> dict[str, Any]:
+    """``clients`` closed-loop processes started together for ``duration`` s: requests per second."""
+    commands = [[sys.executable, "-m", "qpredund.bench.load", "--connect", endpoint, "--key", key,
+                 "--payloads", payload_file, "--client-id", f"bench-load-{i}",
+                 "--duration", f"{duration:.3f}"] + (["--check"] if check else [])
+                for i in range(clients)]
+    processes = [subprocess.Popen(c, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, env=child_env())
+                 for c in commands]
+    outputs: list[dict[str, Any]] = []
+    try:
+        for process in processes:  # every client connected and warm ...
+            line = process.stdout.readline()
+            if line.strip() != "ready":
+                raise RuntimeError(f"load client did not start: {line!r} "
+                                   f"{process.stderr.read()[-400:] if process.poll() is not None else ''}")
+        for process in processes:  # ... then all start together
+            process.stdin.write("go\n")
+            process.stdin.flush()
+        for process in processes:
+            stdout, stderr = process.communicate(timeout=duration + 60.0)
+            try:
+                outputs.append(json.loads(stdout.strip().splitlines()[-1]))
+            except (IndexError, json.JSONDecodeError):
+                outputs.append({"count": 0, "errors": 1, "elapsed_s": duration,
+                                "failure": stderr[-400:]})
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    total = sum(o["count"] for o in outputs)
+    elapsed = max(o["elapsed_s"] for o in outputs)
+    return {"clients": clients, "requests": total, "errors": sum(o["errors"] for o in outputs),
+            "elapsed_s": elapsed, "requests_per_s": total / elapsed if elapsed > 0 else 0.0,
+            "per_client": outputs}
+
+
+def _handler_stats(payloads: list[bytes], count: int, warmup: int) -> dict[str, float]:
+    """The server's request handler alone, in this process, on the same payloads."""
+    from ..dispatch import ControllerPool
+    from ..service import ServeConfig
+    from ..service.handlers import RequestHandler, ServedRobot
+
+    config = ServeConfig()
+    handler = RequestHandler({e.name: ServedRobot.load(e) for e in config.robots}, config.defaults,
+                             config.max_sessions)
+    pool = ControllerPool()
+    for i in range(warmup):
+        handler.handle(payloads[i % len(payloads)], None, pool)
+    samples = [time_call(lambda: handler.handle(payloads[i % len(payloads)], None, pool))[0]
+               for i in range(count)]
+    return Stats.of(samples).as_dict()
+
+
+def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, rust_runs: bool,
+        rust_binary: str | None, rust_reason: str, clients: Sequence[int], duration: float
+        ) -> dict[str, Any]:
+    """Benchmark 4; returns the JSON section."""
+    from .._generated.qpredund.v1 import controller_pb2 as pb
+    from ..client import Client
+    from ..service.keys import solve_key
+
+    key = solve_key()
+    problems, payloads = payloads_of(sequence, 200)
+    say("round trip: starting qpredund serve and the echo")
+    server = start_server()
+    echo = start_echo(key)
+    echo_thread = start_echo(key, via_thread=True)
+    section: dict[str, Any] = {"payload_bytes": {"min": min(map(len, payloads)),
+                                                 "max": max(map(len, payloads))},
+                               "server": {"command": " ".join(server.command[1:]),
+                                          "endpoint": server.endpoint},
+                               "echo": {"command": " ".join(echo.command[1:]),
+                                        "endpoint": echo.endpoint},
+                               "echo_via_thread": {"command": " ".join(echo_thread.command[1:]),
+                                                   "endpoint": echo_thread.endpoint}}
+    try:
+        client = Client(connect=[server.endpoint], client_id=CLIENT_ID + "-client", timeout=5.0)
+        to_server = _Querier(server.endpoint, key)
+        to_echo = _Querier(echo.endpoint, key)
+        to_echo_thread = _Querier(echo_thread.endpoint, key)
+        n = len(problems)
+        server_times: list[float] = []
+
+        def python_client(i: int) -> None:
+            response = client.solve(problems[i % n])
+            if response.status not in (pb.STATUS_OK, pb.STATUS_SCALED):
+                raise RuntimeError(f"server answered {pb.Status.Name(response.status)}: "
+                                   f"{response.message}")
+            server_times.append(response.solve_time_us)
+
+        paths = {"python-client/serve": python_client,
+                 "zenoh-get/serve": lambda i: to_server(payloads[i % n]),
+                 "zenoh-get/echo": lambda i: to_echo(payloads[i % n]),
+                 "zenoh-get/echo-via-thread": lambda i: to_echo_thread(payloads[i % n])}
+        for function in paths.values():
+            for i in range(warmup):
+                function(i)
+        server_times.clear()
+        samples: dict[str, list[float]] = {name: [] for name in paths}
+        rust_batches: list[dict[str, Any]] = []
+        use_rust = rust_runs and rust_binary is not None
+        names = list(paths) + (["rust-client/serve"] if use_rust else [])
+        with Progress(rounds * len(names), "round trip") as bar:
+            for r in range(rounds):
+                order = names[r % len(names):] + names[:r % len(names)]
+                for name in order:
+                    if name == "rust-client/serve":
+                        rust_batches.append(_rust_batch(rust_binary, server.endpoint, per_round,
+                                                        seed=r + 1))
+                    else:
+                        function = paths[name]
+                        for j in range(per_round):
+                            i = r * per_round + j
+                            elapsed, _ = time_call(lambda: function(i))
+                            samples[name].append(elapsed)
+                    bar.update()
+        client.close()
+        to_server.close()
+        to_echo.close()
+        to_echo_thread.close()
+        stats = {name: Stats.of(values).as_dict() for name, values in samples.items()}
+        echo_p50 = stats["zenoh-get/echo"]["median_us"]
+        ratios = {f"{name} p50 / echo p50": ratio(stats[name]["median_us"], echo_p50)
+                  for name in stats if name != "zenoh-get/echo"}
+        rust: dict[str, Any]
+        if not use_rust:
+            rust = {"skipped": rust_reason or "disabled (--quick or --no-rust)"}
+        else:
+            good = [b for b in rust_batches if "error" not in b]
+            rust = {"binary": rust_binary, "runs": len(rust_batches), "requests_per_run": per_round,
+                    "batches": rust_batches}
+            if good:
+                rust.update({"p50_us": float(np.median([b["p50_us"] for b in good])),
+                             "p99_us": float(np.median([b["p99_us"] for b in good])),
+                             "max_us": float(max(b["max_us"] for b in good))})
+                ratios["rust-client/serve p50 / echo p50"] = ratio(rust["p50_us"], echo_p50)
+        targets = [target(ratios["python-client/serve p50 / echo p50"], LIMIT,
+                          f"python-client/serve p50 <= {LIMIT}x zenoh-get/echo p50")]
+        if "rust-client/serve p50 / echo p50" in ratios:
+            targets.append(target(ratios["rust-client/serve p50 / echo p50"], LIMIT,
+                                  f"rust-client/serve p50 <= {LIMIT}x zenoh-get/echo p50 "
+                                  "(echo timed from Python)"))
+        section.update({
+            "rounds": rounds, "requests_per_round": per_round, "warmup": warmup,
+            "stats": stats, "rust": rust, "ratios": ratios, "targets": targets,
+            "server_solve_time_us": Stats.of(server_times).as_dict() if server_times else None,
+            "handler_in_process_us": _handler_stats(payloads, rounds * per_round, warmup),
+        })
+        # Throughput.
+        with tempfile.TemporaryDirectory(prefix="qpredund-bench-") as folder:
+            payload_file = os.path.join(folder, "payloads.pickle")
+            with open(payload_file, "wb") as sink:
+                pickle.dump(payloads, sink)
+            rows = []
+            for count in clients:
+                say(f"round trip: throughput with {count} client(s)")
+                rows.append({"clients": count,
+                             "serve": throughput(server.endpoint, key, payload_file, count,
+                                                 duration, check=True),
+                             "echo": throughput(echo.endpoint, key, payload_file, count, duration,
+                                                check=False)})
+        section["throughput"] = {"duration_s": duration, "rows": rows,
+                                 "server_workers": os.cpu_count()}
+    finally:
+        section["server"]["exit_code"] = server.stop()
+        section["echo"]["exit_code"] = echo.stop()
+        section["echo_via_thread"]["exit_code"] = echo_thread.stop()
+    return section

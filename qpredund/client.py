@@ -1,0 +1,279 @@
+"""A Python client of ``qpredund serve``.
+
+::
+
+    from qpredund.client import Client, model_request
+
+    with Client(connect=["tcp/127.0.0.1:7447"]) as client:
+        info = client.info("planar3")                       # RobotInfo
+        reply = client.solve(problem)                       # raw mode: a Problem travels as Jacobians
+        reply = client.solve(model_request("planar3", q=[3.14, -1.57, 0.0],
+                                           ee_velocity=[0.1, 0.0],
+                                           references={"link1": [-0.02, 0.0]}))
+
+``solve`` returns the ``SolveResponse``: solver outcomes (``ok``, ``scaled``, ``infeasible``,
+``singular``, ``solver_failed``) are values of its ``status``, not exceptions. Exceptions, one type
+per kind, all :class:`ClientError`:
+
+* :class:`ServiceError`: the server answered with an error reply (an invalid request, an unknown
+  robot, a busy server); ``.response`` is its ``SolveResponse``, ``.message`` says what to fix.
+* :class:`ServiceTimeout`: no reply within ``timeout`` (twice: the query is retried once).
+* :class:`ServiceUnavailable`: no server serves the key (the query ended without any reply, twice).
+* :class:`ProtocolError`: a reply that is not what the schema says (undecodable, wrong ``seq``).
+
+Solve requests are idempotent, so a query without any reply is sent once more before raising.
+A robot name that cannot be one key chunk (``a/b``, ``*``) raises
+:class:`~qpredund.errors.InvalidRequest` before anything is sent.
+A Client is safe to share between threads; it opens one Zenoh session (client mode, scouting off by
+default) and closes it on :meth:`close` / leaving the ``with`` block.
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+from pathlib import Path
+from typing import Mapping, Sequence
+
+from ._generated.qpredund.v1 import controller_pb2 as pb
+from .errors import InvalidRequest, QpredundError
+from .problem import Problem
+from .result import Method, Solver
+from .service.config import zenoh_config
+from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_info_key,
+                           robot_solve_key, server_token_key, solve_key, valid_chunk)
+from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
+
+__all__ = ["Client", "ClientError", "ProtocolError", "ServiceError", "ServiceTimeout",
+           "ServiceUnavailable", "model_request"]
+
+#: Default time a query may take, s (a Zenoh ``get`` without one waits 10 s).
+DEFAULT_TIMEOUT_S = 2.0
+
+
+class ClientError(QpredundError):
+    """Base class of the client's exceptions."""
+
+
+class ServiceError(ClientError):
+    """The server answered with an error reply; ``response`` is the ``SolveResponse`` it sent."""
+
+    def __init__(self, key: str, response: pb.SolveResponse) -> None:
+        self.key = key
+        self.response = response
+        self.status = response.status
+        self.message = response.message
+        super().__init__(f"{key}: {pb.Status.Name(response.status)}: {response.message}")
+
+
+class ServiceTimeout(ClientError):
+    """No reply within the timeout (after one retry)."""
+
+
+class ServiceUnavailable(ClientError):
+    """No server answered the key at all (after one retry): none is up, or none serves the key."""
+
+
+class ProtocolError(ClientError):
+    """A reply that does not follow the schema (undecodable bytes, a ``seq`` that is not ours)."""
+
+
+def _robot_name(name: str) -> str:
+    """``name`` if it is one key chunk (no ``/``, no wildcard), else :class:`InvalidRequest`."""
+    if not valid_chunk(name):
+        raise InvalidRequest(f"robot: {name!r} is not a robot name (letters, digits, '_', '-', '.')")
+    return name
+
+
+def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
+                  references: Mapping[str, Sequence[float]] | None = None,
+                  weights: Mapping[str, float] | None = None, *,
+                  qdot_min: Sequence[float] | None = None, qdot_max: Sequence[float] | None = None,
+                  method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+                  strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
+                  client_id: str = "", seq: int = 0) -> pb.SolveRequest:
+    """A model-mode request: joint positions ``q`` (rad), one reference velocity (m/s) per named
+    control point (weight ``weights[point]``, default 1), the end-effector velocity. Bounds left
+    ``None`` are the robot's velocity limits on the server."""
+    weights = weights or {}
+    request = pb.SolveRequest(robot=robot, q=list(q), ee_velocity=list(ee_velocity),
+                              method=METHOD_TO_PROTO[Method(method)],
+                              solver=SOLVER_TO_PROTO[Solver(solver)], strict=strict,
+                              cross_check=cross_check, ee_weight=ee_weight, client_id=client_id,
+                              seq=seq)
+    for point, velocity in (references or {}).items():
+        request.terms.add(point=point, velocity=list(velocity), weight=weights.get(point, 1.0))
+    if qdot_min is not None:
+        request.qdot_min[:] = list(qdot_min)
+    if qdot_max is not None:
+        request.qdot_max[:] = list(qdot_max)
+    return request
+
+
+class Client:
+    """A session with the qpredund service (see the module docstring).
+
+    Args:
+        connect: endpoints of a server or router (default ``tcp/127.0.0.1:7447``).
+        prefix: the servers' key-expression prefix.
+        timeout: longest wait for one query, s.
+        mode: Zenoh mode of the client's session: ``client`` (default) fails at once when no
+            endpoint can be reached and reaches everything its peer or router reaches; ``peer``
+            talks only to the endpoints it connects to (and opens no listening port).
+        zenoh_config: a Zenoh JSON5 file (TLS, authentication...); ``connect``/``mode`` override it.
+        scout: turn multicast scouting and gossip on.
+        retries: extra attempts for a query that gets no reply at all.
+        client_id: sent with every Problem solved here (a warm-started session on the server).
+    """
+
+    def __init__(self, connect: Sequence[str] | None = None, *, prefix: str = DEFAULT_PREFIX,
+                 timeout: float = DEFAULT_TIMEOUT_S, mode: str = "client",
+                 zenoh_config_file: str | Path | None = None, scout: bool = False,
+                 retries: int = 1, client_id: str = "") -> None:
+        import zenoh
+
+        self.prefix = prefix
+        self.timeout = float(timeout)
+        self.retries = int(retries)
+        self.client_id = client_id
+        endpoints = list(connect) if connect else [DEFAULT_ENDPOINT]
+        config = zenoh_config(mode=mode, connect=endpoints, scout=scout,
+                              config_file=zenoh_config_file)
+        if zenoh_config_file is None:
+            config.insert_json5("listen/endpoints", "[]")  # a peer-mode client opens no port
+        try:
+            self._session = zenoh.open(config)
+        except Exception as exc:  # zenoh.ZError: nothing reachable at the endpoints
+            raise ServiceUnavailable(f"cannot open a Zenoh session to {', '.join(endpoints)}: "
+                                     f"{exc}") from None
+        self._response_encoding = str(zenoh.Encoding(RESPONSE_ENCODING))
+        self._queriers: dict[str, object] = {}
+        self._lock = threading.Lock()
+        self._seq = itertools.count(1)
+        self._closed = False
+
+    # -- public API ----------------------------------------------------------------------------
+
+    def solve(self, problem_or_request: Problem | pb.SolveRequest, *,
+              method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+              strict: bool = False, cross_check: bool = False,
+              client_id: str | None = None) -> pb.SolveResponse:
+        """Solve a :class:`Problem` (raw mode, with the given options and a fresh ``seq``) or send a
+        ``SolveRequest`` as it is (to the model-mode key when its ``robot`` is set). The reply's
+        ``seq`` is checked against the request's."""
+        if isinstance(problem_or_request, Problem):
+            request = request_from_problem(
+                problem_or_request, method=method, solver=solver, strict=strict,
+                cross_check=cross_check,
+                client_id=self.client_id if client_id is None else client_id, seq=next(self._seq))
+        elif isinstance(problem_or_request, pb.SolveRequest):
+            request = problem_or_request
+        else:
+            raise TypeError(f"solve: expected a Problem or a SolveRequest, "
+                            f"got {type(problem_or_request).__name__}")
+        key = (robot_solve_key(_robot_name(request.robot), self.prefix) if request.robot
+               else solve_key(self.prefix))
+        return self.solve_bytes(key, request.SerializeToString(), seq=request.seq)
+
+    def solve_bytes(self, key: str, payload: bytes, seq: int | None = None) -> pb.SolveResponse:
+        """Send ``payload`` to ``key`` as it is (for tests and tools); parse the reply."""
+        body = self._query(key, payload)
+        response = pb.SolveResponse()
+        try:
+            response.ParseFromString(body)
+        except Exception as exc:  # noqa: BLE001 - DecodeError and friends
+            raise ProtocolError(f"{key}: the reply is not a SolveResponse ({exc})") from None
+        if seq is not None and response.seq != seq:
+            raise ProtocolError(f"{key}: reply seq {response.seq} != request seq {seq}")
+        return response
+
+    def info(self, robot: str) -> pb.RobotInfo:
+        """The ``RobotInfo`` of a served robot (ServiceError for an unknown one)."""
+        key = robot_info_key(_robot_name(robot), self.prefix)
+        info = pb.RobotInfo()
+        try:
+            info.ParseFromString(self._query(key, None))
+        except ClientError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            raise ProtocolError(f"{key}: the reply is not a RobotInfo ({exc})") from None
+        return info
+
+    def servers(self, timeout: float | None = None) -> list[str]:
+        """Ids of the servers whose liveliness tokens are visible now."""
+        prefix = server_token_key("", self.prefix)
+        replies = self._session.liveliness().get(
+            server_token_key("*", self.prefix), timeout=self.timeout if timeout is None else timeout)
+        return sorted(str(reply.ok.key_expr)[len(prefix):] for reply in replies
+                      if reply.ok is not None)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        with self._lock:
+            for querier in self._queriers.values():
+                try:
+                    querier.undeclare()
+                except Exception:  # noqa: BLE001
+                    pass
+            self._queriers.clear()
+        self._session.close()
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # -- the query -----------------------------------------------------------------------------
+
+    def _querier(self, key: str):
+        querier = self._queriers.get(key)
+        if querier is None:
+            with self._lock:
+                if self._closed:
+                    raise ClientError("the client is closed")
+                querier = self._queriers.get(key)
+                if querier is None:
+                    querier = self._queriers[key] = self._session.declare_querier(
+                        key, timeout=self.timeout)
+        return querier
+
+    def _query(self, key: str, payload: bytes | None) -> bytes:
+        """The payload of the first normal reply; raise for error replies or no reply."""
+        querier = self._querier(key)
+        timed_out = False
+        for _attempt in range(1 + max(0, self.retries)):
+            error = None
+            timed_out = False
+            for reply in querier.get(payload=payload):
+                sample = reply.ok
+                if sample is not None:
+                    return sample.payload.to_bytes()
+                err = reply.err
+                if str(err.encoding) == self._response_encoding:
+                    error = error or err
+                elif err.payload.to_bytes() == b"Timeout":
+                    timed_out = True
+                else:
+                    error = error or err
+            if error is not None:
+                raise self._service_error(key, error)
+        if timed_out:
+            raise ServiceTimeout(f"{key}: no reply within {self.timeout:g} s "
+                                 f"({1 + max(0, self.retries)} attempts)")
+        raise ServiceUnavailable(f"{key}: no server answered ({1 + max(0, self.retries)} attempts)"
+                                 " - is a server up, and does it serve this key?")
+
+    def _service_error(self, key: str, err) -> ServiceError:
+        response = pb.SolveResponse()
+        data = err.payload.to_bytes()
+        if str(err.encoding) == self._response_encoding:
+            try:
+                response.ParseFromString(data)
+            except Exception:  # noqa: BLE001
+                response = pb.SolveResponse(message=f"undecodable error reply: {data[:200]!r}")
+        else:
+            response.message = data[:1000].decode("utf-8", errors="replace")
+        return ServiceError(key, response)

@@ -1,0 +1,290 @@
+"""Configuration of ``qpredund serve``: the TOML file, the command-line overrides, the Zenoh config.
+
+Precedence, highest first: command-line options, the ``--config`` TOML file, the ``--zenoh-config``
+JSON5 file (its endpoints and mode only; everything else in it, such as TLS, authentication, access
+control and timeouts, is used as written), the built-in defaults (a peer listening on
+``tcp/127.0.0.1:7447``). Multicast scouting and gossip are off unless ``--scout`` (or
+``scout = true``) turns them on; that setting overrides the JSON5 file's.
+
+The TOML file (every key optional; unknown keys are errors, so typos are caught)::
+
+    prefix = "qpredund"        # key-expression prefix
+    workers = 2                # solver threads (default: the number of cores)
+    max_sessions = 256         # client_id sessions kept warm (least recently used evicted)
+    max_pending = 4096         # queued requests beyond which new ones are refused
+    id = "arm-controller-1"    # liveliness token id (default: the Zenoh session id)
+
+    [zenoh]
+    mode = "peer"              # peer | client | router
+    listen = ["tcp/127.0.0.1:7447"]
+    connect = []
+    scout = false
+    config = "zenoh.json5"     # standard Zenoh configuration (relative to this file)
+
+    [defaults]                 # for requests that leave method/solver unspecified
+    method = "qp"              # qp | closed-form | closed-form-particular | moore-penrose | ...
+    solver = "osqp"            # osqp | proxsuite
+    use_velocity_limits = true # model mode: bound qd by the robot's limits when the request gives none
+    velocity_scale = 1.0       # ... scaled by this factor (0 < s <= 1 keeps a safety margin)
+
+    [[robots]]                 # one table per served robot; default: planar3 and panda
+    name = "planar3"
+    kind = "planar"            # planar | panda | urdf; the other keys go to qpredund.robots.load_robot
+    link_lengths = [1.0, 1.0, 1.0]
+    method = "qp"              # optional per-robot defaults, as in [defaults]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..errors import QpredundError
+from ..result import Method, Solver
+from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
+
+MODES = ("peer", "client", "router")
+DEFAULT_MAX_SESSIONS = 256
+DEFAULT_MAX_PENDING = 4096
+#: Keys of a [[robots]] table that the service reads; the others describe the robot itself.
+_SERVICE_ROBOT_KEYS = frozenset({"method", "solver", "use_velocity_limits", "velocity_scale"})
+
+
+class ConfigError(QpredundError, ValueError):
+    """The service configuration is malformed; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """What a request gets when it leaves a choice to the server."""
+
+    method: Method = Method.QP
+    solver: Solver = Solver.OSQP
+    use_velocity_limits: bool = True
+    velocity_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """One served robot: its ``load_robot`` description and its defaults."""
+
+    name: str
+    spec: Mapping[str, Any]
+    defaults: Defaults
+    base_dir: Path | None = None
+
+
+@dataclass(frozen=True)
+class ServeConfig:
+    """Everything ``qpredund serve`` needs; see the module docstring for the file format."""
+
+    prefix: str = DEFAULT_PREFIX
+    mode: str | None = None                   # None: the Zenoh file's, else peer
+    listen: tuple[str, ...] = ()              # empty: the Zenoh file's, else DEFAULT_ENDPOINT
+    connect: tuple[str, ...] = ()
+    scout: bool = False
+    zenoh_config: Path | None = None
+    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
+    max_sessions: int = DEFAULT_MAX_SESSIONS
+    max_pending: int = DEFAULT_MAX_PENDING
+    server_id: str | None = None
+    defaults: Defaults = Defaults()
+    robots: tuple[RobotEntry, ...] = field(default_factory=lambda: default_robots())
+
+    def __post_init__(self) -> None:
+        if not valid_prefix(self.prefix):
+            raise ConfigError(f"prefix: {self.prefix!r} is not a key-expression prefix "
+                              "(chunks of letters, digits, '_', '-', '.' separated by '/')")
+        if self.mode is not None and self.mode not in MODES:
+            raise ConfigError(f"mode: unknown mode {self.mode!r} (known: {', '.join(MODES)})")
+        for name in ("workers", "max_sessions", "max_pending"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"{name}: must be an integer >= 1, got {value!r}")
+        if self.server_id is not None and not valid_chunk(self.server_id):
+            raise ConfigError(f"id: {self.server_id!r} is not one key chunk "
+                              "(letters, digits, '_', '-', '.')")
+        if not self.robots:
+            raise ConfigError("robots: at least one robot must be served")
+        names = [robot.name for robot in self.robots]
+        for name in names:
+            if names.count(name) > 1:
+                raise ConfigError(f"robots: the name {name!r} is used twice")
+
+    def with_overrides(self, **changes: Any) -> "ServeConfig":
+        """A copy with the non-None (and, for sequences, non-empty) ``changes`` applied."""
+        kept = {key: value for key, value in changes.items()
+                if value is not None and not (isinstance(value, (list, tuple)) and not value)}
+        for key in ("listen", "connect"):
+            if key in kept:
+                kept[key] = tuple(kept[key])
+        if "zenoh_config" in kept:
+            kept["zenoh_config"] = Path(kept["zenoh_config"])
+        return replace(self, **kept)
+
+
+def default_robots() -> tuple[RobotEntry, ...]:
+    """The robots served without a config: the paper's planar 3-link arm and the bundled Panda."""
+    defaults = Defaults()
+    return (RobotEntry("planar3", {"kind": "planar", "link_lengths": [1.0, 1.0, 1.0],
+                                   "name": "planar3"}, defaults),
+            RobotEntry("panda", {"kind": "panda", "name": "panda"}, defaults))
+
+
+def _defaults(table: Mapping[str, Any], where: str, base: Defaults) -> Defaults:
+    values: dict[str, Any] = {}
+    if "method" in table:
+        try:
+            values["method"] = Method(table["method"])
+        except ValueError:
+            raise ConfigError(f"{where}.method: unknown method {table['method']!r} "
+                              f"(known: {', '.join(m.value for m in Method)})") from None
+    if "solver" in table:
+        try:
+            values["solver"] = Solver(table["solver"])
+        except ValueError:
+            raise ConfigError(f"{where}.solver: unknown solver {table['solver']!r} "
+                              f"(known: {', '.join(s.value for s in Solver)})") from None
+    if "use_velocity_limits" in table:
+        if not isinstance(table["use_velocity_limits"], bool):
+            raise ConfigError(f"{where}.use_velocity_limits: expected true or false")
+        values["use_velocity_limits"] = table["use_velocity_limits"]
+    if "velocity_scale" in table:
+        scale = table["velocity_scale"]
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1.0:
+            raise ConfigError(f"{where}.velocity_scale: must be a number in (0, 1], got {scale!r}")
+        values["velocity_scale"] = float(scale)
+    return replace(base, **values)
+
+
+def _check_keys(table: Mapping[str, Any], where: str, known: set[str] | frozenset[str]) -> None:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown key (known: {', '.join(sorted(known))})")
+
+
+def _strings(value: Any, where: str) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, Sequence) or not all(
+            isinstance(v, str) and v for v in value):
+        raise ConfigError(f"{where}: expected a list of endpoint strings, got {value!r}")
+    return tuple(value)
+
+
+def parse_config(data: Mapping[str, Any], base_dir: Path | None = None,
+                 source: str = "config") -> ServeConfig:
+    """A :class:`ServeConfig` from the parsed TOML ``data`` (see the module docstring)."""
+    try:
+        return _parse(data, base_dir)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def _parse(data: Mapping[str, Any], base_dir: Path | None) -> ServeConfig:
+    _check_keys(data, "config", {"prefix", "workers", "max_sessions", "max_pending", "id",
+                                 "zenoh", "defaults", "robots"})
+    values: dict[str, Any] = {}
+    if "prefix" in data:
+        values["prefix"] = str(data["prefix"])
+    for key in ("workers", "max_sessions", "max_pending"):
+        if key in data:
+            values[key] = data[key]
+    if "id" in data:
+        values["server_id"] = str(data["id"])
+    zenoh_table = data.get("zenoh", {})
+    _check_keys(zenoh_table, "zenoh", {"mode", "listen", "connect", "scout", "config"})
+    if "mode" in zenoh_table:
+        values["mode"] = str(zenoh_table["mode"])
+    for key in ("listen", "connect"):
+        if key in zenoh_table:
+            values[key] = _strings(zenoh_table[key], f"zenoh.{key}")
+    if "scout" in zenoh_table:
+        if not isinstance(zenoh_table["scout"], bool):
+            raise ConfigError("zenoh.scout: expected true or false")
+        values["scout"] = zenoh_table["scout"]
+    if "config" in zenoh_table:
+        path = Path(str(zenoh_table["config"])).expanduser()
+        values["zenoh_config"] = path if path.is_absolute() or base_dir is None else base_dir / path
+    defaults_table = data.get("defaults", {})
+    _check_keys(defaults_table, "defaults", _SERVICE_ROBOT_KEYS)
+    defaults = _defaults(defaults_table, "defaults", Defaults())
+    values["defaults"] = defaults
+    robots = data.get("robots")
+    if robots is None:
+        values["robots"] = tuple(replace(entry, defaults=defaults) for entry in default_robots())
+    else:
+        if not isinstance(robots, list) or not robots:
+            raise ConfigError("robots: expected a non-empty array of tables ([[robots]])")
+        values["robots"] = tuple(_robot(table, f"robots[{i}]", defaults, base_dir)
+                                 for i, table in enumerate(robots))
+    return ServeConfig(**values)
+
+
+def _robot(table: Any, where: str, defaults: Defaults, base_dir: Path | None) -> RobotEntry:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table")
+    name = table.get("name")
+    if not isinstance(name, str) or not valid_chunk(name):
+        raise ConfigError(f"{where}.name: required, one key chunk (letters, digits, '_', '-', '.'),"
+                          f" got {name!r}")
+    if "kind" not in table:
+        raise ConfigError(f"{where}.kind: required (planar, panda or urdf)")
+    spec = {key: value for key, value in table.items() if key not in _SERVICE_ROBOT_KEYS}
+    return RobotEntry(name, spec, _defaults(table, where, defaults), base_dir)
+
+
+def load_config(path: str | Path) -> ServeConfig:
+    """Read a TOML service configuration (raises :class:`ConfigError`)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    return parse_config(data, base_dir=path.resolve().parent, source=str(path))
+
+
+def zenoh_config(*, mode: str | None = None, listen: Sequence[str] = (),
+                 connect: Sequence[str] = (), scout: bool = False,
+                 config_file: str | Path | None = None,
+                 default_listen: Sequence[str] = ()):
+    """A ``zenoh.Config``: ``config_file`` (JSON5) if given, with the endpoints and mode overridden.
+
+    ``default_listen`` applies only when neither ``listen`` nor a file is given.
+    """
+    import zenoh
+
+    if config_file is not None:
+        try:
+            config = zenoh.Config.from_file(str(config_file))
+        except Exception as exc:  # zenoh raises its own ZError for unreadable/invalid files
+            raise ConfigError(f"zenoh config {str(config_file)!r}: {exc}") from None
+    else:
+        config = zenoh.Config()
+    try:
+        if mode is not None:
+            config.insert_json5("mode", json.dumps(mode))
+        endpoints = list(listen) or ([] if config_file is not None else list(default_listen))
+        if endpoints:
+            config.insert_json5("listen/endpoints", json.dumps(endpoints))
+        if connect:
+            config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        config.insert_json5("scouting/multicast/enabled", json.dumps(bool(scout)))
+        config.insert_json5("scouting/gossip/enabled", json.dumps(bool(scout)))
+    except Exception as exc:
+        raise ConfigError(f"zenoh config: {exc}") from None
+    return config
+
+
+def server_zenoh_config(config: ServeConfig):
+    """The Zenoh configuration of a server (peer on ``DEFAULT_ENDPOINT`` unless told otherwise)."""
+    mode = config.mode if config.mode is not None else (None if config.zenoh_config else "peer")
+    return zenoh_config(mode=mode, listen=config.listen, connect=config.connect,
+                        scout=config.scout, config_file=config.zenoh_config,
+                        default_listen=() if mode == "client" else (DEFAULT_ENDPOINT,))

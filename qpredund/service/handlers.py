@@ -1,0 +1,303 @@
+"""What the server does with one query's payload, without Zenoh: bytes in, reply bytes out.
+
+:meth:`RequestHandler.handle` turns the payload of a raw-mode (``<prefix>/solve``) or model-mode
+(``<prefix>/robots/<name>/solve``) query into ``(ok, SolveResponse bytes)``. ``ok`` is False for an
+invalid request (the server sends it with ``reply_err``); every solver outcome (``ok``, ``scaled``,
+``infeasible``, ``singular``, ``solver_failed``) is a normal reply. It never raises for anything in
+the payload.
+
+State, and who shares it:
+
+* A request with a ``client_id`` is solved by a Controller of its own session (one per
+  ``(robot, client_id)``), warm-started from that session's previous solve. Sessions live in a
+  bounded :class:`SessionCache` (least recently used evicted) shared by the workers; a session's
+  lock serialises its own requests, different sessions run in parallel.
+* A request without ``client_id`` shares no state with any other request: it runs on the calling
+  worker's own Controllers (:class:`PoolCache`, one pool per robot and problem size) with the warm
+  start cleared first (:func:`clear_warm_start`), so that its answer depends on its own content
+  only. The solver *workspace* (sparsity pattern, allocated matrices) is reused: a fresh OSQP
+  set-up per request costs ~0.7 ms, several times the solve itself.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .._generated.qpredund.v1 import controller_pb2 as pb
+from ..controller import Controller
+from ..dispatch import ControllerPool
+from ..errors import InvalidProblem, InvalidRequest
+from ..problem import FloatArray, Problem
+from ..result import Method, Solver
+from ..robots import load_robot
+from ..robots.base import Robot, build_problem
+from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
+                    apply_request_constraints, bounds_from_request, ee_weight_from_request,
+                    invalid_response, parse_request, problem_from_request, response_from_result)
+from .config import Defaults, RobotEntry
+
+#: Longest accepted ``client_id`` (characters).
+MAX_CLIENT_ID = 256
+
+
+@dataclass(frozen=True)
+class ServedRobot:
+    """A robot as served: its model, its defaults and the bounds model mode applies by default."""
+
+    name: str
+    robot: Robot
+    defaults: Defaults
+    qdot_limit: FloatArray        # robot.qdot_max * velocity_scale, rad/s
+    control_points: frozenset[str]
+
+    @classmethod
+    def load(cls, entry: RobotEntry) -> "ServedRobot":
+        spec = dict(entry.spec)
+        spec.setdefault("name", entry.name)
+        robot = load_robot(spec, base_dir=entry.base_dir)
+        limit = np.asarray(robot.qdot_max, dtype=np.float64) * entry.defaults.velocity_scale
+        limit.setflags(write=False)
+        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points))
+
+    def info(self) -> pb.RobotInfo:
+        """The ``RobotInfo`` message; ``qdot_max`` is the limit model mode applies by default."""
+        robot = self.robot
+        return pb.RobotInfo(
+            name=self.name, dof=robot.dof, joint_names=list(robot.joint_names),
+            q_min=np.asarray(robot.q_min, dtype=np.float64).tolist(),
+            q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
+            qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
+            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
+
+
+def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
+    """The :class:`Problem` of a model-mode request: Jacobians from the served robot at ``q``.
+
+    Terms name control points (velocity and weight, no Jacobian); bounds left empty are the
+    served robot's limits (``velocity_scale`` applied) unless ``use_velocity_limits`` is off; extra
+    rows come from :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest`
+    naming the field.
+    """
+    _check_counts(request)
+    robot = served.robot
+    if request.robot and request.robot != served.name:
+        raise InvalidRequest(f"robot: {request.robot!r} sent on the key of robot {served.name!r}")
+    if request.HasField("ee_jacobian"):
+        raise InvalidRequest("ee_jacobian: model mode computes it from q; leave it empty "
+                             "(or send the request to the raw-mode key)")
+    if not request.q:
+        raise InvalidRequest(f"q: missing (model mode needs the {robot.dof} joint positions, rad)")
+    references: dict[str, list[float]] = {}
+    weights: dict[str, float] = {}
+    for index, term in enumerate(request.terms):
+        label = f"terms[{index}]"
+        point = term.point
+        if not point:
+            raise InvalidRequest(f"{label}.point: empty (model-mode terms name a control point: "
+                                 f"{', '.join(robot.control_points)})")
+        if point not in served.control_points:
+            raise InvalidRequest(f"{label}.point: unknown control point {point!r} of robot "
+                                 f"{served.name!r} (known: {', '.join(robot.control_points)})")
+        if point == robot.ee_point:
+            raise InvalidRequest(f"{label}.point: {point!r} is the end-effector, whose velocity is "
+                                 "the constraint (give it as ee_velocity)")
+        if point in references:
+            raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
+        if term.HasField("jacobian"):
+            raise InvalidRequest(f"{label}.jacobian: model mode computes it from q; leave it empty")
+        if not np.isfinite(term.weight) or term.weight < 0.0:
+            raise InvalidRequest(f"{label}.weight: must be finite and >= 0, got {term.weight!r}")
+        if len(term.velocity) != robot.workspace_dim:
+            raise InvalidRequest(f"{label}.velocity: has {len(term.velocity)} values, expected "
+                                 f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
+        references[point] = list(term.velocity)
+        weights[point] = term.weight
+    lower, upper = bounds_from_request(request)
+    if served.defaults.use_velocity_limits:
+        lower = -served.qdot_limit if lower is None else lower
+        upper = served.qdot_limit if upper is None else upper
+    try:
+        problem = build_problem(robot, list(request.q), references, weights,
+                                list(request.ee_velocity), qdot_min=lower, qdot_max=upper,
+                                ee_weight=ee_weight_from_request(request),
+                                use_velocity_limits=False)
+    except InvalidProblem as exc:
+        raise InvalidRequest(str(exc)) from None
+    # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
+    # position and acceleration limits) built from the served robot at q
+    return apply_request_constraints(request, robot, problem)
+
+
+def clear_warm_start(controller: Controller) -> None:
+    """Make ``controller``'s next solve start cold while keeping its set-up workspace.
+
+    Uses ``Controller.clear_warm_start()`` when the core provides it; until then it knows the two
+    backends (OSQP: zero iterate; ProxSuite: a fresh ``init``, cheap for dense ProxQP) and falls
+    back to :meth:`Controller.reset` for anything else.
+    """
+    method = getattr(controller, "clear_warm_start", None)
+    if method is not None:
+        method()
+        return
+    backend = getattr(controller, "_backend", None)
+    if backend is None:  # the closed forms keep no state
+        return
+    try:
+        if backend.name == "osqp":
+            workspace, pattern = backend._workspace, backend._pattern
+            if workspace is not None:
+                rows = pattern.c_shape[0]
+                workspace.warm_start(x=np.zeros(pattern.n), y=np.zeros(rows))
+            return
+    except AttributeError:
+        pass
+    controller.reset()
+
+
+class _Session:
+    __slots__ = ("lock", "pool")
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.pool = ControllerPool()
+
+
+class SessionCache:
+    """Warm-started Controllers per ``(robot, client_id)``, at most ``capacity``, LRU evicted."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._sessions: OrderedDict[tuple[str, str], _Session] = OrderedDict()
+        self._lock = threading.Lock()
+        self.evictions = 0
+
+    def get(self, robot: str, client_id: str) -> _Session:
+        key = (robot, client_id)
+        with self._lock:
+            session = self._sessions.get(key)
+            if session is not None:
+                self._sessions.move_to_end(key)
+                return session
+            session = self._sessions[key] = _Session()
+            while len(self._sessions) > self.capacity:
+                self._sessions.popitem(last=False)
+                self.evictions += 1
+            return session
+
+    def __len__(self) -> int:
+        return len(self._sessions)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._sessions
+
+
+class PoolCache:
+    """One worker's stateless Controllers: a :class:`ControllerPool` per ``(robot, problem size)``.
+
+    A solver workspace is set up for one problem size; keying the pools by size keeps the
+    workspaces of different robots (and raw-mode sizes) from being set up again and again when
+    their requests alternate. At most ``capacity`` pools (least recently used dropped). Not
+    thread-safe: each worker has its own.
+    """
+
+    def __init__(self, capacity: int = 16) -> None:
+        self.capacity = capacity
+        self._pools: OrderedDict[tuple, ControllerPool] = OrderedDict()
+
+    def get(self, key: tuple) -> ControllerPool:
+        pool = self._pools.get(key)
+        if pool is None:
+            pool = self._pools[key] = ControllerPool()
+            while len(self._pools) > self.capacity:
+                self._pools.popitem(last=False)
+        else:
+            self._pools.move_to_end(key)
+        return pool
+
+    def __len__(self) -> int:
+        return len(self._pools)
+
+
+def _size(problem: Problem) -> tuple[int, int, int]:
+    return problem.dof, problem.task_size, problem.inequality_count
+
+
+class RequestHandler:
+    """Solves query payloads for the served robots (see the module docstring)."""
+
+    def __init__(self, robots: Mapping[str, ServedRobot], defaults: Defaults,
+                 max_sessions: int) -> None:
+        self.robots = dict(robots)
+        self.defaults = defaults
+        self.sessions = SessionCache(max_sessions)
+
+    def _choice(self, request: pb.SolveRequest, defaults: Defaults) -> tuple[Method, Solver]:
+        method = (defaults.method if request.method == pb.METHOD_UNSPECIFIED
+                  else METHOD_FROM_PROTO.get(request.method))
+        solver = (defaults.solver if request.solver == pb.SOLVER_UNSPECIFIED
+                  else SOLVER_FROM_PROTO.get(request.solver))
+        if method is None:
+            raise InvalidRequest(f"method: unknown value {request.method}")
+        if solver is None:
+            raise InvalidRequest(f"solver: unknown value {request.solver}")
+        return method, solver
+
+    def handle(self, payload: bytes, served: ServedRobot | None,
+               pools: PoolCache | ControllerPool) -> tuple[bool, bytes]:
+        """``(ok, SolveResponse bytes)`` for one query payload; ``served`` None = raw mode.
+
+        ``pools``: the calling worker's :class:`PoolCache` (a single :class:`ControllerPool` is
+        accepted too, for tools that solve one problem size).
+        """
+        response, ok = self.solve(payload, served, pools)
+        return ok, response.SerializeToString()
+
+    def warm_up(self, pools: PoolCache) -> None:
+        """Set up, in ``pools``, the default solver of every robot for its model-mode size, so
+        that a first request does not pay for it (the warm start is cleared before use anyway)."""
+        for served in self.robots.values():
+            robot = served.robot
+            q = np.clip(np.zeros(robot.dof), robot.q_min, robot.q_max)
+            problem = build_problem(robot, q, {}, {}, np.zeros(robot.ee_task_size),
+                                    qdot_min=-served.qdot_limit, qdot_max=served.qdot_limit,
+                                    use_velocity_limits=False)
+            pool = pools.get((served.name, *_size(problem)))
+            pool.get(served.defaults.method, served.defaults.solver).solve(problem)
+
+    def solve(self, payload: bytes, served: ServedRobot | None,
+              pools: PoolCache | ControllerPool) -> tuple[pb.SolveResponse, bool]:
+        """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode."""
+        try:
+            request = parse_request(payload)
+        except InvalidProblem as exc:
+            return invalid_response(str(exc)), False
+        seq = request.seq
+        try:
+            if len(request.client_id) > MAX_CLIENT_ID:
+                raise InvalidRequest(f"client_id: {len(request.client_id)} characters exceed the "
+                                     f"limit of {MAX_CLIENT_ID}")
+            if served is None:
+                problem = problem_from_request(request)
+                method, solver = self._choice(request, self.defaults)
+            else:
+                problem = model_problem(request, served)
+                method, solver = self._choice(request, served.defaults)
+        except InvalidProblem as exc:
+            return invalid_response(str(exc), seq), False
+        options: dict[str, Any] = dict(strict=request.strict, cross_check=request.cross_check)
+        if request.client_id:
+            session = self.sessions.get(served.name if served else "", request.client_id)
+            with session.lock:
+                result = session.pool.get(method, solver).solve(problem, **options)
+        else:
+            pool = (pools.get((served.name if served else "", *_size(problem)))
+                    if isinstance(pools, PoolCache) else pools)
+            controller = pool.get(method, solver)
+            clear_warm_start(controller)
+            result = controller.solve(problem, **options)
+        return response_from_result(result, seq), True
