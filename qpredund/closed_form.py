@@ -56,7 +56,7 @@ class Cholesky:
         factor, info = dpotrf(matrix, lower=0, clean=1)
         if info != 0:
             raise NotPositiveDefinite(f"{name} is not positive definite")
-        pivots = np.abs(factor.diagonal())
+        pivots = factor.diagonal()  # positive: dpotrf succeeded
         smallest, largest = pivots.min(), pivots.max()
         if not np.isfinite(largest) or smallest * smallest < PIVOT_RATIO_TOLERANCE * largest * largest:
             raise NotPositiveDefinite(
@@ -97,8 +97,11 @@ def weighted_closed_form(qp: QuadraticProgram) -> FloatArray:
     Written as ``g + W^-1 J' (J W^-1 J')^-1 (Xd_n - J g)`` with ``g = W^-1 Sigma2^``, which is the
     same expression with one solve less.
     """
-    w, w_inv_jt, task = _weighted_task(qp)
-    gradient = w.solve(-qp.q)
+    w = _hessian(qp)
+    # One solve for [W^-1 Sigma2^ | W^-1 J']: the right-hand sides share the factorisation.
+    both = w.solve(np.column_stack([-qp.q, qp.A.T]))
+    gradient, w_inv_jt = both[:, 0], both[:, 1:]
+    task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n' (J_n must have full row rank)")
     return gradient + w_inv_jt @ task.solve(qp.b - qp.A @ gradient)
 
 

@@ -15,6 +15,7 @@ Every returned ``qd`` is finite; a QP ``qd`` is within its bounds (solver noise 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -87,6 +88,11 @@ class Controller:
         if self._backend is not None:
             self._backend.reset()
 
+    def clear_warm_start(self) -> None:
+        """Make the next solve start cold (no state of earlier solves steers it)."""
+        if self._backend is not None:
+            self._backend.clear_warm_start()
+
     def solve(self, problem: Problem, *, strict: bool | None = None,
               cross_check: bool | None = None) -> Result:
         """Joint velocities for ``problem``; see the module docstring."""
@@ -122,9 +128,8 @@ class Controller:
         if scale.scale is None:
             return _Answer(None, Status.INFEASIBLE, scale.detail, 0.0, output.iterations)
         if scale.scale >= 1.0 - SCALE_MARGIN:
-            if output.outcome is SolverOutcome.INFEASIBLE:  # a false verdict: one cold retry
-                self._backend.reset()
-                output = self._backend.solve(qp)
+            if output.outcome is SolverOutcome.INFEASIBLE:  # a false verdict: one robust retry
+                output = self._backend.solve(qp, robust=True)
                 qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
                 if qdot is not None:
                     return _Answer(qdot, Status.OK, output.detail, 1.0, output.iterations)
@@ -165,26 +170,30 @@ class Controller:
 
     def _result(self, problem: Problem, qp: QuadraticProgram, answer: _Answer, elapsed: float,
                 difference: float | None) -> Result:
-        common = dict(status=answer.status, method=self.method, solver=self.solver,
-                      message=answer.message, solve_time_s=elapsed, iterations=answer.iterations,
-                      cross_check_max_diff=difference)
-        if answer.qdot is None:
-            return Result(qdot=None, task_scale=answer.task_scale, **common)
         qdot = answer.qdot
+        if qdot is None:
+            return Result(qdot=None, status=answer.status, method=self.method, solver=self.solver,
+                          message=answer.message, task_scale=answer.task_scale,
+                          solve_time_s=elapsed, cross_check_max_diff=difference,
+                          iterations=answer.iterations)
         qdot.setflags(write=False)
         task_error = qp.A @ qdot - answer.task_scale * qp.b
-        residual = float(np.sqrt(task_error @ task_error))
-        at_bound = _active_bounds(qp, qdot)
-        active_rows = _active_inequalities(problem, qp, qdot)
         message = answer.message
-        if self.method is not Method.QP and problem.has_bounds:
-            beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
-            if beyond.size:
-                message = (f"{beyond.size} joint(s) beyond their velocity bounds "
-                           f"(the closed form ignores bounds): {beyond.tolist()}")
-        return Result(qdot=qdot, task_scale=answer.task_scale, ee_residual=residual,
+        at_bound: tuple[int, ...] = ()
+        if problem.has_bounds:
+            at_bound = _active_bounds(qp, qdot)
+            if self.method is not Method.QP:
+                beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
+                if beyond.size:
+                    message = (f"{beyond.size} joint(s) beyond their velocity bounds "
+                               f"(the closed form ignores bounds): {beyond.tolist()}")
+        return Result(qdot=qdot, status=answer.status, method=self.method, solver=self.solver,
+                      message=message, task_scale=answer.task_scale,
+                      ee_residual=math.sqrt(float(task_error @ task_error)),
                       cost=qp.reference_cost(qdot), active_bounds=at_bound,
-                      active_constraints=active_rows, **{**common, "message": message})
+                      active_constraints=_active_inequalities(problem, qp, qdot),
+                      solve_time_s=elapsed, cross_check_max_diff=difference,
+                      iterations=answer.iterations)
 
 
 def _checked(qp: QuadraticProgram, x: FloatArray | None) -> FloatArray | None:

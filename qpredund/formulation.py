@@ -93,17 +93,10 @@ class QuadraticProgram:
 def formulate(problem: Problem) -> QuadraticProgram:
     """Build the QP of cost (3) for ``problem`` (Eqs. (9), (12)-(15)); see the module docstring."""
     n = problem.dof
-    terms = problem.terms
-    if terms:
-        jacobian = np.vstack([t.jacobian for t in terms]) if len(terms) > 1 else terms[0].jacobian
-        velocity = (np.concatenate([t.velocity for t in terms]) if len(terms) > 1
-                    else terms[0].velocity)
-        weight = np.repeat([t.weight for t in terms], [t.jacobian.shape[0] for t in terms])
-    else:
-        jacobian, velocity, weight = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-    weighted = jacobian.T * (2.0 * weight)              # sum_i 2 k_i J_i' as one block
+    jacobian = problem.reference_jacobian
+    weighted = jacobian.T * (2.0 * problem.reference_weight)   # sum_i 2 k_i J_i' as one block
     sigma1 = weighted @ jacobian
-    sigma2 = weighted @ velocity
+    sigma2 = weighted @ problem.reference_velocity
     ee_weighted = problem.ee_jacobian.T * (2.0 * problem.ee_weight)
     hessian = sigma1 + ee_weighted @ problem.ee_jacobian
     # Symmetrise: the products are symmetric only up to rounding, and ProxQP reads the whole
@@ -118,4 +111,5 @@ def formulate(problem: Problem) -> QuadraticProgram:
     return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
                             lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
                             sigma1=sigma1, sigma2=sigma2, reference_jacobian=jacobian,
-                            reference_velocity=velocity, reference_weight=weight)
+                            reference_velocity=problem.reference_velocity,
+                            reference_weight=problem.reference_weight)

@@ -19,8 +19,6 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -173,6 +171,11 @@ class Problem:
     inequality_matrix: FloatArray | None = None
     inequality_bound: FloatArray | None = None
     inequality_labels: tuple[str, ...] = field(default=())
+    #: The reference terms stacked once at construction (rows of every ``J_i``, ``Xd_i`` and the
+    #: weight ``k_i`` of each row), so that the formulation is two products per step.
+    reference_jacobian: FloatArray = field(init=False, repr=False, compare=False)
+    reference_velocity: FloatArray = field(init=False, repr=False, compare=False)
+    reference_weight: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         ee_jacobian = as_matrix(self.ee_jacobian, "ee_jacobian")
@@ -191,9 +194,26 @@ class Problem:
                     f"terms[{index}].jacobian: has {term.dof} columns, expected {dof} "
                     f"(the columns of ee_jacobian)")
         object.__setattr__(self, "terms", terms)
+        self._stack_terms(dof)
         object.__setattr__(self, "ee_weight", as_weight(self.ee_weight, "ee_weight"))
         self._set_bounds(dof)
         self._set_inequalities(dof)
+
+    def _stack_terms(self, dof: int) -> None:
+        terms = self.terms
+        if not terms:
+            jacobian, velocity, weight = np.zeros((0, dof)), np.zeros(0), np.zeros(0)
+        elif len(terms) == 1:
+            term = terms[0]
+            jacobian, velocity = term.jacobian, term.velocity
+            weight = np.full(jacobian.shape[0], term.weight)
+        else:
+            jacobian = np.concatenate([t.jacobian for t in terms])
+            velocity = np.concatenate([t.velocity for t in terms])
+            weight = np.repeat([t.weight for t in terms], [t.jacobian.shape[0] for t in terms])
+        object.__setattr__(self, "reference_jacobian", _frozen(jacobian))
+        object.__setattr__(self, "reference_velocity", _frozen(velocity))
+        object.__setattr__(self, "reference_weight", _frozen(weight))
 
     def _set_bounds(self, dof: int) -> None:
         lower = None if self.qdot_min is None else as_vector(
@@ -256,14 +276,5 @@ class Problem:
 
     def reference_cost(self, qdot: ArrayLike) -> float:
         """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
-        qd = np.asarray(qdot, dtype=np.float64)
-        return float(sum(t.weight * float(np.sum((t.velocity - t.jacobian @ qd) ** 2))
-                         for t in self.terms))
-
-
-def stack_terms(terms: Sequence[Term]) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Stack terms into ``(J, Xd, k)`` with one row per Jacobian row (weights repeated per row)."""
-    jacobians = np.vstack([t.jacobian for t in terms])
-    velocities = np.concatenate([t.velocity for t in terms])
-    weights = np.concatenate([np.full(t.jacobian.shape[0], t.weight) for t in terms])
-    return jacobians, velocities, weights
+        residual = self.reference_velocity - self.reference_jacobian @ np.asarray(qdot, dtype=np.float64)
+        return float(self.reference_weight @ (residual * residual))

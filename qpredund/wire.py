@@ -131,8 +131,8 @@ def _check_counts(request: pb.SolveRequest) -> None:
 
 def bounds_from_request(request: pb.SolveRequest) -> tuple[list[float] | None, list[float] | None]:
     """``(qdot_min, qdot_max)``; both empty = no bounds, one empty = that side unbounded."""
-    lower = list(request.qdot_min) or None
-    upper = list(request.qdot_max) or None
+    lower = request.qdot_min if len(request.qdot_min) else None
+    upper = request.qdot_max if len(request.qdot_max) else None
     return lower, upper
 
 
@@ -153,7 +153,7 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     for index, term in enumerate(request.terms):
         label = f"terms[{index}]" + (f" ({term.point!r})" if term.point else "")
         terms.append(Term(jacobian=matrix_from_proto(term.jacobian, f"{label}.jacobian"),
-                          velocity=list(term.velocity), weight=term.weight, point=term.point))
+                          velocity=term.velocity, weight=term.weight, point=term.point))
     if request.obstacles:
         raise InvalidRequest("obstacles: model mode only (the server needs the robot's geometry; "
                              "raw mode carries its rows in inequality_matrix)")
@@ -164,7 +164,7 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     ee_jacobian = matrix_from_proto(request.ee_jacobian, "ee_jacobian")
     matrix, bound, labels = inequalities_from_request(request, int(ee_jacobian.shape[1]))
     return Problem(terms=tuple(terms), ee_jacobian=ee_jacobian,
-                   ee_velocity=list(request.ee_velocity), qdot_min=lower, qdot_max=upper,
+                   ee_velocity=request.ee_velocity, qdot_min=lower, qdot_max=upper,
                    ee_weight=ee_weight_from_request(request), inequality_matrix=matrix,
                    inequality_bound=bound, inequality_labels=labels)
 

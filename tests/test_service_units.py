@@ -16,8 +16,7 @@ from qpredund.result import Method, Solver
 from qpredund.robots.base import build_problem
 from qpredund.service.config import (ConfigError, Defaults, ServeConfig, default_robots,
                                      load_config, parse_config, server_zenoh_config)
-from qpredund.service.handlers import (PoolCache, RequestHandler, ServedRobot, SessionCache,
-                                       clear_warm_start)
+from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot, SessionCache
 from qpredund.wire import request_from_problem
 
 REPO = Path(__file__).resolve().parents[1]
@@ -244,12 +243,12 @@ def test_clear_warm_start_keeps_answers_history_free(solver):
     warm = Controller("qp", solver)
     for limit in (None, 0.12, 0.05):
         warm.solve(paper_example(qdot_limit=limit))
-    clear_warm_start(warm)
+    warm.clear_warm_start()
     problem = paper_example(ee_velocity=(0.05, 0.02), qdot_limit=0.2)
     cold = Controller("qp", solver).solve(problem)
     again = warm.solve(problem)
     assert np.allclose(again.qdot, cold.qdot, atol=1e-9)
-    clear_warm_start(Controller("closed-form"))  # no state: a no-op
+    Controller("closed-form").clear_warm_start()  # no state: a no-op
 
 
 def test_pools_per_robot_and_size_and_warm_up(handler, served):

@@ -14,7 +14,7 @@ State, and who shares it:
   lock serialises its own requests, different sessions run in parallel.
 * A request without ``client_id`` shares no state with any other request: it runs on the calling
   worker's own Controllers (:class:`PoolCache`, one pool per robot and problem size) with the warm
-  start cleared first (:func:`clear_warm_start`), so that its answer depends on its own content
+  start cleared first (:meth:`Controller.clear_warm_start`), so that its answer depends on its own content
   only. The solver *workspace* (sparsity pattern, allocated matrices) is reused: a fresh OSQP
   set-up per request costs ~0.7 ms, several times the solve itself.
 """
@@ -29,7 +29,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..controller import Controller
 from ..dispatch import ControllerPool
 from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
@@ -131,32 +130,6 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
     return apply_request_constraints(request, robot, problem)
-
-
-def clear_warm_start(controller: Controller) -> None:
-    """Make ``controller``'s next solve start cold while keeping its set-up workspace.
-
-    Uses ``Controller.clear_warm_start()`` when the core provides it; until then it knows the two
-    backends (OSQP: zero iterate; ProxSuite: a fresh ``init``, cheap for dense ProxQP) and falls
-    back to :meth:`Controller.reset` for anything else.
-    """
-    method = getattr(controller, "clear_warm_start", None)
-    if method is not None:
-        method()
-        return
-    backend = getattr(controller, "_backend", None)
-    if backend is None:  # the closed forms keep no state
-        return
-    try:
-        if backend.name == "osqp":
-            workspace, pattern = backend._workspace, backend._pattern
-            if workspace is not None:
-                rows = pattern.c_shape[0]
-                workspace.warm_start(x=np.zeros(pattern.n), y=np.zeros(rows))
-            return
-    except AttributeError:
-        pass
-    controller.reset()
 
 
 class _Session:
@@ -298,6 +271,6 @@ class RequestHandler:
             pool = (pools.get((served.name if served else "", *_size(problem)))
                     if isinstance(pools, PoolCache) else pools)
             controller = pool.get(method, solver)
-            clear_warm_start(controller)
+            controller.clear_warm_start()
             result = controller.solve(problem, **options)
         return response_from_result(result, seq), True

@@ -48,7 +48,12 @@ class QPSolver(Protocol):
 
     name: str
 
-    def solve(self, qp: QuadraticProgram) -> SolverOutput: ...
+    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+        """Solve ``qp``; ``robust``: the problem is known to be feasible and the last verdict was
+        not to be trusted, so trade speed for reliability (a cold start, safer settings)."""
 
     def reset(self) -> None:
         """Forget the workspace and the warm start (the next call sets up again)."""
+
+    def clear_warm_start(self) -> None:
+        """Make the next solve start cold, keeping what set-up can be kept."""

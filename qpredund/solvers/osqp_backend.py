@@ -67,10 +67,23 @@ class _Pattern:
         return sp.csc_matrix((self.c_values(qp), self.c_rows, self.c_indptr), shape=self.c_shape)
 
 
-def _bounds(qp: QuadraticProgram) -> tuple[np.ndarray, np.ndarray]:
-    lower = np.concatenate([qp.b, qp.lb, np.full(qp.n_in, -np.inf)])
-    upper = np.concatenate([qp.b, qp.ub, qp.h])
-    return np.clip(lower, -_INFINITY, _INFINITY), np.clip(upper, -_INFINITY, _INFINITY)
+def _bounds(qp: QuadraticProgram, lower: np.ndarray | None = None,
+            upper: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``l = [b; lb; -inf]``, ``u = [b; ub; h]`` clipped to OSQP's infinity, into ``lower``/``upper``
+    when given (the workspace's buffers: no allocation per step)."""
+    n_eq, n = qp.n_eq, qp.n
+    size = n_eq + n + qp.n_in
+    lower = np.empty(size) if lower is None else lower
+    upper = np.empty(size) if upper is None else upper
+    lower[:n_eq] = qp.b
+    upper[:n_eq] = qp.b
+    lower[n_eq:n_eq + n] = qp.lb
+    upper[n_eq:n_eq + n] = qp.ub
+    lower[n_eq + n:] = -_INFINITY
+    upper[n_eq + n:] = qp.h
+    np.maximum(lower, -_INFINITY, out=lower)
+    np.minimum(upper, _INFINITY, out=upper)
+    return lower, upper
 
 
 class OsqpSolver:
@@ -88,10 +101,23 @@ class OsqpSolver:
         self._pattern = None
         self._workspace = None
 
+    def clear_warm_start(self) -> None:
+        """The next solve starts cold but keeps the set-up workspace (no new factorisation).
+
+        OSQP's adaptive step size rho persists between solves and steers the next one, so it goes
+        back to its set-up value along with a zero iterate.
+        """
+        if self._workspace is None:
+            return
+        native = self._workspace._solver
+        native.update_rho(self._workspace.settings.rho)
+        native.warm_start(np.zeros(self._pattern.n), np.zeros(self._pattern.c_shape[0]))
+
     def _setup(self, qp: QuadraticProgram) -> None:
         pattern = _Pattern(qp.n, qp.n_eq, qp.n_in)
         workspace = osqp.OSQP()
         lower, upper = _bounds(qp)
+        self._lower, self._upper = lower.copy(), upper.copy()
         s = self.settings
         workspace.setup(pattern.p_matrix(qp.P), qp.q, pattern.c_matrix(qp), lower, upper,
                         verbose=False, eps_abs=s.osqp_eps, eps_rel=s.osqp_eps, max_iter=s.max_iter,
@@ -105,7 +131,10 @@ class OsqpSolver:
         self._pattern, self._workspace = pattern, workspace
         self._fresh = True  # set up with this QP's values: the first solve needs no update
 
-    def solve(self, qp: QuadraticProgram) -> SolverOutput:
+    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first."""
+        if robust:
+            self.reset()
         if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
             self._setup(qp)
         # The extension object behind osqp.OSQP: its Python wrapper rebuilds a namespace of every
@@ -114,7 +143,7 @@ class OsqpSolver:
         if self._fresh:
             self._fresh = False
         else:
-            lower, upper = _bounds(qp)
+            lower, upper = _bounds(qp, self._lower, self._upper)
             native.update_data_vec(q=qp.q, l=lower, u=upper)
             native.update_data_mat(P_x=self._pattern.p_values(qp.P), P_i=None,
                                    A_x=self._pattern.c_values(qp), A_i=None)

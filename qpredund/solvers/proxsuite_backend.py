@@ -37,6 +37,10 @@ class ProxsuiteSolver:
         self._key = None
         self._workspace = None
 
+    def clear_warm_start(self) -> None:
+        """The next solve starts cold: for dense ProxQP a fresh ``init`` is cheap."""
+        self.reset()
+
     def _setup(self, qp: QuadraticProgram) -> None:
         workspace = _proxqp.dense.QP(qp.n, qp.n_eq, qp.n_in, True)
         s = self.settings
@@ -44,24 +48,47 @@ class ProxsuiteSolver:
         workspace.settings.eps_rel = 0.0
         workspace.settings.max_iter = s.max_iter
         workspace.settings.verbose = False
-        # The default infeasibility thresholds (1e-4) declare some feasible problems with bounds
-        # that bind hard infeasible (found by the hypothesis tests); 1e-12 does not.
         workspace.settings.eps_primal_inf = 1e-12
         workspace.settings.eps_dual_inf = 1e-12
         workspace.settings.initial_guess = _proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         workspace.init(qp.P, qp.q, qp.A, qp.b, qp.G, np.full(qp.n_in, -np.inf), qp.h, qp.lb, qp.ub)
         self._key, self._workspace = (qp.n, qp.n_eq, qp.n_in), workspace
 
-    def solve(self, qp: QuadraticProgram) -> SolverOutput:
+    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+        """Solve ``qp``; ``robust`` sets up afresh and solves for the closest feasible point.
+
+        ProxQP's infeasibility test declares some feasible problems with hard-binding bounds
+        infeasible (found by the hypothesis tests), at any threshold. With
+        ``primal_infeasibility_solving`` it returns the optimum of those instead; it is slow on
+        truly infeasible problems, so the controller asks for it only once an LP has shown the
+        problem feasible.
+        """
+        if robust:
+            self._setup(qp)
+            self._workspace.settings.primal_infeasibility_solving = True
+            output = self._run(qp, closest_feasible_is_solved=True)
+            self.reset()
+            return output
         if self._key != (qp.n, qp.n_eq, qp.n_in):
             self._setup(qp)
         else:
-            self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, C=qp.G,
-                                   l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb, u_box=qp.ub)
+            if qp.n_in:
+                self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, C=qp.G,
+                                       l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb,
+                                       u_box=qp.ub)
+            else:  # passing empty C, l, u costs ~4 us of conversions for nothing
+                self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, l_box=qp.lb, u_box=qp.ub)
+        return self._run(qp)
+
+    def _run(self, qp: QuadraticProgram, closest_feasible_is_solved: bool = False) -> SolverOutput:
         self._workspace.solve()
         results = self._workspace.results
         status = results.info.status
         outcome = _OUTCOMES.get(status, SolverOutcome.FAILED)
+        if closest_feasible_is_solved and status == _proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE:
+            # On a problem known to be feasible the closest feasible point is a solution; the
+            # controller still checks it against the bounds and the task.
+            outcome = SolverOutcome.SOLVED
         iterations = int(results.info.iter)
         if outcome is not SolverOutcome.SOLVED:
             # The next problem should not start from a diverged iterate.
