@@ -37,6 +37,11 @@ velocity bound is active: the claim "QP = Eq. (21) while no limit binds"), ``bou
 ``exceeds_velocity_limit``, ``min_rigid_clearance_m``, ``contacts``, ``first_contact_t_s``,
 ``trouble`` (reasons, see :meth:`~qpredund.simulation.Trace.trouble`), ``statuses``,
 ``reference_magnitude_mps`` and ``scenario``.
+
+A scenario with constraints (a ``[constraints]`` table, or ``compare --constraints``) is a
+*constraint scene* instead: its runs are Eq. (21), the QP with joint limits only and the QP with
+the collision constraints (both solvers), with the extra keys of :mod:`qpredund.scenes`
+(``run``, ``constraints``, ``rigid_contacts``, ``max_impact_speed_mps``, ...).
 """
 
 from __future__ import annotations
@@ -125,12 +130,18 @@ def row(trace: Trace) -> dict[str, Any]:
 
 
 def compare(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
-    """The rows of every run of :data:`RUNS` on ``scenario``."""
+    """The rows of every run of :data:`RUNS` on ``scenario`` (of a constraint scene's runs)."""
+    if scenario.constraints is not None:
+        from .scenes import compare_scene
+        return compare_scene(scenario, progress=progress)
     return [row(trace) for trace in run_all(scenario, progress=progress)]
 
 
 def format_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of ``qpredund compare``."""
+    if rows and "run" in rows[0]:
+        from .scenes import format_scene_rows
+        return format_scene_rows(rows)
     headers = ("method", "solver", "collided", "min clear. m", "max ee err mm", "max |qd| rad/s",
                "bound steps", "max diff vs (21)", "mean step us", "trouble")
     body = []

@@ -53,6 +53,18 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     qdot_max = 1.0                  # optional override, rad/s (scalar or per joint)
     qdot_min = -1.0                 # optional override, rad/s (default -qdot_max)
 
+    [constraints]                   # optional, opt-in: hard QP rows (qpredund.constraints);
+    collision = true                #  damper rows (rigid), impact rows (flexible obstacles)
+    influence_distance = 0.15       # m, d_i        (defaults as qpredund.constraints.ConstraintOptions)
+    safety_distance = 0.02          # m, d_s
+    damper_gain = 0.5               # m/s, xi; xi dt < d_i - d_s
+    position_limits = true          # the robot's q_min/q_max as velocity bounds over dt
+    position_gain = 0.5             # g in (0, 1]
+    recovery_fraction = 0.5         # rho in [0, 1]
+    qddot_max = 10.0                # optional, rad/s^2 (scalar or per joint): acceleration rows
+    # dt and link_radius are the scenario's; the QP runs get the rows at every step (the closed
+    # forms ignore them), with the previous step's command as qdot_previous.
+
     [sweep]                         # optional: the Figs. 6-7 family (explicit references only)
     reference_magnitudes = [0.05, 0.2, 0.5, 1.5]
     labels = ["a", "b", "c", "d"]
@@ -74,6 +86,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .constraints import ConstraintOptions
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, Sphere
 from .problem import FloatArray, Problem
@@ -87,7 +100,8 @@ REFERENCE_SOURCES = ("explicit", "obstacles", "none")
 MAX_STEPS = 1_000_000
 
 _TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
-             "initial", "path", "obstacles", "references", "weights", "limits", "sweep"}
+             "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
+              "constraints"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
 _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
@@ -184,6 +198,8 @@ class Scenario:
         sweep_magnitudes, sweep_labels: the Figs. 6-7 family (may be empty).
         reference_magnitude: the common magnitude when a sweep value was applied, else ``None``.
         source_path: the file it came from, if any.
+        constraints: the :class:`~qpredund.constraints.ConstraintOptions` of ``[constraints]``
+            (``dt`` and ``link_radius`` the scenario's), or ``None``: no constraint rows.
     """
 
     name: str
@@ -210,6 +226,7 @@ class Scenario:
     sweep_labels: tuple[str, ...] = ()
     reference_magnitude: float | None = None
     source_path: Path | None = None
+    constraints: ConstraintOptions | None = None
 
     @property
     def steps(self) -> int:
@@ -265,6 +282,15 @@ class Scenario:
         value = _number(magnitude, "reference magnitude", minimum=0.0)
         explicit = {p: ExplicitReference(r.direction, value) for p, r in self.explicit.items()}
         return replace(self, explicit=explicit, reference_magnitude=value)
+
+    def with_constraints(self, options: ConstraintOptions | None) -> "Scenario":
+        """The same scenario with ``options`` as its ``[constraints]`` (``None``: none).
+
+        ``dt`` and ``link_radius`` of ``options`` are replaced by the scenario's.
+        """
+        if options is None:
+            return replace(self, constraints=None)
+        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius))
 
     def sweep(self) -> list[tuple[str, float, "Scenario"]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
@@ -354,6 +380,10 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     weights, ee_weight = _weights(_table(data.get("weights", {}), "weights"), robot)
     use_limits, qdot_min, qdot_max = _limits(_table(data.get("limits", {}), "limits"), robot)
     magnitudes, labels = _sweep(data.get("sweep"), source)
+    constraints = None
+    if "constraints" in data:
+        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius)
+        constraints.per_joint("qddot_max", robot.dof)  # one value or one per joint
 
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
@@ -361,7 +391,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
                     explicit=explicit, law=law, law_points=law_points, weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
-                    source_path=source_path)
+                    source_path=source_path, constraints=constraints)
 
 
 def _initial(table: Mapping[str, Any], robot: Robot) -> FloatArray:
@@ -564,6 +594,29 @@ def _limits(table: Mapping[str, Any], robot: Robot):
         lower.setflags(write=False)
         upper.setflags(write=False)
     return use, lower, upper
+
+
+_CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "damper_gain",
+                    "position_limits", "position_gain", "recovery_fraction", "qddot_max"}
+
+
+def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> ConstraintOptions:
+    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt``, ``link_radius``."""
+    _check_keys(table, "constraints", _CONSTRAINT_KEYS)
+    values = dict(table)
+    for key in ("collision", "position_limits"):
+        if key in values:
+            values[key] = _bool(values[key], f"constraints.{key}")
+    for key in ("influence_distance", "safety_distance", "damper_gain", "position_gain",
+                "recovery_fraction"):
+        if key in values:
+            values[key] = _number(values[key], f"constraints.{key}")
+    if "qddot_max" in values:
+        value = values["qddot_max"]
+        values["qddot_max"] = (_number(value, "constraints.qddot_max")
+                               if isinstance(value, (int, float)) and not isinstance(value, bool)
+                               else _vector(value, "constraints.qddot_max"))
+    return ConstraintOptions(dt=dt, link_radius=link_radius, **values)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:

@@ -86,8 +86,11 @@ def _draw_obstacles_2d(ax, scenario: Scenario) -> None:
     for obstacle in scenario.obstacles:
         colour = _FLEXIBLE if obstacle.flexible else _RIGID
         if isinstance(obstacle, Circle):
-            ax.add_patch(Disc(tuple(obstacle.center), obstacle.radius, color=colour,
-                              alpha=0.3 if obstacle.flexible else 0.6))
+            ax.add_patch(Disc(tuple(obstacle.center), obstacle.radius, facecolor=colour,
+                              edgecolor="black", linewidth=0.8, zorder=5,
+                              alpha=0.4 if obstacle.flexible else 0.75))
+            ax.annotate(obstacle.id, tuple(obstacle.center + [obstacle.radius, obstacle.radius]),
+                        fontsize=7, color=colour, zorder=6)
         elif isinstance(obstacle, Capsule):
             ax.plot([obstacle.a[0], obstacle.b[0]], [obstacle.a[1], obstacle.b[1]], color=colour,
                     linewidth=4, solid_capstyle="round")
@@ -134,10 +137,12 @@ def sweep_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario, 
         for c in rigid[:: max(1, len(rigid) // 25)]:
             segments = {name: (a, b) for name, a, b in scenario.robot.segments(trace.q[c.step])}
             a, b = segments[c.segment]
-            ax.plot(*np.vstack([a, b]).T, color=_CONTACT, linewidth=2.5)
+            ax.plot(*np.vstack([a, b]).T, color=_CONTACT, linewidth=1.2, alpha=0.8)
         if rigid:
-            ax.plot([], [], color=_CONTACT, linewidth=2.5, label="link in rigid contact")
-        title = {"eq21": "Eq. (21), obstacle references", "qp-limits": "QP, joint limits only",
+            ax.plot([], [], color=_CONTACT, linewidth=1.2, label="link in rigid contact")
+        references = {"obstacles": "obstacle references", "explicit": "explicit references",
+                      "none": "no references"}[scenario.reference_source]
+        title = {"eq21": f"Eq. (21), {references}", "qp-limits": "QP, joint limits only",
                  "qp-constrained": "QP + collision constraints"}.get(run.name, run.name)
         ax.set_title(f"{title}\n{_verdict(trace)}", fontsize=8,
                      color=_CONTACT if rigid else "black")
@@ -153,6 +158,10 @@ def sweep_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario, 
             ax.grid(True, linewidth=0.4, alpha=0.5)
     points = np.vstack(chains_all)
     low, high = points.min(axis=0) - 0.1, points.max(axis=0) + 0.1
+    if not spatial:
+        for ax in figure.axes:
+            ax.set_xlim(low[0], high[0])
+            ax.set_ylim(low[1], high[1])
     if spatial:
         low[2] = max(0.0, low[2])
         for ax in figure.axes:
@@ -171,7 +180,9 @@ def margins_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario
                    path: Path) -> Path:
     """``scene_margins.png`` (module docstring)."""
     figure = _new_figure(8.5, 8.0)
-    ax_clear, ax_impact, ax_error = (figure.add_subplot(3, 1, n) for n in (1, 2, 3))
+    ax_clear = figure.add_subplot(3, 1, 1)
+    ax_impact = figure.add_subplot(3, 1, 2, sharex=ax_clear)
+    ax_error = figure.add_subplot(3, 1, 3, sharex=ax_clear)
     flexible = np.array([o.flexible for o in scenario.obstacles], dtype=bool)
     limits = [o.max_impact_speed for o in scenario.obstacles if o.flexible]
     for index, (run, trace) in enumerate(results):
@@ -200,9 +211,13 @@ def margins_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario
     ax_impact.set_ylabel("approach speed in\nflexible contact (m/s)")
     ax_error.set_ylabel("ee error (mm)")
     ax_error.set_xlabel("time (s)")
+    if not flexible.any():
+        ax_impact.text(0.5, 0.5, "no flexible obstacle", transform=ax_impact.transAxes,
+                       ha="center")
     for ax in (ax_clear, ax_impact, ax_error):
         ax.grid(True, linewidth=0.4, alpha=0.5)
-        ax.legend(fontsize=6, loc="upper right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="upper right")
     figure.suptitle(f"{scenario.name}: safety margins and tracking", fontsize=10)
     figure.savefig(path, dpi=_DPI)
     return path

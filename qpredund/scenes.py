@@ -29,8 +29,11 @@ Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
 * ``exceeds_velocity_limit``, ``max_position_excess_rad`` (how far a joint went beyond its position
   limits), ``max_acceleration_ratio`` (largest ``|qd_k - qd_{k-1}| / (qddot_max dt)``; ``null``
   without acceleration limits): the limit violations;
-* ``mean_solve_us``, ``max_solve_us``: solver time per step; ``scaled_steps``; ``constraint_steps``
-  (steps each kind of row was active).
+* ``mean_solve_us``, ``max_solve_us``: solver time per step; ``scaled_steps``,
+  ``unanswered_steps`` (no ``qd``: the simulation holds the arm still for that step),
+  ``acceleration_relaxed_steps`` (the acceleration limit yielded to the position/velocity
+  limits), ``constraint_steps`` (steps each kind of row was active), ``constraint_violations``
+  (:func:`constraint_violations`, QP runs).
 
 :func:`constraint_violations` is the scene check: at every step where the QP returned a ``qd``
 (``ok`` or ``scaled``), no rigid contact, no impact above the limit, no position, velocity or
@@ -46,7 +49,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .constraints import ConstraintOptions
+from .constraints import (ConstraintOptions, acceleration_velocity_interval,
+                          position_velocity_interval)
 from .result import Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
@@ -134,37 +138,81 @@ def acceleration_ratio(trace: Trace, scenario: Scenario) -> np.ndarray | None:
     return np.nan_to_num(ratio, nan=0.0, posinf=0.0)
 
 
+def acceleration_intervals(trace: Trace, scenario: Scenario
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Per step, the acceleration interval the rows imposed, ``(lo, hi, relaxed)``: (N, dof) rad/s
+    and (N,) bool (the limit conflicted with the position/velocity interval and was relaxed, see
+    :mod:`qpredund.constraints.acceleration`); recomputed from ``q_k`` and ``qd_{k-1}``. ``None``
+    without acceleration limits."""
+    options = scenario.constraints
+    limit = None if options is None else options.per_joint("qddot_max", scenario.robot.dof)
+    if limit is None:
+        return None
+    robot = scenario.robot
+    dof = robot.dof
+    if scenario.use_velocity_limits:
+        v_lo = np.asarray(scenario.velocity_floor, dtype=np.float64)
+        v_hi = np.asarray(scenario.velocity_limit, dtype=np.float64)
+    else:
+        v_lo, v_hi = np.full(dof, -np.inf), np.full(dof, np.inf)
+    steps = trace.qdot.shape[0]
+    lows, highs = np.zeros((steps, dof)), np.zeros((steps, dof))
+    relaxed = np.zeros(steps, dtype=bool)
+    previous = np.zeros(dof)
+    for k in range(steps):
+        lo, hi = v_lo, v_hi
+        if options.position_limits:
+            lo, hi = position_velocity_interval(
+                trace.q[k], np.asarray(robot.q_min), np.asarray(robot.q_max), v_lo, v_hi,
+                dt=options.dt, gain=options.position_gain,
+                recovery_fraction=options.recovery_fraction)
+        lows[k], highs[k] = acceleration_velocity_interval(previous, limit, options.dt, lo, hi)
+        step = limit * options.dt
+        relaxed[k] = bool(np.any((previous + step < lo) | (previous - step > hi)))
+        previous = trace.qdot[k]
+    return lows, highs, relaxed
+
+
 def constraint_violations(trace: Trace, scenario: Scenario) -> list[str]:
     """Where a constraint failed at a step the QP answered (``ok``/``scaled``); empty when none.
 
-    Checked per answered step ``k``: no rigid contact at ``k + 1``, instantaneous impact speed on
-    every flexible obstacle in contact within its limit (+ :data:`IMPACT_TOLERANCE`), ``q_{k+1}``
-    inside the position limits, ``|qd_k|`` within the velocity limit and, with acceleration
-    limits, ``|qd_k - qd_{k-1}| <= qddot_max dt`` (relative slack
-    :data:`ACCELERATION_TOLERANCE`).
+    Checked per answered step ``k``, for what the scenario's constraints promise: with collision
+    rows, no rigid contact at ``k + 1`` and the instantaneous impact speed on every flexible
+    obstacle in contact within its limit (+ :data:`IMPACT_TOLERANCE`); with position limits,
+    ``q_{k+1}`` inside them; always ``|qd_k|`` within the velocity limit; and, with acceleration
+    limits, ``qd_k`` inside the acceleration interval of :func:`acceleration_intervals`: that is
+    ``|qd_k - qd_{k-1}| <= qddot_max dt``, except on the steps where the position/velocity limits
+    forced the documented relaxation (counted by :func:`scene_row` as ``acceleration_relaxed_steps``,
+    not a violation). Tolerances: :data:`IMPACT_TOLERANCE`, :data:`ACCELERATION_TOLERANCE`.
     """
     answered = np.array([s in (Status.OK, Status.SCALED) for s in trace.status], dtype=bool)
     problems: list[str] = []
-    rigid = ~np.array(trace.obstacle_flexible, dtype=bool)
+    options = scenario.constraints
+    collision = options is not None and options.collision
+    positions = options is not None and options.position_limits
+    rigid = ~np.array(trace.obstacle_flexible, dtype=bool) & collision
     limits = _impact_limits(scenario)
-    ratio = acceleration_ratio(trace, scenario)
+    intervals = acceleration_intervals(trace, scenario)
     for k in np.flatnonzero(answered):
         if rigid.any() and (trace.clearance[k + 1][:, rigid] <= 0.0).any():
             problems.append(f"step {k}: rigid contact, clearance "
                             f"{float(np.min(trace.clearance[k + 1][:, rigid])):.4g} m")
-        if trace.impact_speed.size:
+        if collision and trace.impact_speed.size:
             speeds = trace.impact_speed[k]
             over = np.isfinite(speeds) & (speeds > limits + IMPACT_TOLERANCE)
             for o in np.flatnonzero(over):
                 problems.append(f"step {k}: impact on {trace.obstacle_ids[o]} at "
                                 f"{speeds[o]:.4g} m/s > {limits[o]:g} m/s")
-        if trace.position_excess.size and trace.position_excess[k + 1] > 1e-9:
+        if positions and trace.position_excess.size and trace.position_excess[k + 1] > 1e-9:
             problems.append(f"step {k}: a joint {trace.position_excess[k + 1]:.3g} rad beyond "
                             f"its position limits")
         if np.any(np.abs(trace.qdot[k]) > trace.qdot_limit * (1.0 + 1e-9) + 1e-12):
             problems.append(f"step {k}: |qd| above the velocity limit")
-        if ratio is not None and np.max(ratio[k]) > 1.0 + ACCELERATION_TOLERANCE:
-            problems.append(f"step {k}: acceleration {float(np.max(ratio[k])):.4g} x the limit")
+        if intervals is not None:
+            lows, highs, _ = intervals
+            slack = ACCELERATION_TOLERANCE * (1.0 + np.abs(trace.qdot[k]))
+            if np.any((trace.qdot[k] < lows[k] - slack) | (trace.qdot[k] > highs[k] + slack)):
+                problems.append(f"step {k}: qd outside its acceleration interval")
     return problems
 
 
@@ -180,6 +228,7 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         over = int(np.sum(finite & (np.nan_to_num(trace.impact_speed, nan=-np.inf)
                                     > limits[None, :] + IMPACT_TOLERANCE)))
     ratio = acceleration_ratio(trace, run.scenario)
+    intervals = acceleration_intervals(trace, run.scenario) if run.method is Method.QP else None
     rigid = [c for c in trace.contacts if c.kind == "rigid"]
     base = row(trace)
     base.update({
@@ -195,6 +244,8 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         "mean_solve_us": trace.mean_solve_us,
         "max_solve_us": float(np.max(trace.solve_time_s, initial=0.0) * 1e6),
         "scaled_steps": int(sum(s is Status.SCALED for s in trace.status)),
+        "unanswered_steps": int(sum(s not in (Status.OK, Status.SCALED) for s in trace.status)),
+        "acceleration_relaxed_steps": None if intervals is None else int(np.sum(intervals[2])),
         "constraint_steps": trace.constraint_steps(),
         "constraint_violations": len(constraint_violations(trace, run.scenario))
         if run.method is Method.QP else None,
@@ -215,7 +266,8 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of a constraint scene (``qpredund compare`` on a ``[constraints]`` scene)."""
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
                "(over step)", "max ee err mm", "final ee err mm", "|qd| > limit",
-               "q beyond limit rad", "max acc/limit", "scaled steps", "mean solve us")
+               "q beyond limit rad", "max acc/limit", "scaled/no qd", "violations",
+               "mean solve us")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -226,7 +278,9 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['max_ee_error_m'] * 1e3:.2f}", f"{r['final_ee_error_m'] * 1e3:.3f}",
                      "YES" if r["exceeds_velocity_limit"] else "no",
                      f"{r['max_position_excess_rad']:.3g}",
-                     _fmt(r["max_acceleration_ratio"], "{:.2f}"), str(r["scaled_steps"]),
+                     _fmt(r["max_acceleration_ratio"], "{:.2f}"),
+                     f"{r['scaled_steps']}/{r['unanswered_steps']}",
+                     "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}"))
     widths = [max(len(h), *(len(line[i]) for line in body)) if body else len(h)
               for i, h in enumerate(headers)]

@@ -30,6 +30,14 @@ Contacts, checked at every state (and the step that led to it):
 Contacts between samples (a link passing through an obstacle within one step) are not detected;
 at the default ``dt`` a link moves a few cm per step, less than the obstacles' sizes.
 
+Constraints (opt-in, the scenario's ``[constraints]``): a local QP run adds the rows of
+:func:`qpredund.constraints.apply_constraints` to every step's problem, at ``q_k`` with the previous
+step's command as ``qdot_previous`` (zeros at ``k = 0``); the closed forms ignore them. Recorded per
+step: the labels of the binding rows (``active_constraints``) and, for every flexible obstacle in
+contact at ``k`` or ``k + 1``, the instantaneous approach speed ``-n^T J_p qd_k`` at ``q_k`` of the
+segments in contact (``impact_speed``, m/s; NaN without contact): the speed the impact rows bound.
+Per state: ``position_excess``, how far (rad) the furthest joint is beyond its position limits.
+
 A progress bar (tqdm) is shown only when ``progress`` is true, or ``None`` and stderr is a terminal.
 """
 
@@ -46,6 +54,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from .constraints import ConstraintOptions, apply_constraints, approach_speeds
 from .controller import Controller
 from .geometry import clearances
 from .problem import FloatArray, Problem
@@ -114,6 +123,10 @@ class Trace:
     qdot_diff_vs_closed_form: FloatArray  # (N,) rad/s; nan unless a QP run
     qdot_limit: FloatArray             # (dof,) rad/s, the scenario's upper velocity limit
     contacts: list[Contact] = field(default_factory=list)
+    constraints: ConstraintOptions | None = None   # the rows applied (QP runs), None: none
+    active_constraints: list[tuple[str, ...]] = field(default_factory=list)  # (N,) labels
+    impact_speed: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))  # (N, obstacles)
+    position_excess: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) rad
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -145,6 +158,24 @@ class Trace:
     @property
     def max_ee_error(self) -> float:
         return float(np.max(self.ee_error))
+
+    def max_impact_speed(self) -> float | None:
+        """Largest recorded ``impact_speed`` on a flexible obstacle, m/s (``None``: no contact)."""
+        values = self.impact_speed[np.isfinite(self.impact_speed)]
+        return float(np.max(values)) if values.size else None
+
+    @property
+    def max_position_excess(self) -> float:
+        """Furthest any joint went beyond its position limits over the run, rad (0: never)."""
+        return float(np.max(self.position_excess, initial=0.0))
+
+    def constraint_steps(self) -> dict[str, int]:
+        """Steps on which each kind of row (``damper``, ``impact``, ...) was active."""
+        counts: dict[str, int] = {}
+        for labels in self.active_constraints:
+            for kind in sorted({label.split(":", 1)[0] for label in labels}):
+                counts[kind] = counts.get(kind, 0) + 1
+        return counts
 
     @property
     def max_abs_qdot(self) -> float:
@@ -236,6 +267,11 @@ class Trace:
             "mean_solve_us": self.mean_solve_us,
             "status_counts": self.status_counts(),
             "trouble": self.trouble(),
+            "constraints": self.constraints is not None,
+            "constraint_steps": self.constraint_steps(),
+            "max_impact_speed_mps": self.max_impact_speed(),
+            "max_position_excess_rad": self.max_position_excess,
+            "final_ee_error_m": float(self.ee_error[-1]),
         }
 
     # -- output ---------------------------------------------------------------------------------
@@ -263,6 +299,10 @@ class Trace:
             "qdot_diff_vs_closed_form": [None if not math.isfinite(v) else float(v)
                                          for v in self.qdot_diff_vs_closed_form],
             "contacts": [c.as_dict() for c in self.contacts],
+            "active_constraints": [list(labels) for labels in self.active_constraints],
+            "impact_speed": [[None if not math.isfinite(v) else float(v) for v in row]
+                             for row in self.impact_speed],
+            "position_excess": self.position_excess.tolist(),
         }
 
     def write_json(self, path: str | Path) -> Path:
@@ -324,6 +364,7 @@ class StepOutcome:
     solve_time_s: float
     task_scale: float
     bound_active: bool
+    active_constraints: tuple[str, ...] = ()   # labels of the binding constraint rows
 
 
 #: One control step: ``(k, q, ee_velocity) -> (outcome, problem)``; ``problem`` is the scenario's
@@ -342,13 +383,19 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
     method = Method(method)
     solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) if method is Method.QP else None
     controller = Controller(method, solver_enum or Solver.OSQP)
+    options = scenario.constraints if method is Method.QP else None
+    previous = [np.zeros(scenario.robot.dof)]      # the last command, for the acceleration rows
 
     def local_step(k: int, q: FloatArray, ee_velocity: FloatArray
                    ) -> tuple[StepOutcome, Optional[Problem]]:
         problem = scenario.build_problem(q, ee_velocity)
+        if options is not None:
+            problem = apply_constraints(problem, scenario.robot, q, scenario.obstacles,
+                                        options.with_previous(previous[0]))
         result = controller.solve(problem)
+        previous[0] = np.zeros_like(previous[0]) if result.qdot is None else result.qdot
         return StepOutcome(result.qdot, result.status, result.solve_time_s, result.task_scale,
-                           bool(result.active_bounds)), problem
+                           bool(result.active_bounds), result.active_constraints), problem
 
     return run_closed_loop(scenario, method, solver_enum, local_step, progress=progress,
                            cross_check=cross_check)
@@ -386,6 +433,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     bound_active = np.zeros(steps, dtype=bool)
     task_scale = np.ones(steps)
     diff = np.full(steps, np.nan)
+    active_log: list[tuple[str, ...]] = []
 
     def record_state(k: int, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         q_log[k] = q
@@ -418,6 +466,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
             status.append(outcome.status)
             task_scale[k] = outcome.task_scale
             bound_active[k] = outcome.bound_active
+            active_log.append(outcome.active_constraints)
             qdot = zero if outcome.qdot is None else np.asarray(outcome.qdot, dtype=np.float64)
             if reference is not None and outcome.qdot is not None:
                 if problem is None:
@@ -435,6 +484,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     ee_error = np.linalg.norm(xd_log - x_log, axis=1)
     approach = (clearance[:-1] - clearance[1:]) / dt
     contacts = detect_contacts(t, clearance, approach, segment_names, obstacles)
+    impact = contact_impact_speeds(scenario, q_log, qdot_log, clearance)
+    excess = np.maximum(np.maximum(q_log - robot.q_max, robot.q_min - q_log), 0.0).max(axis=1)
     return Trace(scenario=scenario.name, method=method, solver=solver,
                  reference_magnitude=scenario.nominal_magnitude(), dt=dt, t=t, q=q_log,
                  qdot=qdot_log, x=x_log, x_desired=xd_log, ee_error=ee_error,
@@ -443,7 +494,28 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                  clearance=clearance, approach_speed=approach, status=status,
                  solve_time_s=solve_time, step_time_s=step_time, bound_active=bound_active,
                  task_scale=task_scale, qdot_diff_vs_closed_form=diff,
-                 qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts)
+                 qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
+                 constraints=scenario.constraints if method is Method.QP else None,
+                 active_constraints=active_log, impact_speed=impact, position_excess=excess)
+
+
+def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,
+                          clearance: FloatArray) -> FloatArray:
+    """(N, obstacles) m/s: per step and flexible obstacle, the largest ``-n^T J_p qd_k`` at ``q_k``
+    over the segments in contact (clearance <= 0) at ``k`` or ``k + 1``; NaN where none is."""
+    steps = qdot.shape[0]
+    flexible = np.array([o.flexible for o in scenario.obstacles], dtype=bool)
+    impact = np.full((steps, len(scenario.obstacles)), np.nan)
+    if not flexible.any():
+        return impact
+    touching = (clearance[:-1] <= 0.0) | (clearance[1:] <= 0.0)     # (N, S, O)
+    touching &= flexible[None, None, :]
+    for k in np.flatnonzero(touching.any(axis=(1, 2))):
+        speeds = approach_speeds(scenario.robot, q[k], qdot[k], scenario.obstacles,
+                                 scenario.link_radius)
+        for o in np.flatnonzero(touching[k].any(axis=0)):
+            impact[k, o] = float(np.max(speeds[touching[k, :, o], o]))
+    return impact
 
 
 def detect_contacts(t: FloatArray, clearance: FloatArray, approach: FloatArray,

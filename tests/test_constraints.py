@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qpredund import Controller, InvalidProblem, InvalidScenario, Problem, Status, Term
+from qpredund import Controller, InvalidProblem, InvalidScenario, Problem, Status
 from qpredund.constraints import (ConstraintOptions, acceleration_velocity_interval,
                                   apply_constraints, build_constrained_problem, constraint_rows,
                                   position_velocity_interval)

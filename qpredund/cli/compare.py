@@ -13,6 +13,10 @@ non-QP methods), collided, min_clearance_m, max_ee_error_m, max_abs_qdot,
 max_qdot_diff_vs_closed_form (QP rows: the largest per-step |qd - qd21| in rad/s, with Eq. (21)
 on the same state; 0 for closed-form itself; null for the other closed forms), mean_step_us, plus
 extras (see qpredund.compare).
+--constraints adds the default constraint rows (qpredund.constraints) to a scenario without a
+[constraints] table; a scenario with constraints is compared as a constraint scene: Eq. (21),
+the QP with joint limits only, the QP with collision constraints (OSQP and ProxSuite), with rigid
+contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.scenes).
 Exit codes: 0 done, 2 invalid scenario or arguments."""
 
 
@@ -26,12 +30,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="set every explicit reference to this magnitude (same directions)")
     parser.add_argument("--variant", metavar="LABEL",
                         help="a [sweep] label of the scenario (paper: a, b, c, d)")
+    parser.add_argument("--constraints", action="store_true",
+                        help="compare as a constraint scene, with the default constraint rows "
+                             "when the scenario has no [constraints] table")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     parser.set_defaults(func=run)
 
 
 def resolve_scenario(args: argparse.Namespace):
-    """The scenario of ``--scenario`` with ``--magnitude`` / ``--variant`` applied."""
+    """The scenario of ``--scenario`` with ``--magnitude`` / ``--variant`` (and ``--constraints``)."""
+    scenario = _resolve_variant(args)
+    if getattr(args, "constraints", False) and scenario.constraints is None:
+        from ..scenes import default_constraints
+        scenario = scenario.with_constraints(default_constraints(scenario))
+    return scenario
+
+
+def _resolve_variant(args: argparse.Namespace):
     from ..errors import InvalidScenario
     from ..scenario import load_scenario
 

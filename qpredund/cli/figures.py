@@ -16,6 +16,10 @@ Simulate the scenario (default: paper) and write to DIR:
   fig7b_reference_magnitudes_qp.png  the same with the bounded QP
 Figs. 2-5 are stroboscopic arm configurations with the obstacles, the end-effector path and the
 contacts. Figs. 6-7 need a [sweep] in the scenario.
+A scenario with a [constraints] table (e.g. harvest_panda) is a constraint scene instead:
+  scene_sweep.png                    the arm's sweep (3-D for spatial arms) for Eq. (21), the QP
+                                     with limits and the QP with collision constraints
+  scene_margins.png                  rigid clearance, flexible impact speed, tracking over time
 Exit codes: 0 done, 2 invalid scenario or arguments."""
 
 
@@ -50,7 +54,11 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     try:
-        written = paper_figures(scenario, out)
+        if scenario.constraints is not None:
+            from ..scene_figures import scene_figures
+            written = scene_figures(scenario, out)
+        else:
+            written = paper_figures(scenario, out)
     except InvalidScenario as exc:
         print(f"qpredund figures: {exc}", file=sys.stderr)
         return 2
