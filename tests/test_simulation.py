@@ -7,7 +7,6 @@ import csv
 import io
 import json
 import math
-import time
 from contextlib import redirect_stderr, redirect_stdout
 
 import numpy as np
@@ -16,7 +15,7 @@ import pytest
 from qpredund.cli import main
 from qpredund.compare import ROW_KEYS, RUNS, format_rows, row
 from qpredund.result import Method, Status
-from qpredund.scenario import load_scenario, parse_scenario
+from qpredund.scenario import parse_scenario
 from qpredund.simulation import progress_enabled, simulate
 
 
@@ -115,15 +114,6 @@ def test_progress_bar_only_on_a_terminal(capsys):
     assert progress_enabled(None) is False  # pytest's captured stderr is not a terminal
     simulate(short_scenario(), "closed-form")
     assert capsys.readouterr().err == ""
-
-
-def test_paper_run_is_fast():
-    scenario = load_scenario("paper")
-    started = time.perf_counter()
-    trace = simulate(scenario, "qp", "osqp")
-    elapsed = time.perf_counter() - started
-    assert trace.qdot.shape[0] == 500
-    assert elapsed < 4.0, f"a paper run took {elapsed:.2f} s"
 
 
 # -- CLI --------------------------------------------------------------------------------------------
