@@ -32,6 +32,11 @@ MAX_TASK_ROWS = 64
 MAX_TERMS = 256
 #: Largest number of extra inequality rows.
 MAX_INEQUALITIES = 4096
+#: Largest magnitude of a Jacobian entry (m/rad), a velocity (m/s) or a weight: a larger one is a
+#: unit error, and would push cost (3)'s matrices past what the solvers accept (OSQP: 1e30).
+MAX_MAGNITUDE = 1e6
+#: Largest magnitude of a finite bound (rad/s, or m/s for an extra row); use inf for "no bound".
+MAX_BOUND = 1e9
 
 FloatArray = NDArray[np.float64]
 
@@ -70,6 +75,10 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
     if not np.isfinite(matrix).all():
         r, c = np.argwhere(~np.isfinite(matrix))[0]
         raise InvalidProblem(f"{field_name}: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
+    if np.abs(matrix).max() > MAX_MAGNITUDE:
+        r, c = np.argwhere(np.abs(matrix) > MAX_MAGNITUDE)[0]
+        raise InvalidProblem(f"{field_name}: value {float(matrix[r, c])!r} at ({r}, {c}) exceeds "
+                             f"the magnitude limit {MAX_MAGNITUDE:g}")
     return _frozen(matrix)
 
 
@@ -89,18 +98,24 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
     if size is not None and vector.size != size:
         raise InvalidProblem(f"{field_name}: has {vector.size} values, expected {size}")
     if allow == "finite":
-        if np.isfinite(vector).all():
-            return _frozen(vector)
         bad = ~np.isfinite(vector)
+        limit = MAX_MAGNITUDE
     elif allow == "finite or -inf":
         bad = np.isnan(vector) | (vector == np.inf)
+        limit = MAX_BOUND
     elif allow == "finite or +inf":
         bad = np.isnan(vector) | (vector == -np.inf)
+        limit = MAX_BOUND
     else:  # pragma: no cover - programming error
         raise ValueError(f"allow: unknown value {allow!r}")
     if bad.any():
         index = int(np.flatnonzero(bad)[0])
         raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} ({allow} required)")
+    huge = np.isfinite(vector) & (np.abs(vector) > limit)
+    if huge.any():
+        index = int(np.flatnonzero(huge)[0])
+        raise InvalidProblem(f"{field_name}[{index}]: value {float(vector[index])!r} exceeds the "
+                             f"magnitude limit {limit:g}" + (" (use inf for no bound)" if limit == MAX_BOUND else ""))
     return _frozen(vector)
 
 
@@ -112,6 +127,8 @@ def as_weight(value: float, field_name: str) -> float:
         raise InvalidProblem(f"{field_name}: not a number: {value!r}") from None
     if not np.isfinite(weight) or weight < 0.0:
         raise InvalidProblem(f"{field_name}: must be finite and >= 0, got {weight!r}")
+    if weight > MAX_MAGNITUDE:
+        raise InvalidProblem(f"{field_name}: {weight!r} exceeds the magnitude limit {MAX_MAGNITUDE:g}")
     return weight
 
 

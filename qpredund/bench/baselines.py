@@ -34,11 +34,11 @@ def qpsolvers_settings(solver: str, settings: SolverSettings | None = None) -> d
     s = settings or SolverSettings()
     if solver == "osqp":
         return {"eps_abs": s.osqp_eps, "eps_rel": s.osqp_eps, "polishing": s.osqp_polish,
-                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.max_iter,
+                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.osqp_max_iter,
                 "eps_prim_inf": 1e-7, "eps_dual_inf": 1e-7, "verbose": False,
                 "raise_error": False}
     if solver == "proxsuite":
-        return {"eps_abs": s.proxsuite_eps, "eps_rel": 0.0, "max_iter": s.max_iter,
+        return {"eps_abs": s.proxsuite_eps, "eps_rel": 0.0, "max_iter": s.proxsuite_max_iter,
                 "verbose": False}
     raise ValueError(f"solver: unknown {solver!r}")
 

@@ -60,9 +60,9 @@ def pink_options(solver: str, dt: float) -> dict[str, Any]:
     s = SolverSettings()
     if solver == "osqp":
         return {"eps_abs": s.osqp_eps * dt, "eps_rel": s.osqp_eps, "polishing": s.osqp_polish,
-                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.max_iter,
+                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.osqp_max_iter,
                 "eps_prim_inf": 1e-7 * dt, "eps_dual_inf": 1e-7 * dt, "raise_error": False}
-    return {"eps_abs": s.proxsuite_eps * dt, "eps_rel": 0.0, "max_iter": s.max_iter}
+    return {"eps_abs": s.proxsuite_eps * dt, "eps_rel": 0.0, "max_iter": s.proxsuite_max_iter}
 
 
 class PinkStep:

@@ -32,7 +32,9 @@ class SolverSettings:
     osqp_polish: bool = True
     osqp_polish_refine_iter: int = 20
     proxsuite_eps: float = 1e-10
-    max_iter: int = 20_000
+    proxsuite_max_iter: int = 1_000
+    proxsuite_max_iter_in: int = 200
+    osqp_max_iter: int = 20_000
 
 
 @dataclass(frozen=True)

@@ -120,7 +120,7 @@ class OsqpSolver:
         self._lower, self._upper = lower.copy(), upper.copy()
         s = self.settings
         workspace.setup(pattern.p_matrix(qp.P), qp.q, pattern.c_matrix(qp), lower, upper,
-                        verbose=False, eps_abs=s.osqp_eps, eps_rel=s.osqp_eps, max_iter=s.max_iter,
+                        verbose=False, eps_abs=s.osqp_eps, eps_rel=s.osqp_eps, max_iter=s.osqp_max_iter,
                         polishing=s.osqp_polish, polish_refine_iter=s.osqp_polish_refine_iter,
                         warm_starting=True,
                         # A fixed rho-update interval: the default (0) derives it from the measured
@@ -136,7 +136,11 @@ class OsqpSolver:
         if robust:
             self.reset()
         if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
-            self._setup(qp)
+            try:
+                self._setup(qp)
+            except (osqp.OSQPException, ValueError) as exc:  # OSQP's own data validation
+                self.reset()
+                return SolverOutput(None, SolverOutcome.FAILED, 0, f"OSQP: setup rejected the data ({exc})")
         # The extension object behind osqp.OSQP: its Python wrapper rebuilds a namespace of every
         # info field and re-reads OSQP_INFTY on each call, which costs more than a 7-DoF solve.
         native = self._workspace._solver
@@ -144,9 +148,14 @@ class OsqpSolver:
             self._fresh = False
         else:
             lower, upper = _bounds(qp, self._lower, self._upper)
-            native.update_data_vec(q=qp.q, l=lower, u=upper)
-            native.update_data_mat(P_x=self._pattern.p_values(qp.P), P_i=None,
-                                   A_x=self._pattern.c_values(qp), A_i=None)
+            flags = (native.update_data_vec(q=qp.q, l=lower, u=upper),
+                     native.update_data_mat(P_x=self._pattern.p_values(qp.P), P_i=None,
+                                            A_x=self._pattern.c_values(qp), A_i=None))
+            if any(flags):
+                # A rejected update leaves the previous problem in the workspace: never solve it.
+                self.reset()
+                return SolverOutput(None, SolverOutcome.FAILED, 0,
+                                    f"OSQP: update rejected the data (exit flags {flags})")
         native.solve()
         info = native.info
         status = osqp.SolverStatus(info.status_val)

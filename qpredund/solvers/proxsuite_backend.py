@@ -46,7 +46,11 @@ class ProxsuiteSolver:
         s = self.settings
         workspace.settings.eps_abs = s.proxsuite_eps
         workspace.settings.eps_rel = 0.0
-        workspace.settings.max_iter = s.max_iter
+        # max_iter bounds ProxQP's outer loop only; each outer step may run max_iter_in inner
+        # ones (a fuzzed 3-DoF request ran 23.5 million, ~2 minutes). Well-posed 7-DoF problems
+        # take under 20 outer iterations here.
+        workspace.settings.max_iter = s.proxsuite_max_iter
+        workspace.settings.max_iter_in = s.proxsuite_max_iter_in
         workspace.settings.verbose = False
         workspace.settings.eps_primal_inf = 1e-12
         workspace.settings.eps_dual_inf = 1e-12
