@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -18,17 +17,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from ..service.process import free_port
+
 #: Longest wait for a process's ready line, s.
 READY_TIMEOUT_S = 90.0
 #: Longest wait for a process to exit after SIGTERM, s.
 STOP_TIMEOUT_S = 20.0
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port that was free a moment ago (the OS chose it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((host, 0))
-        return int(sock.getsockname()[1])
 
 
 def child_env() -> dict[str, str]:
