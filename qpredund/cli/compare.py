@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .options import add_scenario_arguments
+
 DESCRIPTION = """\
 Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
 (closed-form-particular, Fig. 3), the Moore-Penrose variants (Figs. 4-5) and the bounded QP with
@@ -24,12 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "compare", help="every method on one scenario (table or --json)", description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
-                        help="a built-in scenario name (default: paper) or a scenario .toml file")
-    parser.add_argument("--magnitude", type=float, metavar="M/S",
-                        help="set every explicit reference to this magnitude (same directions)")
-    parser.add_argument("--variant", metavar="LABEL",
-                        help="a [sweep] label of the scenario (paper: a, b, c, d)")
+    add_scenario_arguments(parser)
     parser.add_argument("--constraints", action="store_true",
                         help="compare as a constraint scene, with the default constraint rows "
                              "when the scenario has no [constraints] table")

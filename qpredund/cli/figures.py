@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .options import add_scenario_arguments, output_directory
+
 DESCRIPTION = """\
 Simulate the scenario (default: paper) and write to DIR:
   fig2_closed_form.png               Eq. (21)                        (paper Fig. 2)
@@ -28,14 +30,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "figures", help="write the paper's Figs. 2-7 as PNG", description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
-    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
-                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    add_scenario_arguments(parser, variants=False)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import sys
-    from pathlib import Path
 
     from ..errors import InvalidScenario
     from ..figures import paper_figures
@@ -46,12 +46,8 @@ def run(args: argparse.Namespace) -> int:
     except InvalidScenario as exc:
         print(f"qpredund figures: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"qpredund figures: --out: cannot create {str(out)!r} ({exc.strerror or exc})",
-              file=sys.stderr)
+    out = output_directory(args.out, "figures")
+    if out is None:
         return 2
     try:
         if scenario.constraints is not None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .options import add_scenario_arguments, output_directory
+
 DESCRIPTION = """\
 Simulate a scenario with one method and write to DIR:
   trace.csv    one row per state: t, q, qd, ee position/desired/error, clearance of every link to
@@ -18,18 +20,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate", help="simulate one method on a scenario, write trace and plots",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
-                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    add_scenario_arguments(parser)
     parser.add_argument("--method", default="closed-form",
                         choices=["closed-form", "closed-form-particular", "moore-penrose",
                                  "moore-penrose-particular", "qp"],
                         help="how qd is computed (default: closed-form, Eq. (21))")
     parser.add_argument("--solver", default="osqp", choices=["osqp", "proxsuite"],
                         help="QP solver (method qp only; default osqp)")
-    parser.add_argument("--magnitude", type=float, metavar="M/S",
-                        help="set every explicit reference to this magnitude (same directions)")
-    parser.add_argument("--variant", metavar="LABEL",
-                        help="a [sweep] label of the scenario (paper: a, b, c, d)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     parser.add_argument("--no-plots", action="store_true", help="write the trace only")
     parser.set_defaults(func=run)
@@ -38,7 +35,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
     import sys
-    from pathlib import Path
 
     from ..errors import InvalidScenario
     from ..simulation import simulate
@@ -49,12 +45,8 @@ def run(args: argparse.Namespace) -> int:
     except InvalidScenario as exc:
         print(f"qpredund simulate: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"qpredund simulate: --out: cannot create {str(out)!r} ({exc.strerror or exc})",
-              file=sys.stderr)
+    out = output_directory(args.out, "simulate")
+    if out is None:
         return 2
     trace = simulate(scenario, args.method, args.solver if args.method == "qp" else None)
     written = [trace.write_csv(out / "trace.csv"), trace.write_json(out / "trace.json")]

@@ -1,0 +1,30 @@
+"""Options and checks shared by several subcommands (no register(): not a subcommand)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, *, variants: bool = True) -> None:
+    """``--scenario NAME|FILE`` and, with ``variants``, ``--magnitude`` / ``--variant``."""
+    parser.add_argument("--scenario", default="paper", metavar="NAME|FILE",
+                        help="a built-in scenario name (default: paper) or a scenario .toml file")
+    if variants:
+        parser.add_argument("--magnitude", type=float, metavar="M/S",
+                            help="set every explicit reference to this magnitude (same directions)")
+        parser.add_argument("--variant", metavar="LABEL",
+                            help="a [sweep] label of the scenario (paper: a, b, c, d)")
+
+
+def output_directory(path: str, command: str) -> Path | None:
+    """``path`` created (with parents), or ``None`` after telling stderr why it cannot be."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"qpredund {command}: --out: cannot create {str(out)!r} ({exc.strerror or exc})",
+              file=sys.stderr)
+        return None
+    return out
