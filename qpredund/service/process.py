@@ -64,6 +64,11 @@ class ServerProcess:
         return self.process.pid
 
     @property
+    def command(self) -> tuple[str, ...]:
+        """The command line it was started with."""
+        return self.args
+
+    @property
     def log(self) -> str:
         self._drain()
         return "".join(self.lines)
@@ -126,6 +131,37 @@ def _pump(stream, sink: "queue.Queue[str | None]") -> None:
     sink.put(None)
 
 
+def start_process(module_args: Sequence[str], ready_mark: str, *trailing: str,
+                  port: int | None = None, host: str = "127.0.0.1",
+                  env: dict[str, str] | None = None, ready_timeout: float = READY_TIMEOUT_S,
+                  attempts: int = 3) -> ServerProcess:
+    """Start ``python -m MODULE_ARGS --listen tcp/<host>:<port> TRAILING...``; wait until a stderr
+    line contains ``ready_mark``.
+
+    ``port`` None picks a free one (and retries with another when the process cannot bind it).
+    Raises :class:`ServerStartError` with the process's log when it does not become ready.
+    """
+    last_log = ""
+    command: list[str] = []
+    for _attempt in range(attempts if port is None else 1):
+        chosen = free_port(host) if port is None else port
+        endpoint = f"tcp/{host}:{chosen}"
+        command = [sys.executable, "-m", *module_args, "--listen", endpoint, *trailing]
+        process = subprocess.Popen(
+            command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True, env={**os.environ, **(env or {})})
+        server = ServerProcess(process, endpoint, chosen, tuple(command))
+        threading.Thread(target=_pump, args=(process.stderr, server._queue), daemon=True).start()
+        if server.wait_for_line(ready_mark, ready_timeout):
+            return server
+        if process.poll() is None:
+            server.stop(signal.SIGKILL)
+        else:
+            process.wait()
+        last_log = server.log
+    raise ServerStartError(f"{' '.join(command)} did not become ready\n{last_log}")
+
+
 def start_server(*args: str, config: str | Path | None = None, port: int | None = None,
                  host: str = "127.0.0.1", env: dict[str, str] | None = None,
                  ready_timeout: float = READY_TIMEOUT_S, attempts: int = 3) -> ServerProcess:
@@ -135,27 +171,9 @@ def start_server(*args: str, config: str | Path | None = None, port: int | None 
     Extra ``args`` go to ``qpredund serve`` as they are (e.g. ``"--workers", "1"``). Raises
     :class:`ServerStartError` with the server's log when it does not become ready.
     """
-    last_log = ""
-    for _attempt in range(attempts if port is None else 1):
-        chosen = free_port(host) if port is None else port
-        endpoint = f"tcp/{host}:{chosen}"
-        command = [sys.executable, "-m", "qpredund", "serve", "--listen", endpoint]
-        if config is not None:
-            command += ["--config", str(config)]
-        command += list(args)
-        process = subprocess.Popen(
-            command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            text=True, env={**os.environ, **(env or {})})
-        server = ServerProcess(process, endpoint, chosen, tuple(command))
-        threading.Thread(target=_pump, args=(process.stderr, server._queue), daemon=True).start()
-        if server.wait_for_line(READY_MARK, ready_timeout):
-            return server
-        if process.poll() is None:
-            server.stop(signal.SIGKILL)
-        else:
-            process.wait()
-        last_log = server.log
-    raise ServerStartError(f"qpredund serve did not become ready: {' '.join(command)}\n{last_log}")
+    trailing = (["--config", str(config)] if config is not None else []) + list(args)
+    return start_process(("qpredund", "serve"), READY_MARK, *trailing, port=port, host=host,
+                         env=env, ready_timeout=ready_timeout, attempts=attempts)
 
 
 def endpoints(*servers: ServerProcess) -> Sequence[str]:
