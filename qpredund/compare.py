@@ -49,6 +49,7 @@ from __future__ import annotations
 import sys
 from typing import Any, Sequence
 
+from .cli.table import format_table
 from .result import Method, Solver
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
@@ -154,12 +155,7 @@ def format_rows(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['max_abs_qdot']:.3f}", str(r["bound_active_steps"]),
                      "-" if diff is None else f"{diff:.1e}", f"{r['mean_step_us']:.0f}",
                      "; ".join(r["trouble"]) or "-"))
-    widths = [max(len(h), *(len(line[i]) for line in body)) if body else len(h)
-              for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip(),
-             "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip() for line in body]
-    return "\n".join(lines)
+    return format_table(headers, body)
 
 
 def _fmt(value: float | None, pattern: str) -> str:

@@ -49,6 +49,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .cli.table import format_table
 from .constraints import (ConstraintOptions, acceleration_velocity_interval,
                           position_velocity_interval)
 from .result import Method, Solver, Status
@@ -282,9 +283,4 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}"))
-    widths = [max(len(h), *(len(line[i]) for line in body)) if body else len(h)
-              for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip(),
-             "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip() for line in body]
-    return "\n".join(lines)
+    return format_table(headers, body)

@@ -30,14 +30,14 @@ Target: qpredund <= 0.3x Pink (median).
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
 
 from ..controller import Controller, relative_difference
-from .common import Progress, Stats, interleaved, ratio, target, time_call
+from .common import ratio, target
 from .sequences import DT, ControlSequence
+from .stepping import time_methods
 
 LIMIT = 0.3
 #: (qpredund solver, qpsolvers/Pink solver name)
@@ -142,24 +142,7 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
         functions[f"qpredund/{ours}"] = QpredundStep(sequence, ours)
         functions[f"pink/{theirs}"] = PinkStep(sequence, theirs)
     names = list(functions)
-    steps = len(sequence)
-    samples: dict[str, list[float]] = {name: [] for name in names}
-    answers: dict[str, list] = {name: [None] * steps for name in names}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with Progress(len(names) * steps, "pink") as bar:
-            for name in names:
-                for k in range(warmup):
-                    answers[name][k] = functions[name](k)
-                bar.update(warmup)
-            for name, block in interleaved(names, steps - warmup, rounds):
-                function = functions[name]
-                for offset in block:
-                    k = warmup + offset
-                    elapsed, answers[name][k] = time_call(lambda: function(k))
-                    samples[name].append(elapsed)
-                bar.update(len(block))
-    stats = {name: Stats.of(values) for name, values in samples.items()}
+    stats, answers = time_methods(functions, len(sequence), warmup, rounds, "pink")
     ratios, targets, agreement, failures = {}, [], {}, {}
     for ours, theirs in SOLVERS:
         a, b = f"qpredund/{ours}", f"pink/{theirs}"
@@ -175,7 +158,7 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
     return {
         "robot": "bundled Panda URDF (qpredund/robots/data/panda.urdf), pose task",
         "warmup_steps": warmup,
-        "timed_steps": steps - warmup,
+        "timed_steps": len(sequence) - warmup,
         "stats": {name: s.as_dict() for name, s in stats.items()},
         "ratios": ratios,
         "targets": targets,

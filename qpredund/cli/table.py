@@ -8,7 +8,7 @@ from .._generated.qpredund.v1 import controller_pb2 as pb
 
 
 def format_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    """Left-aligned text columns, floats with 4 significant digits."""
+    """Left-aligned text columns (no trailing blanks), floats with 4 significant digits."""
     def cell(value: object) -> str:
         if isinstance(value, float):
             return f"{value:.4g}"
@@ -16,9 +16,9 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> st
     text = [[cell(v) for v in row] for row in rows]
     widths = [max(len(h), *(len(r[i]) for r in text)) if text else len(h)
               for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)),
+    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip(),
              "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in text]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in text]
     return "\n".join(lines)
 
 
