@@ -10,8 +10,11 @@ use qpredund_client::pb::{
 };
 use serde_json::{json, Map, Value};
 
+// Read at run time (cargo sets it when it runs a test): `env!` would bake in the path of the clone
+// the test was compiled in, which a target folder shared across clones may outlive.
 fn dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors")
+    let manifest_dir = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    PathBuf::from(manifest_dir).join("../../tests/vectors")
 }
 
 fn bin(name: &str) -> Vec<u8> {
