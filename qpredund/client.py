@@ -38,7 +38,7 @@ from typing import Mapping, Sequence
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .errors import InvalidRequest, QpredundError
 from .problem import Problem
-from .result import Method, Solver
+from .result import DEFAULT_SOLVER, Method, Solver
 from .service.config import zenoh_config
 from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_info_key,
                            robot_solve_key, server_token_key, solve_key, valid_chunk)
@@ -89,7 +89,7 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
                   references: Mapping[str, Sequence[float]] | None = None,
                   weights: Mapping[str, float] | None = None, *,
                   qdot_min: Sequence[float] | None = None, qdot_max: Sequence[float] | None = None,
-                  method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+                  method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
     """A model-mode request: joint positions ``q`` (rad), one reference velocity (m/s) per named
@@ -155,7 +155,7 @@ class Client:
     # -- public API ----------------------------------------------------------------------------
 
     def solve(self, problem_or_request: Problem | pb.SolveRequest, *,
-              method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+              method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
               strict: bool = False, cross_check: bool = False,
               client_id: str | None = None) -> pb.SolveResponse:
         """Solve a :class:`Problem` (raw mode, with the given options and a fresh ``seq``) or send a

@@ -3,9 +3,13 @@
 ``Controller.solve(problem)`` formulates cost (3) (:func:`~qpredund.formulation.formulate`), solves
 it with the chosen method, checks the answer and returns a :class:`~qpredund.result.Result`:
 
-* ``qp``: the bounded QP with OSQP or ProxSuite. When the bounds cannot meet ``J_n qd = Xd_n``, the
-  end-effector speed is scaled by the largest feasible ``s*`` (:mod:`qpredund.scaling`) and the QP is
-  solved again (status ``scaled``), or, with ``strict``, status ``infeasible`` and no ``qd``.
+* ``qp``: one QP per step in ``(qd, s)`` with DAQP, ProxSuite or OSQP
+  (:func:`~qpredund.formulation.scaled_task_program`): the largest feasible end-effector fraction
+  ``s``, then the least cost (3). ``s = 1``: status ``ok``; ``s < 1``: status ``scaled`` with
+  ``task_scale = s``, or, with ``strict``, status ``infeasible`` and no ``qd``. Only when even rest
+  is infeasible within the acceleration limits are they widened, by ``sigma`` (a variable of the
+  same QP, reported as ``acceleration_relaxation``); when the hard rows (dampers, impact rows,
+  the velocity/position box) exclude rest, status ``infeasible``.
 * the closed forms of :mod:`qpredund.closed_form` (Eq. (21) and the variants of Figs. 3-5), which
   ignore the bounds by construction: joints beyond a bound are listed in ``active_bounds``.
 
@@ -22,11 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import closed_form
-from .formulation import QuadraticProgram, formulate
+from .formulation import QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
 from .problem import FloatArray, Problem
-from .result import Method, Result, Solver, Status
-from .scaling import largest_task_scale
-from .solvers import QPSolver, SolverOutcome, SolverSettings, make_solver
+from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
+from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -36,8 +39,10 @@ TASK_TOLERANCE = 1e-5
 INEQUALITY_TOLERANCE = 1e-6
 #: A joint within this (absolute + relative) distance of a bound counts as at the bound.
 ACTIVE_TOLERANCE = 1e-7
-#: Back-off from ``s*`` so that the scaled QP is strictly feasible; well inside the 1e-4 promised.
-SCALE_MARGIN = 1e-7
+#: A task scale this close to 1 is the full task (status ``ok``, ``task_scale = 1``).
+SCALE_TOLERANCE = 1e-7
+#: An acceleration relaxation below this is solver noise and reported as 0.
+RELAXATION_NOISE = 1e-9
 
 _CLOSED_FORMS = {
     Method.CLOSED_FORM: closed_form.weighted_closed_form,
@@ -54,6 +59,7 @@ class _Answer:
     message: str
     task_scale: float
     iterations: int = 0
+    relaxation: float = 0.0
 
 
 def relative_difference(a: FloatArray, b: FloatArray) -> float:
@@ -67,13 +73,13 @@ class Controller:
     Args:
         method: ``"qp"`` (default), ``"closed-form"``, ``"closed-form-particular"``,
             ``"moore-penrose"`` or ``"moore-penrose-particular"`` (or a :class:`Method`).
-        solver: ``"osqp"`` (default) or ``"proxsuite"``; used by ``"qp"`` only.
+        solver: ``"daqp"`` (default), ``"proxsuite"`` or ``"osqp"``; used by ``"qp"`` only.
         strict: infeasible bounds give status ``infeasible`` instead of a scaled task.
         cross_check: also evaluate Eq. (21) and report the largest difference.
         settings: solver tolerances.
     """
 
-    def __init__(self, method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP, *,
+    def __init__(self, method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER, *,
                  strict: bool = False, cross_check: bool = False,
                  settings: SolverSettings | None = None) -> None:
         self.method = Method(method)
@@ -115,47 +121,46 @@ class Controller:
     # -- the QP ------------------------------------------------------------------------------
 
     def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
-        assert self._backend is not None
-        output = self._backend.solve(qp)
-        qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
-        if qdot is None and output.outcome is SolverOutcome.FAILED:
-            self._backend.reset()  # one cold retry: a stale warm start can stall ADMM
-            output = self._backend.solve(qp)
-            qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
-        if qdot is not None:
-            return _Answer(qdot, Status.OK, output.detail, 1.0, output.iterations)
-        scale = largest_task_scale(qp)
-        if scale.scale is None:
-            return _Answer(None, Status.INFEASIBLE, scale.detail, 0.0, output.iterations)
-        if scale.scale >= 1.0 - SCALE_MARGIN:
-            if output.outcome is SolverOutcome.INFEASIBLE:  # a false verdict: one robust retry
-                output = self._backend.solve(qp, robust=True)
-                qdot = _checked(qp, output.x) if output.outcome is SolverOutcome.SOLVED else None
-                if qdot is not None:
-                    return _Answer(qdot, Status.OK, output.detail, 1.0, output.iterations)
-            return _Answer(None, Status.SOLVER_FAILED,
-                           f"{output.detail} on a feasible problem", 0.0, output.iterations)
+        program = scaled_task_program(qp)
+        output, x = self._run(program)
+        if x is None and output.outcome is SolverOutcome.INFEASIBLE:
+            # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
+            # robust retry before believing it (DAQP and OSQP verdicts are certificates).
+            output = self._backend.solve(program, robust=True)
+            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        if x is None:
+            if output.outcome is SolverOutcome.INFEASIBLE:
+                return _Answer(None, Status.INFEASIBLE,
+                               "no joint velocity within the bounds and constraints, even at rest"
+                               + (" with relaxed acceleration limits" if program.has_relaxation
+                                  else ""),
+                               0.0, output.iterations)
+            return _Answer(None, Status.SOLVER_FAILED, output.detail, 0.0, output.iterations)
+        qdot, scale, sigma = program.qdot(x), program.scale(x), program.sigma(x)
+        if sigma <= RELAXATION_NOISE:
+            sigma = 0.0
+        note = (f"; acceleration limits widened by {sigma:.6g} qddot_max dt (rest was infeasible)"
+                if sigma else "")
+        if scale >= 1.0 - SCALE_TOLERANCE:
+            return _Answer(qdot, Status.OK, output.detail + note, 1.0, output.iterations, sigma)
         if strict:
             return _Answer(None, Status.INFEASIBLE,
-                           f"bounds allow at most {scale.scale:.6g} of the end-effector velocity",
-                           scale.scale, output.iterations)
-        task_scale = max(0.0, scale.scale - SCALE_MARGIN)
-        scaled = qp.with_task_scale(task_scale)
-        output = self._backend.solve(scaled)
-        qdot = _checked(scaled, output.x) if output.outcome is SolverOutcome.SOLVED else None
-        if qdot is not None:
-            return _Answer(qdot, Status.SCALED,
-                           f"end-effector speed scaled to {task_scale:.6g} to fit the bounds",
-                           task_scale, output.iterations)
-        vertex = _checked(qp.with_task_scale(scale.scale), scale.qdot)
-        if vertex is not None:
-            return _Answer(vertex, Status.SCALED,
-                           f"end-effector speed scaled to {scale.scale:.6g} to fit the bounds "
-                           f"(LP vertex: {output.detail} on the thin scaled feasible set)",
-                           scale.scale, output.iterations)
-        return _Answer(None, Status.SOLVER_FAILED,
-                       f"{output.detail} on the scaled task (s = {task_scale:.6g})", 0.0,
-                       output.iterations)
+                           f"bounds allow at most {scale:.6g} of the end-effector velocity" + note,
+                           scale, output.iterations, sigma)
+        return _Answer(qdot, Status.SCALED,
+                       f"end-effector speed scaled to {scale:.6g} to fit the bounds" + note,
+                       scale, output.iterations, sigma)
+
+    def _run(self, program: ScaledTaskProgram) -> tuple[SolverOutput, FloatArray | None]:
+        """Solve ``program``; one cold retry when the solver fails (a stale warm start can stall)."""
+        assert self._backend is not None
+        output = self._backend.solve(program)
+        x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        if x is None and output.outcome is SolverOutcome.FAILED and self._backend.warm_starts:
+            self._backend.reset()
+            output = self._backend.solve(program)
+            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        return output, x
 
     # -- the closed forms --------------------------------------------------------------------
 
@@ -175,7 +180,7 @@ class Controller:
             return Result(qdot=None, status=answer.status, method=self.method, solver=self.solver,
                           message=answer.message, task_scale=answer.task_scale,
                           solve_time_s=elapsed, cross_check_max_diff=difference,
-                          iterations=answer.iterations)
+                          iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
         qdot.setflags(write=False)
         task_error = qp.A @ qdot - answer.task_scale * qp.b
         message = answer.message
@@ -191,25 +196,29 @@ class Controller:
                       message=message, task_scale=answer.task_scale,
                       ee_residual=math.sqrt(float(task_error @ task_error)),
                       cost=qp.reference_cost(qdot), active_bounds=at_bound,
-                      active_constraints=_active_inequalities(problem, qp, qdot),
+                      active_constraints=_active_inequalities(problem, qp, qdot,
+                                                              answer.relaxation),
                       solve_time_s=elapsed, cross_check_max_diff=difference,
-                      iterations=answer.iterations)
+                      iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
 
 
-def _checked(qp: QuadraticProgram, x: FloatArray | None) -> FloatArray | None:
-    """``x`` with bound noise clipped, or ``None`` when it is not a trustworthy answer."""
-    if x is None or x.shape != (qp.n,) or not np.isfinite(x).all():
+def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | None:
+    """``x = (qd, s[, sigma])`` with bound noise clipped, or ``None`` when it is not a trustworthy
+    answer: outside the bounds, the rows (widened by ``sigma``) or the task ``J_n qd = s Xd_n``
+    beyond the tolerances."""
+    if x is None or x.shape != (program.n,) or not np.isfinite(x).all():
         return None
-    clipped = np.clip(x, qp.lb, qp.ub)
+    clipped = np.clip(x, program.lb, program.ub)
     if (np.abs(clipped - x) > BOUND_NOISE * (1.0 + np.abs(x))).any():
         return None
-    if qp.n_in:
-        finite = np.isfinite(qp.h)
-        excess = qp.G[finite] @ clipped - qp.h[finite]
-        if (excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(qp.h[finite]))).any():
+    if program.n_in:
+        finite = np.isfinite(program.h)
+        excess = program.G[finite] @ clipped - program.h[finite]
+        if (excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(program.h[finite]))).any():
             return None
-    residual = qp.A @ clipped - qp.b
-    if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)):
+    residual = program.A @ clipped
+    target = program.source.b
+    if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(target @ target)):
         return None
     return clipped
 
@@ -220,10 +229,13 @@ def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
     return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
 
 
-def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray) -> tuple[str, ...]:
+def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,
+                         relaxation: float) -> tuple[str, ...]:
     if not qp.n_in:
         return ()
     slack = qp.h - qp.G @ qdot
+    if relaxation and qp.relaxation is not None:
+        slack = slack + relaxation * qp.relaxation
     # A row with h = +inf is absent (an inactive constraint row); it is never active.
     active = np.flatnonzero(np.isfinite(qp.h)
                             & (slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h))))
@@ -231,7 +243,7 @@ def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArra
     return tuple(labels[i] for i in active)
 
 
-def solve(problem: Problem, method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+def solve(problem: Problem, method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
           *, strict: bool = False, cross_check: bool = False) -> Result:
     """One-shot :meth:`Controller.solve` (sets a solver up each call: use a Controller in a loop)."""
     return Controller(method, solver, strict=strict, cross_check=cross_check).solve(problem)

@@ -19,6 +19,38 @@ so the QP handed to a solver is::
 
 The ``k_n`` term only makes ``P`` positive definite (when the stacked Jacobians have full column rank);
 on ``J_n x = b`` it is a constant, so it never changes the minimiser (paper notes).
+
+**The QP the controller solves** (:func:`scaled_task_program`) makes the task scale a variable, so
+that it is feasible whenever rest is. With ``x = (qd, s)`` (and ``sigma`` when acceleration rows
+exist)::
+
+    minimise    1/2 qd' Sigma1~ qd - Sigma2^' qd + w (1 - s)^2 + w1 (1 - s) [+ W sigma^2 + W1 sigma]
+    subject to  J_n qd - s Xd_n = 0,   0 <= s <= 1,   lb <= qd <= ub
+                G qd - r sigma <= h,   sigma >= 0
+
+* ``Sigma1~`` is ``Sigma1^`` with its eigenvalues below ``EIGENVALUE_FLOOR`` times the largest lifted
+  to that floor. Where ``Sigma1^`` is singular (a joint that moves no control point, ``k_n = 0``),
+  cost (3) is flat along its null space ``N`` (a subspace of ``null(J_n)``, so the feasible set is
+  invariant along it) and the floor adds ``floor/2 |P_N qd|^2``: the answer is the optimum with no
+  component in ``N``, the minimum-norm optimum, whatever the solver or its warm start. Where no
+  eigenvalue is below the floor, ``Sigma1~ = Sigma1^`` exactly (no bias).
+* ``w (1 - s)^2 + w1 (1 - s)``: the penalty that drives ``s`` to 1. The minimum cost (3) at scale
+  ``s``, ``c(s)``, is convex, so the penalised optimum is the lexicographic one ("the largest
+  feasible ``s``, then the least cost (3)") as soon as ``w1`` exceeds ``c'(s*)``: the linear part is
+  an exact penalty, the quadratic part keeps the Hessian positive definite. ``w``, ``w1`` are
+  :data:`TASK_WEIGHT` times :func:`cost_unit` (the scale of ``Sigma1^`` and of the velocities, so
+  the penalty follows the user's choice of ``k_i``); larger weights only worsen the conditioning.
+  On ``J_n qd = s Xd_n`` the ``k_n`` term of ``Sigma1^`` adds ``k_n |Xd_n|^2 (1 - s)^2``: one more
+  push towards ``s = 1``, nothing else.
+* ``sigma >= 0`` (acceleration rows only, ``r_k = qddot_max_j dt`` on them, 0 elsewhere) widens the
+  acceleration interval by ``sigma qddot_max dt``. Its linear weight ``W1`` is
+  :data:`RELAXATION_WEIGHT` times the task penalty's largest slope ``2 w + w1``, so a unit of
+  ``sigma`` costs more than any gain in ``s`` it could buy unless ``ds/dsigma`` exceeds
+  :data:`RELAXATION_WEIGHT` (doubling the acceleration interval would have to more than double
+  the task speed): ``sigma`` stays 0 while rest is feasible within the acceleration limits, and is
+  the least widening that makes rest feasible otherwise. With it the QP is
+  feasible whenever the hard rows (dampers, impact rows, the position/velocity box) admit rest:
+  no second solve, and no infeasibility test by the solver, on the hot path.
 """
 
 from __future__ import annotations
@@ -30,14 +62,22 @@ import numpy as np
 from .problem import FloatArray, Problem
 
 
-@dataclass(frozen=True)
-class QuadraticProgram:
-    """``min 1/2 x'Px + q'x  s.t.  A x = b,  lb <= x <= ub,  G x <= h`` (G, h may be empty).
+#: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
+EIGENVALUE_FLOOR = 1e-6
+#: ``w`` and ``w1`` of the task-scale penalty ``w (1 - s)^2 + w1 (1 - s)``, in units of
+#: :func:`cost_unit`.
+TASK_WEIGHT = 1e4
+TASK_LINEAR_WEIGHT = 1e4
+#: ``W1`` of the acceleration relaxation, as a multiple of ``2 w + w1`` (the task penalty's slope
+#: at ``s = 0``); ``W = w``. Heavier weights (10, 100, 1e3) were measured to stall ProxQP for
+#: 1e3-1e5 iterations on the harvest steps that need the relaxation (DAQP: same answer).
+RELAXATION_WEIGHT = 1.0
 
-    Also keeps ``sigma1`` and ``sigma2`` (reference terms only, Eq. (9)) because the Moore-Penrose
-    variants of Figs. 4-5 use them, and the stacked reference terms (``reference_jacobian``,
-    ``reference_velocity``, ``reference_weight`` per row) to evaluate cost (3).
-    """
+
+@dataclass(frozen=True)
+class DenseQP:
+    """``min 1/2 x'Px + q'x  s.t.  A x = b,  lb <= x <= ub,  G x <= h`` (G, h may be empty): what
+    every solver backend takes."""
 
     P: FloatArray
     q: FloatArray
@@ -47,11 +87,6 @@ class QuadraticProgram:
     ub: FloatArray
     G: FloatArray
     h: FloatArray
-    sigma1: FloatArray
-    sigma2: FloatArray
-    reference_jacobian: FloatArray
-    reference_velocity: FloatArray
-    reference_weight: FloatArray
 
     @property
     def n(self) -> int:
@@ -64,6 +99,27 @@ class QuadraticProgram:
     @property
     def n_in(self) -> int:
         return int(self.G.shape[0])
+
+
+@dataclass(frozen=True)
+class QuadraticProgram(DenseQP):
+    """Cost (3) as a :class:`DenseQP` in ``qd`` with the fixed task ``J_n qd = Xd_n``.
+
+    Also keeps ``sigma1`` and ``sigma2`` (reference terms only, Eq. (9)) because the Moore-Penrose
+    variants of Figs. 4-5 use them, and the stacked reference terms (``reference_jacobian``,
+    ``reference_velocity``, ``reference_weight`` per row) to evaluate cost (3).
+    """
+
+    sigma1: FloatArray
+    sigma2: FloatArray
+    reference_jacobian: FloatArray
+    reference_velocity: FloatArray
+    reference_weight: FloatArray
+    #: ``r`` (n_in,): how far each row widens per unit of the acceleration relaxation ``sigma``
+    #: (``qddot_max_j dt`` on acceleration rows, 0 on hard rows); ``None``: every row is hard.
+    relaxation: FloatArray | None = None
+    #: ``k_n`` of the end-effector term.
+    ee_weight: float = 1.0
 
     def with_task_scale(self, scale: float) -> "QuadraticProgram":
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
@@ -112,4 +168,101 @@ def formulate(problem: Problem) -> QuadraticProgram:
                             lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
                             sigma1=sigma1, sigma2=sigma2, reference_jacobian=jacobian,
                             reference_velocity=problem.reference_velocity,
-                            reference_weight=problem.reference_weight)
+                            reference_weight=problem.reference_weight,
+                            relaxation=_relaxation(problem), ee_weight=problem.ee_weight)
+
+
+def _relaxation(problem: Problem) -> FloatArray | None:
+    relaxation = getattr(problem, "inequality_relaxation", None)
+    if relaxation is None or not np.any(relaxation > 0.0):
+        return None
+    return relaxation
+
+
+def floored_hessian(P: FloatArray) -> FloatArray:
+    """``Sigma1^`` with eigenvalues below ``EIGENVALUE_FLOOR * lambda_max`` lifted to that floor.
+
+    ``P`` itself (not a reconstruction) when no eigenvalue is below the floor, so well-posed
+    problems are solved exactly as posed.
+    """
+    if P.shape[0] == 0:
+        return P
+    eigenvalues, vectors = np.linalg.eigh(P)
+    floor = EIGENVALUE_FLOOR * max(float(eigenvalues[-1]), 1.0e-12)
+    if eigenvalues[0] >= floor:
+        return P
+    lifted = (vectors * np.maximum(eigenvalues, floor)) @ vectors.T
+    lifted += lifted.T
+    lifted *= 0.5
+    return lifted
+
+
+def cost_unit(qp: QuadraticProgram) -> float:
+    """The unit the task penalty's weights are counted in: cost (3) at rest, with the ``k_n`` term.
+
+    ``max(1, sum_i k_i |Xd_i|^2 + k_n |Xd_n|^2)``, the cost of not moving at all: the penalty then
+    follows the user's scale of ``k_i`` and of the velocities. (Scaling by ``|Sigma1^|`` as well
+    made ``w`` reach 1e8 on problems with large references, and DAQP returned suboptimal answers.)
+    """
+    rest = float(qp.reference_weight @ (qp.reference_velocity * qp.reference_velocity))
+    return max(1.0, rest + qp.ee_weight * float(qp.b @ qp.b))
+
+
+@dataclass(frozen=True)
+class ScaledTaskProgram(DenseQP):
+    """The controller's QP in ``x = (qd, s[, sigma])`` (module docstring); ``source`` is cost (3)."""
+
+    source: QuadraticProgram
+    task_weight: float
+
+    @property
+    def dof(self) -> int:
+        return self.source.n
+
+    @property
+    def has_relaxation(self) -> bool:
+        return self.source.relaxation is not None
+
+    def qdot(self, x: FloatArray) -> FloatArray:
+        return x[:self.dof]
+
+    def scale(self, x: FloatArray) -> float:
+        """``s`` of a solution ``x``."""
+        return float(x[self.dof])
+
+    def sigma(self, x: FloatArray) -> float:
+        """``sigma`` of a solution ``x`` (0 without acceleration rows)."""
+        return float(x[self.dof + 1]) if self.has_relaxation else 0.0
+
+
+
+def scaled_task_program(qp: QuadraticProgram) -> ScaledTaskProgram:
+    """The controller's QP for ``qp`` (module docstring): variables ``x = (qd, s[, sigma])``."""
+    n = qp.n
+    relaxation = qp.relaxation
+    size = n + 1 + (relaxation is not None)
+    unit = cost_unit(qp)
+    weight, linear = TASK_WEIGHT * unit, TASK_LINEAR_WEIGHT * unit
+    slope = 2.0 * weight + linear              # w (1 - s)^2 + w1 (1 - s) = w s^2 - slope s + c
+    P = np.zeros((size, size))
+    P[:n, :n] = floored_hessian(qp.P)
+    P[n, n] = 2.0 * weight
+    q = np.zeros(size)
+    q[:n] = qp.q
+    q[n] = -slope
+    A = np.zeros((qp.n_eq, size))
+    A[:, :n] = qp.A
+    A[:, n] = -qp.b
+    lb = np.zeros(size)
+    ub = np.zeros(size)
+    lb[:n], ub[:n] = qp.lb, qp.ub
+    ub[n] = 1.0
+    G = np.zeros((qp.n_in, size))
+    G[:, :n] = qp.G
+    if relaxation is not None:
+        P[-1, -1] = 2.0 * weight
+        q[-1] = RELAXATION_WEIGHT * slope
+        G[:, -1] = -relaxation
+        ub[-1] = np.inf
+    return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=qp.h,
+                             source=qp, task_weight=weight)

@@ -177,6 +177,9 @@ class Problem:
         inequality_matrix, inequality_bound: extra rows ``G_in qd <= h_in`` (k x dof), (k,), used by
             the QP only (collision dampers, position and acceleration limits).
         inequality_labels: one name per extra row, reported when the row is active.
+        inequality_relaxation: ``r >= 0`` (k,), how far each row may widen per unit of the
+            controller's acceleration relaxation ``sigma`` (``G qd - r sigma <= h``;
+            ``qddot_max dt`` on acceleration rows, 0 on hard rows); ``None``: every row is hard.
     """
 
     terms: tuple[Term, ...]
@@ -188,6 +191,7 @@ class Problem:
     inequality_matrix: FloatArray | None = None
     inequality_bound: FloatArray | None = None
     inequality_labels: tuple[str, ...] = field(default=())
+    inequality_relaxation: FloatArray | None = None
     #: The reference terms stacked once at construction (rows of every ``J_i``, ``Xd_i`` and the
     #: weight ``k_i`` of each row), so that the formulation is two products per step.
     reference_jacobian: FloatArray = field(init=False, repr=False, compare=False)
@@ -264,6 +268,14 @@ class Problem:
         object.__setattr__(self, "inequality_matrix", matrix)
         object.__setattr__(self, "inequality_bound", bound)
         object.__setattr__(self, "inequality_labels", labels)
+        if self.inequality_relaxation is not None:
+            relaxation = as_vector(self.inequality_relaxation, "inequality_relaxation",
+                                   size=matrix.shape[0])
+            if (relaxation < 0.0).any():
+                j = int(np.flatnonzero(relaxation < 0.0)[0])
+                raise InvalidProblem(
+                    f"inequality_relaxation[{j}]: must be >= 0, got {float(relaxation[j])!r}")
+            object.__setattr__(self, "inequality_relaxation", relaxation)
 
     @property
     def dof(self) -> int:

@@ -21,6 +21,11 @@ class Method(enum.Enum):
 class Solver(enum.Enum):
     OSQP = "osqp"
     PROXSUITE = "proxsuite"
+    DAQP = "daqp"
+
+
+#: The QP solver used when none is named (chosen by measurement: README, "Solvers").
+DEFAULT_SOLVER = Solver.DAQP
 
 
 class Status(enum.Enum):
@@ -48,6 +53,8 @@ class Result:
         solve_time_s: wall time of the solve, s.
         cross_check_max_diff: ``max|qd - qd_21| / max(1, max|qd|)`` against Eq. (21), if asked.
         iterations: solver iterations (0 for the closed forms).
+        acceleration_relaxation: ``sigma >= 0``: the acceleration intervals were widened by
+            ``sigma qddot_max dt`` because even rest was infeasible within them (0 otherwise).
     """
 
     qdot: FloatArray | None
@@ -63,6 +70,7 @@ class Result:
     solve_time_s: float = 0.0
     cross_check_max_diff: float | None = None
     iterations: int = 0
+    acceleration_relaxation: float = 0.0
 
     @property
     def ok(self) -> bool:

@@ -52,7 +52,7 @@ import numpy as np
 from .cli.table import format_table
 from .constraints import (ConstraintOptions, acceleration_velocity_interval,
                           position_velocity_interval)
-from .result import Method, Solver, Status
+from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
 
@@ -84,8 +84,8 @@ def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
     limits = scenario.with_constraints(replace(options, collision=False))
     constrained = scenario.with_constraints(replace(options, collision=True))
     return (SceneRun("eq21", Method.CLOSED_FORM, None, "none", scenario.with_constraints(None)),
-            SceneRun("qp-limits", Method.QP, Solver.OSQP, "limits", limits),
-            SceneRun("qp-constrained", Method.QP, Solver.OSQP, "collision+limits", constrained),
+            SceneRun("qp-limits", Method.QP, DEFAULT_SOLVER, "limits", limits),
+            SceneRun("qp-constrained", Method.QP, DEFAULT_SOLVER, "collision+limits", constrained),
             SceneRun("qp-constrained", Method.QP, Solver.PROXSUITE, "collision+limits",
                      constrained))
 
@@ -167,9 +167,13 @@ def acceleration_intervals(trace: Trace, scenario: Scenario
                 trace.q[k], np.asarray(robot.q_min), np.asarray(robot.q_max), v_lo, v_hi,
                 dt=options.dt, gain=options.position_gain,
                 recovery_fraction=options.recovery_fraction)
-        lows[k], highs[k] = acceleration_velocity_interval(previous, limit, options.dt, lo, hi)
         step = limit * options.dt
-        relaxed[k] = bool(np.any((previous + step < lo) | (previous - step > hi)))
+        # The controller's reported relaxation sigma widens every acceleration interval by
+        # sigma qddot_max dt (only on steps where even rest was infeasible within them).
+        sigma = float(trace.acceleration_relaxation[k]) if trace.acceleration_relaxation.size else 0.0
+        widened = np.where(np.isfinite(limit), (1.0 + sigma) * limit, limit)
+        lows[k], highs[k] = acceleration_velocity_interval(previous, widened, options.dt, lo, hi)
+        relaxed[k] = bool(np.any((previous + step < lo) | (previous - step > hi))) or sigma > 0.0
         previous = trace.qdot[k]
     return lows, highs, relaxed
 

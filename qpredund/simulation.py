@@ -58,7 +58,7 @@ from .constraints import ConstraintOptions, apply_constraints, approach_speeds
 from .controller import Controller
 from .geometry import clearances
 from .problem import FloatArray, Problem
-from .result import Method, Solver, Status
+from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
 
 #: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
@@ -127,6 +127,7 @@ class Trace:
     active_constraints: list[tuple[str, ...]] = field(default_factory=list)  # (N,) labels
     impact_speed: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))  # (N, obstacles)
     position_excess: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) rad
+    acceleration_relaxation: FloatArray = field(default_factory=lambda: np.zeros(0))  # (N,) sigma
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -365,6 +366,7 @@ class StepOutcome:
     task_scale: float
     bound_active: bool
     active_constraints: tuple[str, ...] = ()   # labels of the binding constraint rows
+    acceleration_relaxation: float = 0.0       # sigma of Result.acceleration_relaxation
 
 
 #: One control step: ``(k, q, ee_velocity) -> (outcome, problem)``; ``problem`` is the scenario's
@@ -381,8 +383,8 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
         cross_check: evaluate Eq. (21) on every state too (default: for QP runs only).
     """
     method = Method(method)
-    solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) if method is Method.QP else None
-    controller = Controller(method, solver_enum or Solver.OSQP)
+    solver_enum = (Solver(solver) if solver is not None else DEFAULT_SOLVER) if method is Method.QP else None
+    controller = Controller(method, solver_enum or DEFAULT_SOLVER)
     options = scenario.constraints if method is Method.QP else None
     previous = [np.zeros(scenario.robot.dof)]      # the last command, for the acceleration rows
 
@@ -395,7 +397,8 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
         result = controller.solve(problem)
         previous[0] = np.zeros_like(previous[0]) if result.qdot is None else result.qdot
         return StepOutcome(result.qdot, result.status, result.solve_time_s, result.task_scale,
-                           bool(result.active_bounds), result.active_constraints), problem
+                           bool(result.active_bounds), result.active_constraints,
+                           result.acceleration_relaxation), problem
 
     return run_closed_loop(scenario, method, solver_enum, local_step, progress=progress,
                            cross_check=cross_check)
@@ -434,6 +437,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     task_scale = np.ones(steps)
     diff = np.full(steps, np.nan)
     active_log: list[tuple[str, ...]] = []
+    relaxation = np.zeros(steps)
 
     def record_state(k: int, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         q_log[k] = q
@@ -467,6 +471,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
             task_scale[k] = outcome.task_scale
             bound_active[k] = outcome.bound_active
             active_log.append(outcome.active_constraints)
+            relaxation[k] = outcome.acceleration_relaxation
             qdot = zero if outcome.qdot is None else np.asarray(outcome.qdot, dtype=np.float64)
             if reference is not None and outcome.qdot is not None:
                 if problem is None:
@@ -496,7 +501,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                  task_scale=task_scale, qdot_diff_vs_closed_form=diff,
                  qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
                  constraints=scenario.constraints if method is Method.QP else None,
-                 active_constraints=active_log, impact_speed=impact, position_excess=excess)
+                 active_constraints=active_log, impact_speed=impact, position_excess=excess,
+                 acceleration_relaxation=relaxation)
 
 
 def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,

@@ -26,7 +26,7 @@ from ._generated.qpredund.v1 import controller_pb2 as pb
 from .errors import InvalidRequest, InvalidScenario
 from .geometry.obstacles import Capsule, Circle, Obstacle, Sphere
 from .problem import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS, Problem, Term
-from .result import Method, Result, Solver, Status
+from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used
     from .constraints import ConstraintOptions
@@ -49,9 +49,10 @@ METHOD_FROM_PROTO: dict[int, Method] = {
 }
 METHOD_TO_PROTO: dict[Method, int] = {m: v for v, m in METHOD_FROM_PROTO.items() if v}
 SOLVER_FROM_PROTO: dict[int, Solver] = {
-    pb.SOLVER_UNSPECIFIED: Solver.OSQP,
+    pb.SOLVER_UNSPECIFIED: DEFAULT_SOLVER,
     pb.SOLVER_OSQP: Solver.OSQP,
     pb.SOLVER_PROXSUITE: Solver.PROXSUITE,
+    pb.SOLVER_DAQP: Solver.DAQP,
 }
 SOLVER_TO_PROTO: dict[Solver, int] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
 STATUS_TO_PROTO: dict[Status, int] = {
@@ -350,7 +351,7 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
 
 
 def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
-                         solver: Solver | str = Solver.OSQP, strict: bool = False,
+                         solver: Solver | str = DEFAULT_SOLVER, strict: bool = False,
                          cross_check: bool = False, client_id: str = "", seq: int = 0
                          ) -> pb.SolveRequest:
     """The raw-mode request that describes ``problem`` (the inverse of :func:`problem_from_request`)."""
@@ -379,7 +380,7 @@ def response_from_result(result: Result, seq: int = 0) -> pb.SolveResponse:
     response = pb.SolveResponse(status=STATUS_TO_PROTO[result.status], message=result.message,
                                 task_scale=result.task_scale, ee_residual=result.ee_residual,
                                 cost=result.cost, solve_time_us=result.solve_time_s * 1e6,
-                                seq=seq)
+                                acceleration_relaxation=result.acceleration_relaxation, seq=seq)
     if result.qdot is not None:
         response.qdot[:] = result.qdot.tolist()
     if result.cross_check_max_diff is not None:

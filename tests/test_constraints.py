@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,7 +17,9 @@ from qpredund.examples import PAPER_THETA0
 from qpredund.geometry import Capsule, Circle, Sphere, clearances
 from qpredund.robots import PlanarArm, build_problem, panda_arm
 
-SOLVERS = ("osqp", "proxsuite")
+SOLVERS = ("osqp", "proxsuite", "daqp")
+#: Held to the random-problem tests (OSQP is not accurate on the task-scale QP: tests/test_core.py).
+ACCURATE = ("proxsuite", "daqp")
 FAST = settings(max_examples=30, deadline=None)
 ROW_TOLERANCE = 1e-6
 Q0 = np.array(PAPER_THETA0)          # joints at (-1, 0), (-1, 1), ee at (-1, 2)
@@ -40,9 +44,13 @@ def approach_speed(arm, q, obstacle, segment: str, qdot) -> tuple[float, float]:
     return found.distance, float(-(found.proximity.normal @ jacobian) @ qdot)
 
 
-def assert_rows_hold(problem: Problem, qdot) -> None:
+def assert_rows_hold(problem: Problem, qdot, relaxation: float = 0.0) -> None:
+    """Every row within tolerance; acceleration rows widened by the reported ``relaxation``."""
     finite = np.isfinite(problem.inequality_bound)
-    excess = problem.inequality_matrix[finite] @ qdot - problem.inequality_bound[finite]
+    bound = problem.inequality_bound
+    if relaxation:
+        bound = bound + relaxation * problem.inequality_relaxation
+    excess = problem.inequality_matrix[finite] @ qdot - bound[finite]
     assert (excess <= ROW_TOLERANCE * np.maximum(1.0, np.abs(problem.inequality_bound[finite]))).all()
     assert (qdot >= problem.lower_bounds() - 1e-9).all() and (qdot <= problem.upper_bounds() + 1e-9).all()
 
@@ -169,7 +177,11 @@ def test_impact_speed_binds_and_contact_is_allowed(arm, solver, gap) -> None:
     assert result.status is Status.OK
     d, speed = approach_speed(arm, Q0, leaf, "link2", result.qdot)
     assert d == pytest.approx(gap)
-    assert speed == pytest.approx(0.05, abs=1e-6)         # approaching, at the limit
+    # The row is ramped in with the clearance and is exactly the limit within d_c = 2 v dt.
+    options = ONLY_COLLISION
+    ramp_end = 2 * 0.05 * options.dt
+    ramp = options.damper_gain * max(gap - ramp_end, 0.0) / (options.influence_distance - ramp_end)
+    assert speed == pytest.approx(0.05 + ramp, abs=1e-6)  # approaching, at the limit
     assert "impact:link2/leaf" in result.active_constraints
     assert not any(label.startswith("damper:") for label in result.active_constraints)
 
@@ -290,11 +302,18 @@ def test_every_row_holds_whenever_there_is_an_answer(data) -> None:
     problem = build_constrained_problem(
         arm, q, {"link1": [floats(-1, 1), floats(-1, 1)], "link2": [floats(-1, 1), floats(-1, 1)]},
         {}, [floats(-1, 1), floats(-1, 1)], obstacles, options)
-    for solver in SOLVERS:
+    verdict = None
+    for solver in ACCURATE[::-1]:        # DAQP first: its verdict on infeasibility is a certificate
         result = Controller(solver=solver).solve(problem)
-        assert result.status in (Status.OK, Status.SCALED, Status.INFEASIBLE), result.message
+        verdict = verdict or result.status
+        allowed = {Status.OK, Status.SCALED, Status.INFEASIBLE}
+        if solver == "proxsuite":
+            # ProxQP gives no infeasibility verdict, and can run out of iterations where the
+            # acceleration relaxation is large (README, "Solvers"); DAQP must answer.
+            allowed.add(Status.SOLVER_FAILED)
+        assert result.status in allowed, result.message
         if result.ok:
-            assert_rows_hold(problem, result.qdot)
+            assert_rows_hold(problem, result.qdot, result.acceleration_relaxation)
             residual = problem.ee_jacobian @ result.qdot - result.task_scale * problem.ee_velocity
             assert np.linalg.norm(residual) <= 1e-5 * max(1.0, np.linalg.norm(problem.ee_velocity))
 
@@ -311,11 +330,35 @@ def test_a_task_into_a_rigid_obstacle_is_scaled_or_reported(arm) -> None:
     assert strict.status is Status.INFEASIBLE and strict.qdot is None
 
 
-def test_infeasible_even_at_rest_is_reported_not_raised(arm) -> None:
+def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
-    options = ConstraintOptions(position_limits=False, qddot_max=1e-3, dt=0.01)  # but no room
+    options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01)  # but no room
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch], options)
     for solver in SOLVERS:
         result = Controller(solver=solver).solve(problem)
+        if solver == "osqp":
+            continue                         # not accurate on the task-scale QP (test_core.py)
+        assert result.ok and result.acceleration_relaxation > 0.0, result.message
+        assert "acceleration limits widened" in result.message
+        assert_rows_hold(problem, result.qdot, result.acceleration_relaxation)
+        assert_rows_hold(problem, result.qdot, result.acceleration_relaxation * (1 + 1e-6))
+        # The least widening: a slightly smaller one leaves the damper row unmet.
+        damper = [i for i, label in enumerate(problem.inequality_labels)
+                  if label.startswith("damper") and np.isfinite(problem.inequality_bound[i])]
+        slack = problem.inequality_bound[damper] - problem.inequality_matrix[damper] @ result.qdot
+        assert slack.min() == pytest.approx(0.0, abs=1e-6)
+    roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
+                              ConstraintOptions(position_limits=False, qddot_max=50.0, dt=0.01))
+    for solver in SOLVERS:
+        assert Controller(solver=solver).solve(roomy).acceleration_relaxation == 0.0
+
+
+def test_infeasible_even_at_rest_is_reported_not_raised(arm) -> None:
+    branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
+    problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
+                                ONLY_COLLISION)
+    tight = replace(problem, qdot_min=np.full(3, -1e-4), qdot_max=np.full(3, 1e-4))  # no room
+    for solver in ("osqp", "daqp"):      # ProxQP gives no infeasibility verdict (test_core.py)
+        result = Controller(solver=solver).solve(tight)
         assert result.status is Status.INFEASIBLE and result.qdot is None
         assert result.message

@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         choices=["closed-form", "closed-form-particular", "moore-penrose",
                                  "moore-penrose-particular", "qp"],
                         help="how qd is computed (default: closed-form, Eq. (21))")
-    parser.add_argument("--solver", default="osqp", choices=["osqp", "proxsuite"],
+    parser.add_argument("--solver", default="daqp", choices=["daqp", "proxsuite", "osqp"],
                         help="QP solver (method qp only; default osqp)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     parser.add_argument("--no-plots", action="store_true", help="write the trace only")

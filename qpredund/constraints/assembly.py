@@ -70,8 +70,12 @@ def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Ite
         previous = np.zeros(dof) if previous is None else previous
         acc_lower, acc_upper = acceleration_velocity_interval(previous, qddot_max, options.dt,
                                                               lower, upper)
-        parts.append(joint_bound_rows("acceleration", robot.joint_names, acc_lower, acc_upper,
-                                      lower, upper))
+        rows = joint_bound_rows("acceleration", robot.joint_names, acc_lower, acc_upper,
+                                lower, upper)
+        # sigma widens both sides of joint j by qddot_max_j dt (0 where there is no limit).
+        with np.errstate(invalid="ignore"):
+            widening = np.where(np.isfinite(qddot_max), qddot_max * options.dt, 0.0)
+        parts.append(replace(rows, relaxation=np.repeat(widening, 2)))
     return InequalityRows.stack(parts, dof)
 
 
@@ -91,15 +95,21 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
     if not rows.count:
         return problem
     own = problem.inequality_count
+    relaxation = rows.relaxation
     if own:
         labels = problem.inequality_labels or tuple(f"row{i}" for i in range(own))
         matrix = np.vstack([problem.inequality_matrix, rows.matrix])
         bound = np.concatenate([problem.inequality_bound, rows.bound])
         labels = labels + rows.labels
+        if relaxation is not None or problem.inequality_relaxation is not None:
+            relaxation = np.concatenate([
+                np.zeros(own) if problem.inequality_relaxation is None
+                else problem.inequality_relaxation,
+                np.zeros(rows.count) if relaxation is None else relaxation])
     else:
         matrix, bound, labels = rows.matrix, rows.bound, rows.labels
     return replace(problem, inequality_matrix=matrix, inequality_bound=bound,
-                   inequality_labels=labels)
+                   inequality_labels=labels, inequality_relaxation=relaxation)
 
 
 def build_constrained_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike],

@@ -6,7 +6,16 @@ is at most the obstacle's ``max_impact_speed`` ``v_impact`` (m/s). With the clos
 ``p``, its Jacobian ``J_p`` and the unit normal ``n`` from the obstacle towards ``p`` (as in
 :mod:`.collision`), the approach speed is ``-n^T J_p qd``, and the row is::
 
-    -n^T J_p qd  <=  v_impact            for segments with d < d_i                    (m/s)
+    -n^T J_p qd  <=  v_impact + xi max(d - d_c, 0) / (d_i - d_c)   for d < d_i            (m/s)
+
+ramped in with the clearance like the damper of :mod:`.collision` (the same gain ``xi``): at
+``d = d_i`` it allows ``v_impact + xi``, within ``d_c`` of the contact exactly ``v_impact``. A row at
+full strength from ``d_i`` on would ask a link approaching at speed to brake to ``v_impact`` in one
+step, which the acceleration limits may forbid; ramped, the approach speed falls with the
+clearance. ``d_c = 2 v_impact dt`` is where the ramp ends: from ``d > d_c`` a link moving at the
+allowed speed covers ``(v_impact + xi (d - d_c)/(d_i - d_c)) dt < d - d_c/2`` in one step (as
+``xi dt < d_i - d_s``), so the step that makes the contact starts within ``d_c`` and moves at most
+at ``v_impact`` (the factor 2 covers the curvature of the motion over one step).
 
 It holds before the contact (so the contact happens at ``<= v_impact``) and during it (while the
 link is inside the obstacle's nominal shape, ``d < 0``, it keeps pushing no faster). Moving away
@@ -49,5 +58,9 @@ def impact_rows(robot: Robot, q: FloatArray, pairs: Sequence[tuple[int, Clearanc
         if np.linalg.norm(coefficients) < MIN_ROW_NORM:
             continue
         matrix[row] = coefficients
-        bound[row] = clearance.obstacle.max_impact_speed
+        limit = clearance.obstacle.max_impact_speed
+        ramp_end = min(2.0 * limit * options.dt, 0.5 * options.influence_distance)
+        ramp = (options.damper_gain * max(clearance.distance - ramp_end, 0.0)
+                / (options.influence_distance - ramp_end))
+        bound[row] = limit + ramp
     return InequalityRows(matrix, bound, tuple(labels))

@@ -20,11 +20,16 @@ from ..problem import FloatArray
 
 @dataclass(frozen=True)
 class InequalityRows:
-    """``matrix qd <= bound``: ``matrix`` (k x dof, 1/1 or m/rad), ``bound`` (k,), one label per row."""
+    """``matrix qd <= bound``: ``matrix`` (k x dof, 1/1 or m/rad), ``bound`` (k,), one label per row.
+
+    ``relaxation`` (k,), ``None`` for all zeros: how far each row widens per unit of the
+    controller's acceleration relaxation ``sigma`` (``qddot_max dt`` on acceleration rows).
+    """
 
     matrix: FloatArray
     bound: FloatArray
     labels: tuple[str, ...]
+    relaxation: FloatArray | None = None
 
     def __post_init__(self) -> None:
         matrix = np.array(self.matrix, dtype=np.float64, copy=True)
@@ -38,6 +43,12 @@ class InequalityRows:
         object.__setattr__(self, "matrix", matrix)
         object.__setattr__(self, "bound", bound)
         object.__setattr__(self, "labels", tuple(self.labels))
+        if self.relaxation is not None:
+            relaxation = np.array(self.relaxation, dtype=np.float64, copy=True).reshape(-1)
+            if relaxation.size != bound.size:
+                raise ValueError(f"InequalityRows: relaxation {relaxation.shape} for {bound.size} rows")
+            relaxation.setflags(write=False)
+            object.__setattr__(self, "relaxation", relaxation)
 
     @classmethod
     def empty(cls, dof: int) -> "InequalityRows":
@@ -53,9 +64,13 @@ class InequalityRows:
         parts = [part for part in parts if part.count]
         if not parts:
             return InequalityRows.empty(dof)
+        relaxation = None
+        if any(p.relaxation is not None for p in parts):
+            relaxation = np.concatenate([np.zeros(p.count) if p.relaxation is None else p.relaxation
+                                         for p in parts])
         return InequalityRows(np.vstack([p.matrix for p in parts]),
                               np.concatenate([p.bound for p in parts]),
-                              tuple(label for p in parts for label in p.labels))
+                              tuple(label for p in parts for label in p.labels), relaxation)
 
 
 def joint_bound_rows(kind: str, joint_names: Sequence[str], lower: FloatArray, upper: FloatArray,

@@ -23,7 +23,7 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
 
     [defaults]                 # for requests that leave method/solver unspecified
     method = "qp"              # qp | closed-form | closed-form-particular | moore-penrose | ...
-    solver = "osqp"            # osqp | proxsuite
+    solver = "daqp"            # daqp | proxsuite | osqp
     use_velocity_limits = true # model mode: bound qd by the robot's limits when the request gives none
     velocity_scale = 1.0       # ... scaled by this factor (0 < s <= 1 keeps a safety margin)
 
@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..errors import QpredundError
-from ..result import Method, Solver
+from ..result import DEFAULT_SOLVER, Method, Solver
 from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
 
 MODES = ("peer", "client", "router")
@@ -63,7 +63,7 @@ class Defaults:
     """What a request gets when it leaves a choice to the server."""
 
     method: Method = Method.QP
-    solver: Solver = Solver.OSQP
+    solver: Solver = DEFAULT_SOLVER
     use_velocity_limits: bool = True
     velocity_scale: float = 1.0
 

@@ -24,7 +24,7 @@ import numpy as np
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..client import Client, model_request
 from ..problem import Problem
-from ..result import Method, Solver, Status
+from ..result import DEFAULT_SOLVER, Method, Solver, Status
 from ..scenario import Scenario
 from ..simulation import StepOutcome, Trace, run_closed_loop
 
@@ -57,7 +57,7 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
                     client_id: str = "", cross_check: bool | None = None) -> Trace:
     """Run ``scenario`` through the server's ``robot`` (model mode); see the module docstring."""
     method = Method(method)
-    solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) \
+    solver_enum = (Solver(solver) if solver is not None else DEFAULT_SOLVER) \
         if method is Method.QP else None
     check = method is Method.QP if cross_check is None else cross_check
     dof = scenario.robot.dof
@@ -72,14 +72,15 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
         references = scenario.references(q)
         request = model_request(robot, q.tolist(), ee_velocity.tolist(), references, weights,
                                 qdot_min=lower, qdot_max=upper, method=method,
-                                solver=solver_enum or Solver.OSQP, ee_weight=scenario.ee_weight,
+                                solver=solver_enum or DEFAULT_SOLVER, ee_weight=scenario.ee_weight,
                                 client_id=client_id, seq=k + 1)
         response = client.solve(request)
         outcome = StepOutcome(
             qdot=np.asarray(response.qdot, dtype=np.float64) if len(response.qdot) else None,
             status=STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
             solve_time_s=response.solve_time_us * 1e-6, task_scale=response.task_scale,
-            bound_active=len(response.active_bounds) > 0)
+            bound_active=len(response.active_bounds) > 0,
+            acceleration_relaxation=response.acceleration_relaxation)
         problem = scenario.build_problem(q, ee_velocity, references) if check else None
         return outcome, problem
 

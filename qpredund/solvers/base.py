@@ -6,7 +6,7 @@ import enum
 from dataclasses import dataclass
 from typing import Protocol
 
-from ..formulation import QuadraticProgram
+from ..formulation import DenseQP
 from ..problem import FloatArray
 
 
@@ -25,16 +25,19 @@ class SolverSettings:
     The defaults make the QP agree with Eq. (21) to 1e-6 relative when no bound binds, also on
     Hessians with condition numbers near 1e6: OSQP's defaults (1e-3) are far too loose for that, so
     it runs at 1e-8 and polishes with 20 refinement steps (5 left 5e-5 errors there); ProxQP runs
-    at 1e-10 absolute.
+    at 1e-9 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set; ``daqp_primal_tol`` is
+    how far an inactive row may be violated.
     """
 
     osqp_eps: float = 1e-8
     osqp_polish: bool = True
     osqp_polish_refine_iter: int = 20
-    proxsuite_eps: float = 1e-10
+    proxsuite_eps: float = 1e-9
     proxsuite_max_iter: int = 1_000
     proxsuite_max_iter_in: int = 200
     osqp_max_iter: int = 20_000
+    daqp_primal_tol: float = 1e-9
+    daqp_iter_limit: int = 1_000
 
 
 @dataclass(frozen=True)
@@ -49,8 +52,10 @@ class QPSolver(Protocol):
     """A persistent solver workspace: set up on the first call, updated and warm-started after."""
 
     name: str
+    #: Whether a solve starts from the previous one (then a failure is retried cold once).
+    warm_starts: bool
 
-    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
         """Solve ``qp``; ``robust``: the problem is known to be feasible and the last verdict was
         not to be trusted, so trade speed for reliability (a cold start, safer settings)."""
 

@@ -13,7 +13,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from ..formulation import QuadraticProgram
+from ..formulation import DenseQP
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 _INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent
@@ -54,7 +54,7 @@ class _Pattern:
     def p_values(self, P: np.ndarray) -> np.ndarray:
         return P.ravel()[self.p_flat]
 
-    def c_values(self, qp: QuadraticProgram) -> np.ndarray:
+    def c_values(self, qp: DenseQP) -> np.ndarray:
         self._dense[:self.n_eq] = qp.A
         if qp.n_in:
             self._dense[self.n_eq + self.n:] = qp.G
@@ -63,11 +63,11 @@ class _Pattern:
     def p_matrix(self, P: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((self.p_values(P), self.p_rows, self.p_indptr), shape=(self.n, self.n))
 
-    def c_matrix(self, qp: QuadraticProgram) -> sp.csc_matrix:
+    def c_matrix(self, qp: DenseQP) -> sp.csc_matrix:
         return sp.csc_matrix((self.c_values(qp), self.c_rows, self.c_indptr), shape=self.c_shape)
 
 
-def _bounds(qp: QuadraticProgram, lower: np.ndarray | None = None,
+def _bounds(qp: DenseQP, lower: np.ndarray | None = None,
             upper: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``l = [b; lb; -inf]``, ``u = [b; ub; h]`` clipped to OSQP's infinity, into ``lower``/``upper``
     when given (the workspace's buffers: no allocation per step)."""
@@ -90,6 +90,7 @@ class OsqpSolver:
     """A persistent OSQP workspace (see the module docstring)."""
 
     name = "osqp"
+    warm_starts = True
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
@@ -113,7 +114,7 @@ class OsqpSolver:
         native.update_rho(self._workspace.settings.rho)
         native.warm_start(np.zeros(self._pattern.n), np.zeros(self._pattern.c_shape[0]))
 
-    def _setup(self, qp: QuadraticProgram) -> None:
+    def _setup(self, qp: DenseQP) -> None:
         pattern = _Pattern(qp.n, qp.n_eq, qp.n_in)
         workspace = osqp.OSQP()
         lower, upper = _bounds(qp)
@@ -131,7 +132,7 @@ class OsqpSolver:
         self._pattern, self._workspace = pattern, workspace
         self._fresh = True  # set up with this QP's values: the first solve needs no update
 
-    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
         """Solve ``qp``; ``robust`` sets up afresh (a cold start) first."""
         if robust:
             self.reset()

@@ -2,8 +2,9 @@
 
 ProxQP solves ``min 1/2 x'Hx + g'x  s.t.  A x = b,  l <= C x <= u,  l_box <= x <= u_box`` — the
 formulation maps one to one (``C = G``, ``l = -inf``, ``u = h``, box = joint-velocity bounds). The
-workspace is kept per dimension triple; later calls update the matrices and warm-start from the
-previous result.
+workspace is kept per dimension triple; later calls update the matrices, and every solve starts
+cold from the equality-constrained initial guess: warm-started from the previous result, ProxQP ran
+up to 1e5 iterations on a step whose active set had changed, where a cold start takes 14-20.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import proxsuite
 
-from ..formulation import QuadraticProgram
+from ..formulation import DenseQP
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 _proxqp = proxsuite.proxqp
@@ -27,6 +28,7 @@ class ProxsuiteSolver:
     """A persistent ProxQP dense workspace (see the module docstring)."""
 
     name = "proxsuite"
+    warm_starts = False
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
@@ -38,10 +40,9 @@ class ProxsuiteSolver:
         self._workspace = None
 
     def clear_warm_start(self) -> None:
-        """The next solve starts cold: for dense ProxQP a fresh ``init`` is cheap."""
-        self.reset()
+        """Every solve starts cold already (module docstring)."""
 
-    def _setup(self, qp: QuadraticProgram) -> None:
+    def _setup(self, qp: DenseQP) -> None:
         workspace = _proxqp.dense.QP(qp.n, qp.n_eq, qp.n_in, True)
         s = self.settings
         workspace.settings.eps_abs = s.proxsuite_eps
@@ -52,13 +53,13 @@ class ProxsuiteSolver:
         workspace.settings.max_iter = s.proxsuite_max_iter
         workspace.settings.max_iter_in = s.proxsuite_max_iter_in
         workspace.settings.verbose = False
-        workspace.settings.eps_primal_inf = 1e-12
+        workspace.settings.eps_primal_inf = 1e-9
         workspace.settings.eps_dual_inf = 1e-12
-        workspace.settings.initial_guess = _proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        workspace.settings.initial_guess = _proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
         workspace.init(qp.P, qp.q, qp.A, qp.b, qp.G, np.full(qp.n_in, -np.inf), qp.h, qp.lb, qp.ub)
         self._key, self._workspace = (qp.n, qp.n_eq, qp.n_in), workspace
 
-    def solve(self, qp: QuadraticProgram, *, robust: bool = False) -> SolverOutput:
+    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
         """Solve ``qp``; ``robust`` sets up afresh and solves for the closest feasible point.
 
         ProxQP's infeasibility test declares some feasible problems with hard-binding bounds
@@ -84,7 +85,7 @@ class ProxsuiteSolver:
                 self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, l_box=qp.lb, u_box=qp.ub)
         return self._run(qp)
 
-    def _run(self, qp: QuadraticProgram, closest_feasible_is_solved: bool = False) -> SolverOutput:
+    def _run(self, qp: DenseQP, closest_feasible_is_solved: bool = False) -> SolverOutput:
         self._workspace.solve()
         results = self._workspace.results
         status = results.info.status
