@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::Mode;
+use crate::{Mode, Solver};
 
 pub const USAGE: &str = "\
 usage: qpredund-client --connect ENDPOINT --requests N [options]
@@ -25,6 +25,7 @@ options:
   --timeout-ms T         timeout of one request, ms (default 1000; the control loop uses 1/rate)
   --warmup W             unmeasured requests before the measured ones (default 5)
   --tol X                largest |J_n qd - s Xd_n| accepted, m/s (default 1e-3)
+  --solver NAME          daqp|proxsuite|osqp (default: the server's, DAQP unless configured)
   -h, --help             this text
 ";
 
@@ -48,6 +49,8 @@ pub struct Options {
     pub timeout: Duration,
     pub warmup: u64,
     pub tol: f64,
+    /// The QP solver asked for (`Unspecified`: the server's default).
+    pub solver: Solver,
 }
 
 /// Largest number of requests of one run (a bounded loop).
@@ -72,6 +75,7 @@ where
     let mut timeout_ms = None;
     let mut warmup = None;
     let mut tol = None;
+    let mut solver = None;
 
     let args: Vec<String> = args.into_iter().map(|a| a.as_ref().to_string()).collect();
     if args.iter().any(|a| a == "-h" || a == "--help") {
@@ -98,6 +102,7 @@ where
             "--timeout-ms",
             "--warmup",
             "--tol",
+            "--solver",
         ];
         if !known.contains(&flag.as_str()) {
             return Err(format!("unknown option {flag}"));
@@ -134,6 +139,7 @@ where
             "--timeout-ms" => once(&mut timeout_ms, &flag, int(&flag, &value)?)?,
             "--warmup" => once(&mut warmup, &flag, int(&flag, &value)?)?,
             "--tol" => once(&mut tol, &flag, float(&flag, &value)?)?,
+            "--solver" => once(&mut solver, &flag, solver_named(&value)?)?,
             _ => unreachable!(),
         }
     }
@@ -188,7 +194,18 @@ where
         timeout: Duration::from_millis(timeout_ms),
         warmup,
         tol,
+        solver: solver.unwrap_or(Solver::Unspecified),
     }))
+}
+
+/// `daqp`, `proxsuite` or `osqp` (the proto's `SOLVER_*` names, lower case, without the prefix).
+fn solver_named(v: &str) -> Result<Solver, String> {
+    match v {
+        "daqp" => Ok(Solver::Daqp),
+        "proxsuite" => Ok(Solver::Proxsuite),
+        "osqp" => Ok(Solver::Osqp),
+        _ => Err(format!("--solver: {v:?} is not one of daqp, proxsuite, osqp")),
+    }
 }
 
 fn int(flag: &str, v: &str) -> Result<u64, String> {
@@ -231,6 +248,7 @@ mod tests {
         assert_eq!(o.timeout, Duration::from_millis(1000));
         assert_eq!(o.warmup, 5);
         assert_eq!(o.mode, None);
+        assert_eq!(o.solver, Solver::Unspecified);
     }
 
     #[test]
@@ -259,6 +277,8 @@ mod tests {
             "1e-6",
             "--zenoh-config",
             "z.json5",
+            "--solver",
+            "daqp",
         ]);
         assert_eq!(o.connect, vec!["tcp/127.0.0.1:1", "tcp/127.0.0.1:2"]);
         assert_eq!(o.robot.as_deref(), Some("planar3"));
@@ -270,6 +290,13 @@ mod tests {
         assert_eq!(o.warmup, 0);
         assert_eq!(o.tol, 1e-6);
         assert_eq!(o.zenoh_config, Some(PathBuf::from("z.json5")));
+        assert_eq!(o.solver, Solver::Daqp);
+        for (name, solver) in [("proxsuite", Solver::Proxsuite), ("osqp", Solver::Osqp)] {
+            let o = run(&["--connect", "tcp/127.0.0.1:1", "--requests", "1", "--solver", name]);
+            assert_eq!(o.solver, solver);
+        }
+        assert!(err(&["--connect", "a", "--requests", "1", "--solver", "gurobi"])
+            .contains("--solver"));
         // A config file alone is enough to find the server.
         let o = run(&["--zenoh-config", "z.json5", "--requests", "1"]);
         assert!(o.connect.is_empty());

@@ -117,7 +117,8 @@ async fn raw_benchmark(client: &Client, o: &Options) -> bool {
     let total = o.warmup + o.requests;
     for i in 0..total {
         let measured = i >= o.warmup;
-        let request = check::raw_request(&mut rng, i + 1);
+        let mut request = check::raw_request(&mut rng, i + 1);
+        request.solver = o.solver as i32;
         let started = Instant::now();
         let outcome = client.solve(&request, o.timeout).await;
         let rtt = started.elapsed();
@@ -289,6 +290,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
             qdot_max,
             client_id: client_id.clone(),
             seq: k + 1,
+            solver: o.solver as i32,
             ..Default::default()
         };
         let started = Instant::now();
