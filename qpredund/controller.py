@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import closed_form
-from .formulation import QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
+from .formulation import DenseQP, QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
@@ -206,6 +206,12 @@ def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | N
     """``x = (qd, s[, sigma])`` with bound noise clipped, or ``None`` when it is not a trustworthy
     answer: outside the bounds, the rows (widened by ``sigma``) or the task ``J_n qd = s Xd_n``
     beyond the tolerances."""
+    return checked_solution(program, x, program.source.b)
+
+
+def checked_solution(program: DenseQP, x: FloatArray | None, task: FloatArray) -> FloatArray | None:
+    """``x`` with bound noise clipped, or ``None`` when it is outside ``program``'s bounds or rows,
+    or misses ``A x = b`` by more than :data:`TASK_TOLERANCE` ``max(1, |task|)``."""
     if x is None or x.shape != (program.n,) or not np.isfinite(x).all():
         return None
     clipped = np.clip(x, program.lb, program.ub)
@@ -216,9 +222,8 @@ def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | N
         excess = program.G[finite] @ clipped - program.h[finite]
         if (excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(program.h[finite]))).any():
             return None
-    residual = program.A @ clipped
-    target = program.source.b
-    if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(target @ target)):
+    residual = program.A @ clipped - program.b
+    if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(task @ task)):
         return None
     return clipped
 

@@ -19,7 +19,7 @@ from qpredund.bench.baselines import numpy_eq21_step, qpsolvers_settings, qpsolv
 from qpredund.bench.common import Stats, interleaved
 from qpredund.bench.sequences import planar_sequence
 
-STEP_METHODS = {"controller/osqp", "controller/proxsuite", "controller/closed-form",
+STEP_METHODS = {"controller/osqp", "controller/proxsuite", "controller/daqp", "controller/closed-form",
                 "controller/osqp+problem", "controller/proxsuite+problem",
                 "controller/closed-form+problem", "qpsolvers/osqp", "qpsolvers/proxqp",
                 "numpy/eq21"}
@@ -39,17 +39,24 @@ def quick_run(tmp_path_factory) -> tuple[dict, Path, str]:
     folder = tmp_path_factory.mktemp("bench")
     out = subprocess.run(
         [sys.executable, "-m", "qpredund", "bench", "--quick", "--json", str(folder / "r.json"),
-         "--out", str(folder)], capture_output=True, text=True, timeout=170, check=False)
+         "--out", str(folder)], capture_output=True, text=True, timeout=260, check=False)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads((folder / "r.json").read_text()), folder, out.stdout
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(300)
 def test_quick_writes_every_section(quick_run) -> None:
     results, folder, stdout = quick_run
     assert results["quick"] is True
-    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "targets"):
+    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "harvest",
+                "targets"):
         assert key in results, key
+    harvest = results["harvest"]
+    assert set(harvest["stats"]) == {"qp/daqp", "qp/proxsuite", "lp+qp/osqp"}
+    for stats in harvest["stats"].values():
+        _finite_stats(stats)
+    assert harvest["summary"]["qp/daqp"]["unanswered_steps"] == 0
+    assert len(harvest["targets"]) == 4
     machine = results["machine"]
     assert machine["nproc"] >= 1 and machine["cpu_model"]
 

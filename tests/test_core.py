@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from qpredund import Controller, InvalidProblem, Method, Problem, Status, Term, formulate, solve
@@ -302,3 +303,112 @@ def test_infinite_bounds_leave_a_side_open_and_problem_is_immutable() -> None:
     assert solve(problem, "qp").status is Status.OK
     with pytest.raises(ValueError):
         problem.ee_jacobian[0, 0] = 5.0
+
+
+# -- the one QP: task scale, singular Hessians ----------------------------------------------------
+
+def _lp_scale(problem: Problem) -> float:
+    """``max s  s.t.  J qd = s Xd, bounds`` by HiGHS: the exact lexicographic first stage."""
+    n = problem.dof
+    objective = np.zeros(n + 1)
+    objective[-1] = -1.0
+    out = linprog(objective, A_eq=np.hstack([problem.ee_jacobian, -problem.ee_velocity[:, None]]),
+                  b_eq=np.zeros(problem.task_size),
+                  bounds=list(zip(problem.qdot_min, problem.qdot_max)) + [(0.0, 1.0)],
+                  method="highs")
+    assert out.status == 0
+    return float(out.x[-1])
+
+
+def _cost_at_scale(problem: Problem, scale: float) -> float:
+    """``min cost (3)  s.t.  J qd = scale Xd, bounds``: an independent QP (DAQP called directly on
+    the fixed-scale problem, no task-scale variable, no penalty)."""
+    import daqp
+
+    qp = formulate(problem)
+    n, m = problem.dof, problem.task_size
+    upper = np.concatenate([problem.qdot_max, scale * problem.ee_velocity])
+    lower = np.concatenate([problem.qdot_min, scale * problem.ee_velocity])
+    sense = np.concatenate([np.zeros(n), np.full(m, 5)]).astype(np.int32)
+    x, _, flag, _ = daqp.solve(np.array(qp.P), np.array(qp.q), np.array(problem.ee_jacobian),
+                               upper, lower, sense, eps_prox=0.0)
+    assert flag > 0, flag
+    return problem.reference_cost(x)
+
+
+@pytest.mark.parametrize("solver", ACCURATE)
+@settings(max_examples=30, deadline=None)
+@given(problem=problems(bounded="tight"))
+def test_scale_matches_an_independent_lp_and_cost_an_independent_qp(solver: str,
+                                                                     problem: Problem) -> None:
+    expected = _lp_scale(problem)
+    result = solve(problem, "qp", solver)
+    assert result.ok, result.message
+    assert result.task_scale == pytest.approx(expected, abs=1e-5)
+    assert (result.status is Status.OK) == (expected >= 1.0 - 1e-7)
+    # On a thin feasible set qd itself jumps with s: compare feasibility and the cost at that s.
+    qd = result.qdot
+    assert np.all(qd >= problem.qdot_min - 1e-9) and np.all(qd <= problem.qdot_max + 1e-9)
+    assert result.ee_residual <= 1e-5 * max(1.0, float(np.linalg.norm(problem.ee_velocity)))
+    reference = _cost_at_scale(problem, result.task_scale)
+    assert abs(result.cost - reference) <= 1e-6 * max(1.0, abs(reference))
+
+
+@st.composite
+def singular_problems(draw) -> Problem:
+    """Random problems whose Sigma1^ is singular: every Jacobian blind to a random direction ``v``
+    (a joint motion that moves no control point, like a flange on the last joint's axis)."""
+    base = draw(problems(bounded="wide", min_dof=4))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    v = rng.normal(size=base.dof)
+    v /= np.linalg.norm(v)
+    blind = np.eye(base.dof) - np.outer(v, v)
+    terms = tuple(Term(t.jacobian @ blind, t.velocity, t.weight, t.point) for t in base.terms)
+    return Problem(terms, base.ee_jacobian @ blind, base.ee_velocity, base.qdot_min, base.qdot_max)
+
+
+def _minimum_norm_optimum(problem: Problem) -> np.ndarray:
+    """The least-norm minimiser of cost (3) on ``J qd = Xd`` (no bound binds): ``qd = x_p + Z y``
+    with ``x_p = J+ Xd``, ``Z`` an orthonormal basis of ``null(J)`` and ``y`` the least-norm
+    minimiser of the reduced cost, so ``|qd|^2 = |x_p|^2 + |y|^2``."""
+    from scipy.linalg import null_space
+
+    qp = formulate(problem)
+    J = problem.ee_jacobian
+    particular = np.linalg.pinv(J) @ problem.ee_velocity
+    Z = null_space(J)
+    values, vectors = np.linalg.eigh(Z.T @ qp.P @ Z)
+    keep = values > 1e-9 * np.max(np.linalg.eigvalsh(qp.P))   # flat directions: y has no part there
+    gradient = vectors.T @ (Z.T @ (qp.P @ particular + qp.q))
+    y = -vectors[:, keep] @ (gradient[keep] / values[keep])
+    return particular + Z @ y
+
+
+@pytest.mark.parametrize("solver", ACCURATE)
+@settings(max_examples=25, deadline=None)
+@given(problem=singular_problems(), other=problems(bounded="wide", min_dof=4))
+def test_singular_problems_give_the_minimum_norm_optimum_warm_or_cold(solver: str, problem: Problem,
+                                                                      other: Problem) -> None:
+    cold = Controller("qp", solver).solve(problem)
+    assert cold.status is Status.OK, cold.message
+    warm_controller = Controller("qp", solver)
+    if other.dof == problem.dof:
+        warm_controller.solve(other)      # a different problem first: the workspace is warm
+    warm_controller.solve(problem)
+    warm = warm_controller.solve(problem)
+    expected = _minimum_norm_optimum(problem)
+    assume(np.max(np.abs(expected)) < 100.0)
+    # DAQP is exact on its active set; ProxQP stops at a residual of 1e-8, which along the
+    # floored direction (curvature 1e-6 of the largest) leaves ~1e-4.
+    tolerance = {"daqp": 1e-8, "proxsuite": 2e-4}[solver] * max(1.0, float(np.max(np.abs(expected))))
+    assert np.max(np.abs(cold.qdot - expected)) <= tolerance
+    assert np.max(np.abs(warm.qdot - cold.qdot)) <= tolerance
+
+
+def test_the_eigenvalue_floor_leaves_well_posed_hessians_alone() -> None:
+    from qpredund.formulation import floored_hessian
+
+    qp = formulate(paper_example())
+    assert floored_hessian(qp.P) is qp.P
+    singular = np.diag([4.0, 1.0, 0.0])
+    np.testing.assert_allclose(floored_hessian(singular), np.diag([4.0, 1.0, 4e-6]), atol=1e-15)

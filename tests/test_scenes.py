@@ -16,6 +16,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from qpredund import InvalidScenario, Method, Solver, Status
+from qpredund.result import DEFAULT_SOLVER
 from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import clearances, point_proximity
 from qpredund.scenario import load_scenario, parse_scenario
@@ -37,14 +38,14 @@ SHORT = 1.6
 
 @pytest.fixture(scope="module")
 def harvest_results(harvest):
-    """The two QP runs with OSQP over the whole scene (~35 s; the constraints bind from 1.3 s)."""
-    runs = [r for r in scene_runs(harvest) if r.method is Method.QP and r.solver is Solver.OSQP]
+    """The three QP runs over the whole scene (DAQP: limits, constrained; ProxSuite: constrained)."""
+    runs = [r for r in scene_runs(harvest) if r.method is Method.QP]
     return run_scene(harvest, runs, progress=False)
 
 
 @pytest.fixture(scope="module")
 def short_results(harvest):
-    """All four runs over the first SHORT seconds (ProxSuite's scaled steps take ~70 ms each)."""
+    """All four runs over the first SHORT seconds (for the rows and the figures)."""
     return run_scene(replace(harvest, duration=SHORT), progress=False)
 
 
@@ -62,7 +63,7 @@ def bad_reference_results():
     return run_scene(load_scenario("paper_fig7d"), progress=False)
 
 
-def by_name(results, name, solver=Solver.OSQP):
+def by_name(results, name, solver=DEFAULT_SOLVER):
     (trace,) = [t for run, t in results if run.name == name
                 and (run.solver is solver or run.method is Method.CLOSED_FORM)]
     return trace
@@ -99,8 +100,8 @@ def test_constraints_table_is_validated(table, message):
 def test_runs_of_a_scene(harvest):
     runs = scene_runs(harvest)
     assert [(r.name, r.method, r.solver) for r in runs] == [
-        ("eq21", Method.CLOSED_FORM, None), ("qp-limits", Method.QP, Solver.OSQP),
-        ("qp-constrained", Method.QP, Solver.OSQP), ("qp-constrained", Method.QP, Solver.PROXSUITE)]
+        ("eq21", Method.CLOSED_FORM, None), ("qp-limits", Method.QP, Solver.DAQP),
+        ("qp-constrained", Method.QP, Solver.DAQP), ("qp-constrained", Method.QP, Solver.PROXSUITE)]
     assert runs[0].scenario.constraints is None
     assert not runs[1].scenario.constraints.collision and runs[1].scenario.constraints.position_limits
     assert runs[2].scenario.constraints.collision
@@ -146,7 +147,7 @@ def test_harvest_design_postures_at_the_fruit(harvest):
 
 def test_harvest_constraints_hold_at_every_step(harvest_results):
     (run, trace), = [(r, t) for r, t in harvest_results
-                     if r.name == "qp-constrained" and r.solver is Solver.OSQP]
+                     if r.name == "qp-constrained" and r.solver is DEFAULT_SOLVER]
     assert constraint_violations(trace, run.scenario) == []
     assert any(s in (Status.OK, Status.SCALED) for s in trace.status)
     assert len(trace.active_constraints) == trace.qdot.shape[0]
@@ -183,7 +184,7 @@ def test_paper_7d_does_not_collide_so_no_row_binds(paper_7d_results):
     (as tests/test_paper_claims.py records); the constrained QP holds, tracks, and never needs a row."""
     eq21 = by_name(paper_7d_results, "eq21")
     assert not eq21.contacts and eq21.min_clearance() > 0.4
-    for solver in (Solver.OSQP, Solver.PROXSUITE):
+    for solver in (DEFAULT_SOLVER, Solver.PROXSUITE):
         (run, trace), = [(r, t) for r, t in paper_7d_results
                          if r.name == "qp-constrained" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
@@ -198,7 +199,7 @@ def test_bad_reference_eq21_collides_the_constrained_qp_does_not(bad_reference_r
     assert TRACKING_TOLERANCE < eq21.max_ee_error < 2 * TRACKING_TOLERANCE
     limits = by_name(bad_reference_results, "qp-limits")
     assert [c for c in limits.contacts if c.kind == "rigid"]        # velocity limits do not help
-    for solver in (Solver.OSQP, Solver.PROXSUITE):
+    for solver in (DEFAULT_SOLVER, Solver.PROXSUITE):
         (run, trace), = [(r, t) for r, t in bad_reference_results
                          if r.name == "qp-constrained" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
@@ -207,6 +208,48 @@ def test_bad_reference_eq21_collides_the_constrained_qp_does_not(bad_reference_r
         assert trace.max_ee_error <= TRACKING_TOLERANCE
         assert all(s is Status.OK for s in trace.status)
         assert trace.constraint_steps().get("damper", 0) > 0
+
+
+def _chattering_joints(trace) -> list[tuple[int, int]]:
+    """``(step, joint)`` where a joint went from one velocity limit to the opposite one."""
+    limit = trace.qdot_limit
+    at_upper = trace.qdot >= limit * (1.0 - 1e-6)
+    at_lower = trace.qdot <= -limit * (1.0 - 1e-6)
+    flips = (at_upper[:-1] & at_lower[1:]) | (at_lower[:-1] & at_upper[1:])
+    return [(int(k), int(j)) for k, j in np.argwhere(flips)]
+
+
+def _assert_every_step_answered_safely(run, trace) -> None:
+    """The issue's "done when" for one QP run of a scene."""
+    name = f"{run.scenario.name} {run.name} {run.solver.value}"
+    unanswered = [k for k, s in enumerate(trace.status) if s not in (Status.OK, Status.SCALED)]
+    assert unanswered == [], f"{name}: steps without a QP answer {unanswered[:5]}"
+    assert constraint_violations(trace, run.scenario) == [], name   # incl. accel. within sigma
+    if run.scenario.constraints.collision:
+        assert not [c for c in trace.contacts if c.kind == "rigid"], name
+        impact = trace.max_impact_speed()
+        limits = [o.max_impact_speed for o in run.scenario.obstacles if o.flexible]
+        assert impact is None or impact <= max(limits) + 1e-6, name
+    assert _chattering_joints(trace) == [], name
+
+
+def test_every_step_of_every_scene_is_answered_by_the_qp(harvest_results, paper_7d_results,
+                                                          bad_reference_results):
+    """No unanswered steps, no stop outside the QP, no rigid contact, no impact above its limit,
+    accelerations within the reported relaxation, no joint jumping between opposite limits."""
+    checked = 0
+    for results in (harvest_results, paper_7d_results, bad_reference_results):
+        for run, trace in results:
+            if run.method is Method.QP:
+                _assert_every_step_answered_safely(run, trace)
+                checked += 1
+    assert checked == 3 + 3 + 3
+    (run, trace), = [(r, t) for r, t in harvest_results
+                     if r.name == "qp-constrained" and r.solver is DEFAULT_SOLVER]
+    assert any(s is Status.SCALED for s in trace.status)       # the constraints did bind
+    relaxed = trace.acceleration_relaxation
+    # Relaxed only where even rest was infeasible within the acceleration limits: a few steps.
+    assert (relaxed > 0).sum() <= 10
 
 
 # -- compare rows, the table, the CLI, the figures -------------------------------------------------

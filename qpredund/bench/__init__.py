@@ -9,6 +9,8 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
+* :mod:`.harvest`   6. the constrained ``harvest_panda`` step: the one QP (DAQP, ProxSuite) against
+  the former LP+QP path (:mod:`.lexicographic`);
 * :mod:`.report`    the markdown tables and the plots; :mod:`.profiles` the profiles of misses.
 
 Statistics are medians and p99 over many repetitions after a warm-up (:mod:`.common`); ratios are
@@ -24,7 +26,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "harvest")
 
 
 @dataclass(frozen=True)
@@ -44,13 +46,15 @@ class Plan:
     memory_sessions: int
     memory_steps: int
     rust: bool
+    harvest_steps: int | None = None     # None: the whole scene
 
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),
-                       throughput_s=0.5, memory_sessions=100, memory_steps=1, rust=False)
+                       throughput_s=0.5, memory_sessions=100, memory_steps=1, rust=False,
+                       harvest_steps=60)
         return cls(steps=3000, warmup=300, rounds=10, scaling_steps=600, scaling_warmup=100,
                    rt_rounds=20, rt_per_round=100, rt_warmup=50, clients=(1, 2, 4),
                    throughput_s=5.0, memory_sessions=100, memory_steps=3, rust=True)
@@ -72,7 +76,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
     """Run the benchmarks of ``sections``; returns every figure, ratio and target as a dict."""
     import numpy as np  # noqa: F401  (BLAS loaded before the machine is described)
 
-    from . import memory, peers, roundtrip, scaling, sequences, stepping
+    from . import harvest, memory, peers, roundtrip, scaling, sequences, stepping
     from .common import machine, say
 
     plan = Plan.of(quick)
@@ -123,6 +127,9 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
+    if "harvest" in sections:
+        section("harvest", "6. harvest_panda constrained step",
+                lambda: harvest.run(steps=plan.harvest_steps, rounds=max(1, plan.rounds // 2)))
     results["targets"] = targets
     results["errors"] = {key: value["error"] for key, value in results.items()
                          if isinstance(value, dict) and "error" in value}

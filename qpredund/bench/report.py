@@ -138,6 +138,20 @@ def markdown(results: dict[str, Any]) -> str:
                 ("after one solve", f"{memory['rss_after_first_solve_mib']:.1f} MiB"),
                 (f"{memory['sessions']} warm sessions", f"{memory['rss_with_sessions_mib']:.1f} MiB"),
                 ("per session", f"{memory['per_session_kib']:.0f} KiB"))))
+    harvest = results.get("harvest")
+    if harvest and "error" not in harvest:
+        parts.append(f"## 6. harvest_panda constrained step ({harvest['steps']} steps, the same "
+                     f"sequence for every method, interleaved)")
+        rows = []
+        for name, v in harvest["stats"].items():
+            info = harvest["summary"][name]
+            gap = info.get("max_task_scale_gap_vs_lp")
+            rows.append((name, _us(v["mean_us"]), _us(v["median_us"]), _us(v["p99_us"]),
+                         _us(v["max_us"]), info["unanswered_steps"], info["scaled_steps"],
+                         info["lp_vertex_steps"], info["relaxed_steps"],
+                         "-" if gap is None else f"{gap:.1e}"))
+        parts.append(_table(("method", "mean", "median", "p99", "max", "unanswered", "scaled",
+                             "LP vertex", "accel. relaxed", "max |s - s*|"), rows))
     targets = results.get("targets", [])
     if targets:
         parts.append("## Targets")

@@ -7,7 +7,7 @@ machine does not land on one method only.
 
 Methods:
 
-* ``controller/osqp``, ``controller/proxsuite``, ``controller/closed-form``: one warm
+* ``controller/osqp``, ``controller/proxsuite``, ``controller/daqp``, ``controller/closed-form``: one warm
   ``Controller`` each, ``Controller.solve(problem)`` on a prebuilt :class:`~qpredund.Problem`
   (what the targets are about). The ``+problem`` variants also build the ``Problem`` from the
   arrays inside the timed call (validation included), the whole cost to a user.
@@ -51,7 +51,7 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
     """One callable per method: step index -> joint velocity (or ``None`` on failure)."""
     problems, raws = sequence.problems, sequence.raw
     controllers = {name: Controller(*spec) for name, spec in (
-        ("osqp", ("qp", "osqp")), ("proxsuite", ("qp", "proxsuite")),
+        ("osqp", ("qp", "osqp")), ("proxsuite", ("qp", "proxsuite")), ("daqp", ("qp", "daqp")),
         ("closed-form", ("closed-form",)),
         ("osqp+problem", ("qp", "osqp")), ("proxsuite+problem", ("qp", "proxsuite")),
         ("closed-form+problem", ("closed-form",)))}
@@ -69,6 +69,7 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
     return {
         "controller/osqp": controller("osqp"),
         "controller/proxsuite": controller("proxsuite"),
+        "controller/daqp": controller("daqp"),
         "controller/closed-form": controller("closed-form"),
         "controller/osqp+problem": controller_with_problem("osqp+problem"),
         "controller/proxsuite+problem": controller_with_problem("proxsuite+problem"),

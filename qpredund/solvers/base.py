@@ -25,14 +25,14 @@ class SolverSettings:
     The defaults make the QP agree with Eq. (21) to 1e-6 relative when no bound binds, also on
     Hessians with condition numbers near 1e6: OSQP's defaults (1e-3) are far too loose for that, so
     it runs at 1e-8 and polishes with 20 refinement steps (5 left 5e-5 errors there); ProxQP runs
-    at 1e-9 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set; ``daqp_primal_tol`` is
+    at 1e-8 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set; ``daqp_primal_tol`` is
     how far an inactive row may be violated.
     """
 
     osqp_eps: float = 1e-8
     osqp_polish: bool = True
     osqp_polish_refine_iter: int = 20
-    proxsuite_eps: float = 1e-9
+    proxsuite_eps: float = 1e-8
     proxsuite_max_iter: int = 1_000
     proxsuite_max_iter_in: int = 200
     osqp_max_iter: int = 20_000

@@ -2,9 +2,10 @@
 
 ProxQP solves ``min 1/2 x'Hx + g'x  s.t.  A x = b,  l <= C x <= u,  l_box <= x <= u_box`` — the
 formulation maps one to one (``C = G``, ``l = -inf``, ``u = h``, box = joint-velocity bounds). The
-workspace is kept per dimension triple; later calls update the matrices, and every solve starts
-cold from the equality-constrained initial guess: warm-started from the previous result, ProxQP ran
-up to 1e5 iterations on a step whose active set had changed, where a cold start takes 14-20.
+workspace is set up afresh for every solve, which starts cold from the equality-constrained
+initial guess: warm-started from the previous result, ProxQP ran up to 1e5 iterations on a step
+whose active set had changed, where a cold start takes 14-50, and kept state of earlier solves
+changed the answer.
 """
 
 from __future__ import annotations
@@ -74,15 +75,10 @@ class ProxsuiteSolver:
             output = self._run(qp, closest_feasible_is_solved=True)
             self.reset()
             return output
-        if self._key != (qp.n, qp.n_eq, qp.n_in):
-            self._setup(qp)
-        else:
-            if qp.n_in:
-                self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, C=qp.G,
-                                       l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb,
-                                       u_box=qp.ub)
-            else:  # passing empty C, l, u costs ~4 us of conversions for nothing
-                self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, l_box=qp.lb, u_box=qp.ub)
+        # A fresh init every step: ``update`` keeps the proximal parameters ProxQP adapted on
+        # earlier solves, so the same problem gave answers 2e-3 apart after different histories
+        # (on a floored, nearly flat direction); a dense init of a 9-variable QP costs ~20 us.
+        self._setup(qp)
         return self._run(qp)
 
     def _run(self, qp: DenseQP, closest_feasible_is_solved: bool = False) -> SolverOutput:
