@@ -158,9 +158,9 @@ def test_harvest_constraints_hold_at_every_step(harvest_results):
     assert impact is not None and impact <= 0.05 + 1e-6                # leaf_front was touched
 
 
-def test_harvest_constraints_hold_with_proxsuite(short_results):
-    """The same check with ProxSuite over the first SHORT seconds."""
-    (run, trace), = [(r, t) for r, t in short_results
+def test_harvest_constraints_hold_with_proxsuite(harvest_results):
+    """The same check with ProxSuite over the whole scene."""
+    (run, trace), = [(r, t) for r, t in harvest_results
                      if r.name == "qp-constrained" and r.solver is Solver.PROXSUITE]
     assert constraint_violations(trace, run.scenario) == []
     assert trace.constraint_steps().get("impact", 0) > 0
