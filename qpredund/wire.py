@@ -315,12 +315,15 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
         raise InvalidRequest(str(exc)) from None
 
 
-def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem) -> Problem:
+def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem,
+                              obstacles: Sequence[Obstacle] | None = None) -> Problem:
     """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
 
     First the request's own ``inequality_matrix`` rows, then, when ``constraints`` is set, the rows
     of :func:`qpredund.constraints.apply_constraints` for ``request.obstacles`` at ``request.q``.
     Obstacles without ``constraints`` are an error (they would be silently ignored otherwise).
+    ``obstacles``: the request's scene as already parsed (its obstacles and its world's,
+    :func:`qpredund.service.scene.request_scene`, which checks that something uses them).
 
     Raises:
         InvalidRequest: naming the field (rows, obstacles, options, sizes against the robot).
@@ -336,11 +339,12 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
             problem = replace(problem, inequality_matrix=matrix, inequality_bound=bound,
                               inequality_labels=labels)
         if not request.HasField("constraints"):
-            if request.obstacles:
+            if request.obstacles and obstacles is None:
                 raise InvalidRequest("obstacles: given without constraints (set "
                                      "constraints.collision = true to keep the links from them)")
             return problem
-        obstacles = obstacles_from_proto(request.obstacles)
+        if obstacles is None:
+            obstacles = obstacles_from_proto(request.obstacles)
         options = constraint_options_from_proto(request.constraints)
         return apply_constraints(problem, robot, list(request.q), obstacles, options)
     except InvalidRequest:

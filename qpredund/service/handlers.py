@@ -39,6 +39,8 @@ from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
                     invalid_response, parse_request, problem_from_request, response_from_result)
 from .config import Defaults, RobotEntry
+from .scene import Scene, describe_scene, referencable_points, request_scene, server_references
+from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
@@ -53,6 +55,7 @@ class ServedRobot:
     defaults: Defaults
     qdot_limit: FloatArray        # robot.qdot_max * velocity_scale, rad/s
     control_points: frozenset[str]
+    reference_points: tuple[str, ...] = ()   # may carry a reference: not ee, not an alias of it
 
     @classmethod
     def load(cls, entry: RobotEntry) -> "ServedRobot":
@@ -61,7 +64,8 @@ class ServedRobot:
         robot = load_robot(spec, base_dir=entry.base_dir)
         limit = np.asarray(robot.qdot_max, dtype=np.float64) * entry.defaults.velocity_scale
         limit.setflags(write=False)
-        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points))
+        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points),
+                   referencable_points(robot))
 
     def info(self) -> pb.RobotInfo:
         """The ``RobotInfo`` message; ``qdot_max`` is the limit model mode applies by default."""
@@ -74,14 +78,17 @@ class ServedRobot:
             ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
 
 
-def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
+def model_problem(request: pb.SolveRequest, served: ServedRobot,
+                  scene: Scene | None = None) -> Problem:
     """The :class:`Problem` of a model-mode request: Jacobians from the served robot at ``q``.
 
-    Terms name control points (velocity and weight, no Jacobian); bounds left empty are the
-    served robot's limits (``velocity_scale`` applied) unless ``use_velocity_limits`` is off; extra
-    rows come from :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest`
-    naming the field.
+    Terms name control points (velocity and weight, no Jacobian), or ``references`` asks for the
+    reference law at ``q`` on the ``scene``'s obstacles (:mod:`qpredund.service.scene`); bounds
+    left empty are the served robot's limits (``velocity_scale`` applied) unless
+    ``use_velocity_limits`` is off; extra rows come from
+    :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest` naming the field.
     """
+    scene = request_scene(request, None) if scene is None else scene
     _check_counts(request)
     robot = served.robot
     if request.robot and request.robot != served.name:
@@ -116,6 +123,13 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
                                  f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
         references[point] = list(term.velocity)
         weights[point] = term.weight
+    if request.HasField("references"):
+        if request.terms:
+            raise InvalidRequest("terms: given with references (the server computes the terms "
+                                 "from references.from_obstacles; send one or the other)")
+        references, weights = server_references(request.references, robot,
+                                                 served.reference_points, list(request.q),
+                                                 scene.obstacles)
     lower, upper = bounds_from_request(request)
     if served.defaults.use_velocity_limits:
         lower = -served.qdot_limit if lower is None else lower
@@ -129,7 +143,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
         raise InvalidRequest(str(exc)) from None
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
-    return apply_request_constraints(request, robot, problem)
+    return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles)
 
 
 class _Session:
@@ -204,10 +218,11 @@ class RequestHandler:
     """Solves query payloads for the served robots (see the module docstring)."""
 
     def __init__(self, robots: Mapping[str, ServedRobot], defaults: Defaults,
-                 max_sessions: int) -> None:
+                 max_sessions: int, worlds: WorldStore | None = None) -> None:
         self.robots = dict(robots)
         self.defaults = defaults
         self.sessions = SessionCache(max_sessions)
+        self.worlds = worlds
 
     def _choice(self, request: pb.SolveRequest, defaults: Defaults) -> tuple[Method, Solver]:
         method = (defaults.method if request.method == pb.METHOD_UNSPECIFIED
@@ -250,6 +265,7 @@ class RequestHandler:
         except InvalidProblem as exc:
             return invalid_response(str(exc)), False
         seq = request.seq
+        scene = None
         try:
             if len(request.client_id) > MAX_CLIENT_ID:
                 raise InvalidRequest(f"client_id: {len(request.client_id)} characters exceed the "
@@ -258,10 +274,14 @@ class RequestHandler:
                 problem = problem_from_request(request)
                 method, solver = self._choice(request, self.defaults)
             else:
-                problem = model_problem(request, served)
+                scene = request_scene(request, self.worlds)
+                problem = model_problem(request, served, scene)
                 method, solver = self._choice(request, served.defaults)
         except InvalidProblem as exc:
             return invalid_response(str(exc), seq), False
+        except StaleWorld as exc:
+            assert self.worlds is not None and served is not None
+            return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
         options: dict[str, Any] = dict(strict=request.strict, cross_check=request.cross_check)
         if request.client_id:
             session = self.sessions.get(served.name if served else "", request.client_id)
@@ -273,4 +293,7 @@ class RequestHandler:
             controller = pool.get(method, solver)
             controller.clear_warm_start()
             result = controller.solve(problem, **options)
-        return response_from_result(result, seq), True
+        response = response_from_result(result, seq)
+        if scene is not None:
+            describe_scene(response, scene, problem, request.HasField("references"))
+        return response, True

@@ -1,23 +1,43 @@
 """A scenario's closed loop driven through the server in model mode (the demo and the example).
 
 :func:`simulate_remote` is :func:`qpredund.simulation.simulate` with the solve step replaced by a
-round trip: at each step the client computes the desired end-effector velocity
-``Xd_n = xdot_d + K (x_d - x)`` and the references ``Xd_i`` from its own state (the obstacles are
-the client's knowledge), sends ``q`` and the per-point references to
-``<prefix>/robots/<name>/solve``, and integrates the ``qd`` it gets back. The server builds the
-Jacobians from its model of the robot. The returned :class:`~qpredund.simulation.Trace` is the one
-the local simulation records, so the same summaries and tables apply; its ``step_time_s`` is the
-whole step *including the round trip* and ``solve_time_s`` the server's own solve time.
+round trip. At each step the client computes the desired end-effector velocity
+``Xd_n = xdot_d + K (x_d - x)`` (the path is the client's task) and sends ``q``, ``Xd_n`` and the
+scene to ``<prefix>/robots/<name>/solve``; the server builds everything else from its model of the
+robot and sends ``qd`` back, which the client integrates. What travels, so that the remote run is the
+local run:
+
+* the joint-velocity bounds (the scenario's limits, or +-inf when it uses none), so the run does not
+  depend on the server's default limits;
+* the obstacles, when anything uses them: in the request, or not at all when the run names a
+  ``world`` (published beforehand with :class:`~qpredund.service.world.WorldPublisher`);
+* references: for a scenario whose references come from the obstacles, ``references.
+  from_obstacles`` with the scenario's law, points and weights (``references="server"``, the
+  default: the server applies the one reference law at ``q``), or the references computed by the
+  client (``references="client"``); explicit references always travel as terms;
+* for QP runs of a scenario with ``[constraints]``, its ``Constraints`` with the previous command as
+  ``qdot_previous`` (as the local loop does), so the server builds the same collision, impact,
+  position and acceleration rows.
+
+The returned :class:`~qpredund.simulation.Trace` is the one the local simulation records, so the
+same summaries and tables apply; its ``step_time_s`` is the whole step *including the round trip*
+and ``solve_time_s`` the server's own solve time. With a ``client_id`` the server keeps the run's
+Controller warm, as the local run keeps its own: the traces then agree to rounding (tested: 1e-9
+rad on ``harvest_panda``).
 
 For QP runs, Eq. (21) is also evaluated locally on the scenario's own problem at the same state,
 as the local simulation does: the ``max_qdot_diff_vs_closed_form`` column then checks the server's
 model and the client's against each other as well as the QP against Eq. (21).
 
-The joint-velocity bounds always travel in the request (the scenario's limits, or +-inf when it
-uses none), so the run does not depend on the server's default limits.
+:func:`serve_config_text` writes a ``qpredund serve`` configuration that serves a scenario's robot
+(its URDF, frames and task) under a given name, so that any scenario can run remotely.
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -27,6 +47,7 @@ from ..problem import Problem
 from ..result import Method, Solver, Status
 from ..scenario import Scenario
 from ..simulation import StepOutcome, Trace, run_closed_loop
+from ..wire import constraints_to_proto, obstacle_to_proto
 
 STATUS_FROM_PROTO = {
     pb.STATUS_OK: Status.OK, pb.STATUS_SCALED: Status.SCALED,
@@ -34,6 +55,8 @@ STATUS_FROM_PROTO = {
     pb.STATUS_SOLVER_FAILED: Status.SOLVER_FAILED,
     pb.STATUS_INVALID_REQUEST: Status.INVALID_REQUEST,
 }
+#: Where a remote run's references are computed.
+REFERENCE_SIDES = ("server", "client")
 
 
 class RobotMismatch(ValueError):
@@ -52,10 +75,37 @@ def check_robot(client: Client, robot: str, scenario: Scenario) -> pb.RobotInfo:
     return info
 
 
+def reference_request(scenario: Scenario) -> pb.ReferenceRequest:
+    """``references.from_obstacles`` of a scenario whose references come from its obstacles."""
+    law = scenario.law
+    if scenario.reference_source != "obstacles" or law is None:
+        raise ValueError(f"{scenario.name}: references.source is {scenario.reference_source!r}, "
+                         "not 'obstacles' (nothing for the server to compute)")
+    message = pb.ReferenceRequest(points=list(scenario.law_points))
+    message.from_obstacles.d_influence = law.d_influence
+    message.from_obstacles.d_safe = law.d_safe
+    message.from_obstacles.v_max = law.v_max
+    message.from_obstacles.profile = law.profile
+    for point, limit in law.point_speed_limits:
+        message.from_obstacles.point_speed_limits[point] = limit
+    for point in scenario.law_points:
+        message.weights[point] = scenario.weights.get(point, 1.0)
+    return message
+
+
 def simulate_remote(client: Client, robot: str, scenario: Scenario,
                     method: Method | str = Method.QP, solver: Solver | str | None = None, *,
-                    client_id: str = "", cross_check: bool | None = None) -> Trace:
-    """Run ``scenario`` through the server's ``robot`` (model mode); see the module docstring."""
+                    client_id: str = "", cross_check: bool | None = None,
+                    references: str = "server", world: str = "") -> Trace:
+    """Run ``scenario`` through the server's ``robot`` (model mode); see the module docstring.
+
+    Args:
+        references: ``"server"`` (obstacle references computed by the server) or ``"client"``.
+        world: the name of a world the server holds with the scenario's obstacles (then none are
+            sent); empty: the obstacles travel in every request that uses them.
+    """
+    if references not in REFERENCE_SIDES:
+        raise ValueError(f"references: {references!r} is not one of {', '.join(REFERENCE_SIDES)}")
     method = Method(method)
     solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) \
         if method is Method.QP else None
@@ -66,24 +116,66 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
     else:
         lower, upper = [-np.inf] * dof, [np.inf] * dof
     weights = {p: scenario.weights.get(p, 1.0) for p in scenario.referenced_points}
+    server_side = references == "server" and scenario.reference_source == "obstacles"
+    options = scenario.constraints if method is Method.QP else None
+    uses_obstacles = server_side or (options is not None and options.collision)
+    obstacles = ([obstacle_to_proto(o) for o in scenario.obstacles]
+                 if uses_obstacles and scenario.obstacles and not world else [])
+    references_message = reference_request(scenario) if server_side else None
+    previous = [np.zeros(dof)]      # the last command, for the acceleration rows
 
     def remote_step(k: int, q: np.ndarray, ee_velocity: np.ndarray
                     ) -> tuple[StepOutcome, Problem | None]:
-        references = scenario.references(q)
-        request = model_request(robot, q.tolist(), ee_velocity.tolist(), references, weights,
+        terms = None if server_side else scenario.references(q)
+        request = model_request(robot, q.tolist(), ee_velocity.tolist(), terms, weights,
                                 qdot_min=lower, qdot_max=upper, method=method,
                                 solver=solver_enum or Solver.OSQP, ee_weight=scenario.ee_weight,
                                 client_id=client_id, seq=k + 1)
+        request.obstacles.extend(obstacles)
+        if world and uses_obstacles:
+            request.world = world
+        if references_message is not None:
+            request.references.CopyFrom(references_message)
+        if options is not None:
+            request.constraints.CopyFrom(constraints_to_proto(options.with_previous(previous[0])))
         response = client.solve(request)
+        qdot = np.asarray(response.qdot, dtype=np.float64) if len(response.qdot) else None
+        previous[0] = np.zeros(dof) if qdot is None else qdot
         outcome = StepOutcome(
-            qdot=np.asarray(response.qdot, dtype=np.float64) if len(response.qdot) else None,
-            status=STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
+            qdot=qdot, status=STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
             solve_time_s=response.solve_time_us * 1e-6, task_scale=response.task_scale,
-            bound_active=len(response.active_bounds) > 0)
-        problem = scenario.build_problem(q, ee_velocity, references) if check else None
+            bound_active=len(response.active_bounds) > 0,
+            active_constraints=tuple(response.active_constraints))
+        problem = scenario.build_problem(q, ee_velocity, terms) if check else None
         return outcome, problem
 
     return run_closed_loop(scenario, method, solver_enum, remote_step, cross_check=check)
+
+
+def served_robot_table(scenario: Scenario, name: str) -> dict[str, Any]:
+    """The ``[[robots]]`` table that serves ``scenario``'s robot as ``name`` (URDF path absolute)."""
+    table: dict[str, Any] = {key: value for key, value in scenario.robot_spec.items()
+                             if key != "name"}
+    if "path" in table and scenario.source_path is not None:
+        path = Path(str(table["path"])).expanduser()
+        if not path.is_absolute():
+            table["path"] = str((scenario.source_path.parent / path).resolve())
+    table["name"] = name
+    return table
+
+
+def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scenario]],
+                      extra_robots: Sequence[Mapping[str, Any]] = ()) -> str:
+    """A ``qpredund serve`` TOML that serves each scenario's robot under its name (and the
+    ``extra_robots`` tables as they are)."""
+    pairs = list(robots.items()) if isinstance(robots, Mapping) else list(robots)
+    tables = [served_robot_table(scenario, name) for name, scenario in pairs] + \
+        [dict(table) for table in extra_robots]
+    lines = ["# written by qpredund.service.remote.serve_config_text"]
+    for table in tables:
+        lines.append("\n[[robots]]")
+        lines.extend(f"{key} = {json.dumps(value)}" for key, value in table.items())
+    return "\n".join(lines) + "\n"
 
 
 def compare_table(traces: list[Trace]) -> str:
