@@ -207,6 +207,21 @@ class Client:
         return sorted(str(reply.ok.key_expr)[len(prefix):] for reply in replies
                       if reply.ok is not None)
 
+    def world_publisher(self, name: str, *, frame: str = "base"):
+        """A :class:`~qpredund.service.world.WorldPublisher` of the world ``name`` on this
+        session: ``publisher.publish(obstacles)`` puts a ``World`` (stamped now) on
+        ``<prefix>/worlds/<name>/obstacles`` for every server to keep."""
+        from .service.world import WorldPublisher
+
+        return WorldPublisher(self._session, name, frame=frame, prefix=self.prefix)
+
+    def world_servers(self, name: str, timeout: float | None = None) -> list[str]:
+        """Ids of the servers that hold the world ``name`` now (their liveliness tokens)."""
+        from .service.world import world_servers
+
+        return world_servers(self._session, name, self.prefix,
+                             self.timeout if timeout is None else timeout)
+
     def close(self) -> None:
         if self._closed:
             return

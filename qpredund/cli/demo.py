@@ -8,6 +8,10 @@
 3. prints the comparison tables (those of ``qpredund compare``), checks each run against the same
    run simulated locally (largest joint-position gap), and writes each run's trace (JSON and CSV)
    under ``--out``;
+3b. runs ``--scene`` (default ``harvest_panda``: the Panda in a canopy) through the same server,
+   whole: obstacles, server-side references and constraints travel in every request
+   (Eq. (21) and the constrained QP with OSQP; ProxSuite's scaled steps are ~4x slower there, so it
+   is left to ``qpredund compare``), and checks it against the local run the same way;
 4. writes the paper's figures with ``qpredund figures --out <out>/figures`` (when that command is
    installed);
 5. stops the server through its PID and checks that it exited cleanly.
@@ -26,6 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML file")
     parser.add_argument("--robot", default="planar3", help="served robot the scenario runs on")
+    parser.add_argument("--scene", default="harvest_panda",
+                        help="a scene run whole through the server after the scenario (obstacles, "
+                             "server-side references, constraints); 'none' skips it")
     parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
     parser.set_defaults(func=run)
 
@@ -43,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     from ..compare import RUNS
     from ..scenario import load_scenario
     from ..service.process import start_server
-    from ..service.remote import check_robot, compare_table, simulate_remote
+    from ..service.config import default_robots
+    from ..service.remote import check_robot, compare_table, serve_config_text, simulate_remote
     from ..simulation import simulate
 
     out = Path(args.out)
@@ -53,30 +61,42 @@ def run(args: argparse.Namespace) -> int:
     runs = (("closed-form", None), ("qp", "osqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
     # there the velocity limits bind, which Eq. (21) cannot respect and the QP does
-    variants = [(f"{scenario.name}", scenario, everything)]
+    variants = [(f"{scenario.name}", scenario, everything, args.robot)]
     sweep = scenario.sweep()
     if sweep:
         label, magnitude, strongest = max(sweep, key=lambda item: item[1])
         variants.append((f"{scenario.name}, reference magnitude {label} = {magnitude:g} m/s",
-                         strongest, runs))
+                         strongest, runs, args.robot))
+    # the scene runs on its own robot, served under the scene's name next to the default robots
+    config = out / "serve.toml"
+    scenes = {}
+    if args.scene != "none":
+        scene = load_scenario(args.scene)
+        scenes[scene.name] = scene
+        variants.append((f"{scene.name}, whole through the server (obstacles, server-side "
+                         f"references, constraints)", scene, runs[:2], scene.name))
+    config.write_text(serve_config_text(scenes, [{"name": e.name, **e.spec}
+                                                 for e in default_robots()]))
     tables: dict[str, list] = {}
 
     started = time.monotonic()
     print("demo: starting qpredund serve on a free loopback port ...", flush=True)
-    server = start_server()
+    server = start_server(config=config)
     try:
         print(f"demo: server pid {server.pid} ready on {server.endpoint}", flush=True)
         with Client(connect=[server.endpoint], timeout=5.0) as client:
-            info = check_robot(client, args.robot, scenario)
-            print(f"demo: {scenario.name!r} ({scenario.steps} steps of {scenario.dt * 1e3:g} ms) "
-                  f"on the served robot {info.name!r} ({info.dof} DoF), model mode", flush=True)
-            for title, variant, methods in variants:
+            for title, variant, methods, robot in variants:
+                info = check_robot(client, robot, variant)
+                print(f"demo: {variant.name!r} ({variant.steps} steps of {variant.dt * 1e3:g} ms) "
+                      f"on the served robot {info.name!r} ({info.dof} DoF), model mode",
+                      flush=True)
                 for method, solver in methods:
-                    trace = simulate_remote(client, args.robot, variant, method, solver,
-                                            client_id=f"demo-{method}-{solver or ''}")
+                    trace = simulate_remote(client, robot, variant, method, solver,
+                                            client_id=f"demo-{variant.name}-{method}-{solver or ''}")
                     tables.setdefault(title, []).append(trace)
-                    suffix = "" if variant is scenario else f"_m{variant.reference_magnitude:g}"
-                    stem = out / f"{scenario.name}{suffix}_{trace.label}"
+                    suffix = ("" if variant.reference_magnitude is None or variant is scenario
+                              else f"_m{variant.reference_magnitude:g}")
+                    stem = out / f"{variant.name}{suffix}_{trace.label}"
                     trace.write_json(stem.with_suffix(".json"))
                     trace.write_csv(stem.with_suffix(".csv"))
     finally:
@@ -86,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         print(compare_table(traces))
         width = max(len(trace.label) for trace in traces)
         for trace in traces:
-            variant = next(v for t, v, _ in variants if t == title)
+            variant = next(v for t, v, _, _ in variants if t == title)
             local = simulate(variant, trace.method, trace.solver, progress=False)
             gap = float(np.max(np.abs(local.q - trace.q)))
             verdict = "; ".join(trace.trouble()) or "tracks the path, no contact, within the limits"

@@ -27,6 +27,11 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     use_velocity_limits = true # model mode: bound qd by the robot's limits when the request gives none
     velocity_scale = 1.0       # ... scaled by this factor (0 < s <= 1 keeps a safety margin)
 
+    [worlds]                   # obstacles published on <prefix>/worlds/<name>/obstacles
+    max_age = 0.5              # s: an older world is stale
+    stale = "invalid"          # invalid (error reply) | rest (qd = 0, status scaled, task_scale 0)
+    frame = "base"             # required frame of every world (default: any non-empty frame)
+
     [[robots]]                 # one table per served robot; default: planar3 and panda
     name = "planar3"
     kind = "planar"            # planar | panda | urdf; the other keys go to qpredund.robots.load_robot
@@ -46,6 +51,7 @@ from typing import Any, Mapping, Sequence
 from ..errors import QpredundError
 from ..result import Method, Solver
 from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
+from .world import WorldOptions
 
 MODES = ("peer", "client", "router")
 DEFAULT_MAX_SESSIONS = 256
@@ -94,6 +100,7 @@ class ServeConfig:
     server_id: str | None = None
     defaults: Defaults = Defaults()
     robots: tuple[RobotEntry, ...] = field(default_factory=lambda: default_robots())
+    worlds: WorldOptions = WorldOptions()
 
     def __post_init__(self) -> None:
         if not valid_prefix(self.prefix):
@@ -187,7 +194,7 @@ def parse_config(data: Mapping[str, Any], base_dir: Path | None = None,
 
 def _parse(data: Mapping[str, Any], base_dir: Path | None) -> ServeConfig:
     _check_keys(data, "config", {"prefix", "workers", "max_sessions", "max_pending", "id",
-                                 "zenoh", "defaults", "robots"})
+                                 "zenoh", "defaults", "robots", "worlds"})
     values: dict[str, Any] = {}
     if "prefix" in data:
         values["prefix"] = str(data["prefix"])
@@ -210,6 +217,11 @@ def _parse(data: Mapping[str, Any], base_dir: Path | None) -> ServeConfig:
     if "config" in zenoh_table:
         path = Path(str(zenoh_table["config"])).expanduser()
         values["zenoh_config"] = path if path.is_absolute() or base_dir is None else base_dir / path
+    if "worlds" in data:
+        try:
+            values["worlds"] = WorldOptions.from_table(data["worlds"])
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(str(exc)) from None
     defaults_table = data.get("defaults", {})
     _check_keys(defaults_table, "defaults", _SERVICE_ROBOT_KEYS)
     defaults = _defaults(defaults_table, "defaults", Defaults())

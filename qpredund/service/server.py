@@ -10,6 +10,9 @@ Queryables (``complete=True``, so that with several replicas on a key one of the
 
 * ``<prefix>/solve`` (raw mode) and ``<prefix>/robots/<name>/solve`` (model mode) per robot;
 * ``<prefix>/robots/<name>/info`` per robot;
+* a subscriber on ``<prefix>/worlds/*/obstacles``: the latest ``World`` per name
+  (:mod:`qpredund.service.world`), with a liveliness token ``<prefix>/worlds/<name>/servers/<id>``
+  while it is held;
 * ``<prefix>/robots/**`` (not complete): answers a key of a robot this server does not serve with
   an error reply naming the served robots. Zenoh routes a query to a complete queryable when one
   matches, so on a network where another replica serves the robot, that replica answers; a client
@@ -30,6 +33,7 @@ from typing import Callable
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from .config import ServeConfig, server_zenoh_config
 from .handlers import PoolCache, RequestHandler, ServedRobot
+from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
 
@@ -59,7 +63,11 @@ class Server:
     def __init__(self, config: ServeConfig) -> None:
         self.config = config
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
-        self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions)
+        self.worlds = WorldStore(config.worlds, on_held=self._world_held)
+        self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions,
+                                      self.worlds)
+        self._world_tokens: dict[str, object] = {}
+        self._world_lock = threading.Lock()
         self.stats = ServerStats()
         self.server_id: str | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -108,6 +116,8 @@ class Server:
                 complete=True))
         self._declared.append(session.declare_queryable(
             f"{robots_root(prefix)}/**", self._unknown_robot, complete=False))
+        self._declared.append(session.declare_subscriber(worlds_selector(prefix),
+                                                         self._on_world))
         self._token = session.liveliness().declare_token(server_token_key(self.server_id, prefix))
         log.info("ready: %s, %s/robots/{%s}/{solve,info}, token %s", solve_key(prefix),
                  prefix, ",".join(self.robots), server_token_key(self.server_id, prefix))
@@ -137,6 +147,10 @@ class Server:
         token = getattr(self, "_token", None)
         if token is not None:
             _quietly(token.undeclare)
+        with self._world_lock:
+            for world_token in self._world_tokens.values():
+                _quietly(world_token.undeclare)
+            self._world_tokens.clear()
         for _ in self._workers:
             self._queue.put(None)
         deadline = time.monotonic() + JOIN_TIMEOUT_S
@@ -210,6 +224,29 @@ class Server:
                                 encoding=self._response_encoding)
         except Exception as exc:  # noqa: BLE001
             log.debug("unknown-robot reply failed: %s", exc)
+
+    def _on_world(self, sample) -> None:
+        """A ``World`` published on ``<prefix>/worlds/<name>/obstacles``: keep it (parsed here,
+        once, not per request)."""
+        try:
+            name = world_name_of_key(str(sample.key_expr), self.config.prefix)
+            if name is not None:
+                payload = sample.payload
+                self.worlds.receive(name, b"" if payload is None else payload.to_bytes())
+        except Exception as exc:  # noqa: BLE001 - a bad sample must not hurt the subscriber
+            log.warning("world sample on %s failed: %s", sample.key_expr, exc)
+
+    def _world_held(self, name: str, held: bool) -> None:
+        """Declare (``held``) or undeclare the world's liveliness token."""
+        with self._world_lock:
+            if self._closed or self._session is None:
+                return
+            token = self._world_tokens.pop(name, None)
+            if token is not None:
+                _quietly(token.undeclare)
+            if held:
+                self._world_tokens[name] = self._session.liveliness().declare_token(
+                    world_token_key(name, self.server_id, self.config.prefix))
 
     # -- workers ------------------------------------------------------------------------------
 
