@@ -24,7 +24,7 @@ from google.protobuf.message import DecodeError
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .errors import InvalidRequest, InvalidScenario
-from .geometry.obstacles import Capsule, Circle, Obstacle, Sphere
+from .geometry.obstacles import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS, Problem, Term
 from .result import Method, Result, Solver, Status
 
@@ -247,8 +247,13 @@ def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...
                 obstacle = Capsule(_points(message.capsule.a, f"{key}.capsule.a", (2, 3)),
                                    _points(message.capsule.b, f"{key}.capsule.b", (2, 3)),
                                    message.capsule.radius, **common)
+            elif kind == "point_cloud":
+                cloud = message.point_cloud
+                obstacle = PointCloud.from_flat(cloud.points, cloud.dim or 3, cloud.radius,
+                                                label=message.label, **common)
             else:
-                raise InvalidRequest(f"{key}: no geometry (set one of sphere, capsule, circle)")
+                raise InvalidRequest(f"{key}: no geometry (set one of sphere, capsule, circle, "
+                                     "point_cloud)")
         except InvalidScenario as exc:
             raise InvalidRequest(f"{key}: {exc}") from None
         obstacles.append(obstacle)
@@ -264,7 +269,12 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     """The ``Obstacle`` message of ``obstacle`` (the inverse of :func:`obstacles_from_proto`)."""
     message = pb.Obstacle(id=obstacle.id, flexible=obstacle.flexible,
                           max_impact_speed=obstacle.max_impact_speed)
-    if isinstance(obstacle, Capsule):
+    if isinstance(obstacle, PointCloud):
+        message.point_cloud.points[:] = obstacle.points.ravel().tolist()
+        message.point_cloud.radius = obstacle.radius
+        message.point_cloud.dim = obstacle.dim
+        message.label = obstacle.label
+    elif isinstance(obstacle, Capsule):
         message.capsule.a[:] = obstacle.a.tolist()
         message.capsule.b[:] = obstacle.b.tolist()
         message.capsule.radius = obstacle.radius

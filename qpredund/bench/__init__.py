@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud")
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,11 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
+    if "pointcloud" in sections:
+        from . import pointcloud
+
+        section("pointcloud", "6. point-cloud queries",
+                lambda: pointcloud.run(rounds=20 if quick else 200, postures=3 if quick else 10))
     results["targets"] = targets
     results["errors"] = {key: value["error"] for key, value in results.items()
                          if isinstance(value, dict) and "error" in value}

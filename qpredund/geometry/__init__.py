@@ -5,7 +5,9 @@ from __future__ import annotations
 from .distance import (Clearance, Proximity, clearances, closest_point_on_segment,
                        closest_points_between_segments, point_proximity, segment_proximity)
 from .obstacles import Capsule, Circle, Obstacle, Sphere
+from .pointcloud import MAX_CLOUD_POINTS, PointCloud
 
-__all__ = ["Capsule", "Circle", "Clearance", "Obstacle", "Proximity", "Sphere", "clearances",
+__all__ = ["MAX_CLOUD_POINTS", "Capsule", "Circle", "Clearance", "Obstacle", "PointCloud",
+           "Proximity", "Sphere", "clearances",
            "closest_point_on_segment", "closest_points_between_segments", "point_proximity",
            "segment_proximity"]

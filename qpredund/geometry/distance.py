@@ -14,6 +14,9 @@ The closest pair is exact (Ericson, *Real-Time Collision Detection*, 5.1.9): the
 minimiser of ``|x(s) - y(t)|^2`` clamped to the unit square, with the parallel case (``a e - b^2``
 vanishing) solved by fixing ``s = 0`` and clamping, and point cases by projection.
 
+A :class:`~qpredund.geometry.pointcloud.PointCloud` is measured as the ball about its point nearest
+the segment (``nearest_core``), so it gives exactly the proximity of that sphere.
+
 Degenerate normal: when the two cores meet (``|x* - y*|`` below ``DEGENERATE_DISTANCE``) the
 normal is chosen perpendicular to the link segment (and, in 3-D, to the obstacle's axis when they
 are not parallel); its sign is deterministic but arbitrary. A point link on a point core uses the
@@ -189,7 +192,11 @@ def segment_proximity(start: ArrayLike, end: ArrayLike, obstacle: Obstacle,
         raise InvalidScenario(
             f"obstacle {obstacle.id!r}: is {obstacle.dim}-D but the link segment has shape "
             f"{start.shape} -> {end.shape}")
-    a, b = obstacle.core()
+    nearest_core = getattr(obstacle, "nearest_core", None)   # a point cloud: its nearest ball
+    if nearest_core is not None:
+        a = b = nearest_core(start, end)
+    else:
+        a, b = obstacle.core()
     s, t = closest_points_between_segments(start, end, a, b)
     on_link = start + s * (end - start)
     on_core = a + t * (b - a)

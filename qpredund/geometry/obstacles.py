@@ -139,5 +139,7 @@ class Capsule:
         return self.a, self.b
 
 
+from .pointcloud import PointCloud  # noqa: E402 - it uses _check_common above
+
 #: Any obstacle.
-Obstacle = Union[Circle, Sphere, Capsule]
+Obstacle = Union[Circle, Sphere, Capsule, PointCloud]
