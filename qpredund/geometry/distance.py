@@ -135,10 +135,10 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
         s_num = (w[0] * d2[1] - w[1] * d2[0]) * normal
         t_num = (w[0] * d1[1] - w[1] * d1[0]) * normal
     else:
-        normal_vector = np.cross(d1, d2)
+        normal_vector = _cross(d1, d2)
         denominator = float(normal_vector @ normal_vector)
-        s_num = float(np.cross(w, d2) @ normal_vector)
-        t_num = float(np.cross(w, d1) @ normal_vector)
+        s_num = float(_cross(w, d2) @ normal_vector)
+        t_num = float(_cross(w, d1) @ normal_vector)
     if denominator > 0.0:
         s, t = s_num / denominator, t_num / denominator
         if 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0:
@@ -147,6 +147,14 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
         offset = r + pair[0] * d1 - pair[1] * d2
         return float(offset @ offset)
     return min(candidates, key=gap)
+
+
+def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
+    """``u x v`` of two 3-vectors: numpy's products and differences (the same bits), without the
+    ~80 us of ``np.cross``'s axis handling, which dominated a distance query."""
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    return np.array([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])
 
 
 def _perpendicular(direction: FloatArray) -> FloatArray:
