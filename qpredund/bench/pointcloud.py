@@ -7,14 +7,13 @@ scene at its start posture and along its path. Timed (medians over the postures)
 * ``kdtree``: :class:`qpredund.geometry.PointCloud` (scipy ``cKDTree``, exact nearest ball):
   one link-segment query, one point query (the reference law's control points), the tree's build,
   and a whole control step's geometry: every segment and every control point of the Panda;
-(``--quick``: the start posture and a few near it, instead of the path's.)
-
 * ``octree``: coal's ``OcTree`` (``coal.makeOctree`` at a 1 cm resolution) against a capsule of the
   link's radius: one ``coal.distance`` per segment, its build, and the whole step's segments.
 
 The octree answers for voxels (boxes of the resolution), not balls, so it is not the same geometry;
 it is timed as the alternative the issue names. Also ``worst``: the k-d tree with the same number
 of points filling the canopy's volume uniformly (every segment's candidate ball is then crowded).
+(``--quick``: the start posture and a few near it, instead of the path's.)
 """
 
 from __future__ import annotations

@@ -138,6 +138,22 @@ def markdown(results: dict[str, Any]) -> str:
                 ("after one solve", f"{memory['rss_after_first_solve_mib']:.1f} MiB"),
                 (f"{memory['sessions']} warm sessions", f"{memory['rss_with_sessions_mib']:.1f} MiB"),
                 ("per session", f"{memory['per_session_kib']:.0f} KiB"))))
+    cloud = results.get("pointcloud")
+    if cloud and "error" not in cloud:
+        parts.append(f"## 6. Point-cloud queries ({cloud['points']} points, "
+                     f"{cloud['postures']} Panda postures)")
+        kd, octree = cloud["kdtree"], cloud.get("octree", {})
+        rows = [("k-d tree (exact balls)", _us(kd["build_us"]), _us(kd["segment_query_us"]),
+                 _us(kd["point_query_us"]), _us(kd["step_us"]))]
+        if "error" not in octree:
+            rows.append((f"coal octree ({octree['resolution_m'] * 100:g} cm voxels)",
+                         _us(octree["build_us"]), _us(octree["segment_query_us"]), "-",
+                         _us(octree["step_us"]) + " (segments only)"))
+        parts.append(_table(("index", "build", "segment query", "point query",
+                             f"control step ({cloud['segments_per_step']} segments + "
+                             f"{cloud['control_points_per_step']} points)"), rows))
+        parts.append(f"k-d tree, the same number of points filling the canopy's volume: "
+                     f"{_us(kd['worst_volume_step_us'])} per step.")
     targets = results.get("targets", [])
     if targets:
         parts.append("## Targets")

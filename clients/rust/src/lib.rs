@@ -40,7 +40,53 @@ pub mod pb {
     include!(concat!(env!("OUT_DIR"), "/qpredund.v1.rs"));
 }
 
-pub use pb::{Matrix, Method, RobotInfo, SolveRequest, SolveResponse, Solver, Status, Term};
+pub use pb::{
+    Matrix, Method, Obstacle, ObstacleReferenceLaw, PointCloud, ReferenceRequest, RobotInfo,
+    SolveRequest, SolveResponse, Solver, Status, Term, World,
+};
+
+/// `references.from_obstacles` of a model-mode request: the server applies the reference law of
+/// `qpredund.references` at `q` to the request's obstacles (and its world's): every control point
+/// but the end effector, weight 1, pushed away from the nearest obstacle within `d_influence` (m)
+/// at up to `v_max` (m/s), full speed at `d_safe` (m); `profile` is "linear" or "smoothstep".
+pub fn references_from_obstacles(
+    d_influence: f64,
+    d_safe: f64,
+    v_max: f64,
+    profile: &str,
+) -> ReferenceRequest {
+    ReferenceRequest {
+        from_obstacles: Some(ObstacleReferenceLaw {
+            d_influence,
+            d_safe,
+            v_max,
+            profile: profile.to_string(),
+            ..Default::default()
+        }),
+        ..Default::default()
+    }
+}
+
+/// A rigid ball obstacle: a sphere for 3 coordinates (m), a circle (planar robots) for 2.
+pub fn ball_obstacle(id: &str, center: &[f64], radius: f64) -> Obstacle {
+    use pb::obstacle::Geometry;
+    let geometry = if center.len() == 2 {
+        Geometry::Circle(pb::Circle {
+            center: center.to_vec(),
+            radius,
+        })
+    } else {
+        Geometry::Sphere(pb::Sphere {
+            center: center.to_vec(),
+            radius,
+        })
+    };
+    Obstacle {
+        id: id.to_string(),
+        geometry: Some(geometry),
+        ..Default::default()
+    }
+}
 
 /// Key prefix of the service unless told otherwise.
 pub const DEFAULT_PREFIX: &str = "qpredund";

@@ -3,6 +3,9 @@
 //! Raw mode (default): N seeded random 7-DoF requests, every reply checked, p50/p99/max printed.
 //! Model mode (`--robot NAME --rate HZ`): a fixed-rate control loop that integrates the served
 //! robot's joint positions with the returned velocities and commands zero when a reply is late.
+//! The loop leaves the whole algorithm to the server: each request carries `q`, the end-effector
+//! velocity, one obstacle and `references.from_obstacles` (the server computes every reference
+//! velocity from its model at `q`); it sends no precomputed terms.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -10,7 +13,9 @@ use std::time::{Duration, Instant};
 use qpredund_client::args::{self, Command, Options};
 use qpredund_client::check::{self, Tolerance};
 use qpredund_client::rng::SplitMix64;
-use qpredund_client::{Client, Error, RobotInfo, SolveRequest, Term};
+use qpredund_client::{
+    ball_obstacle, references_from_obstacles, Client, Error, RobotInfo, SolveRequest,
+};
 
 /// Consecutive timeouts or transport errors after which a run gives up (the server is gone).
 const GIVE_UP_AFTER: u32 = 3;
@@ -232,13 +237,16 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
     let m = info.ee_task_size as usize;
     let period = Duration::from_secs_f64(1.0 / rate);
     let dt = period.as_secs_f64();
-    // One reference term on the first control point that is not the end effector: keep it still.
-    let point_rows = m.min(3);
-    let extra_point = info
-        .control_points
-        .iter()
-        .find(|p| **p != info.ee_point)
-        .cloned();
+    // The scene: one rigid ball in the workspace (a circle for planar robots), and the reference
+    // law on the server: points within 1 m are pushed away from it at up to 5 cm/s.
+    let obstacle = if m == 2 {
+        ball_obstacle("example_branch", &[0.8, 0.5], 0.1)
+    } else {
+        ball_obstacle("example_branch", &[0.5, 0.0, 0.5], 0.05)
+    };
+    let references = references_from_obstacles(1.0, 0.05, 0.05, "smoothstep");
+    let mut fastest_reference = 0.0f64;
+    let mut referenced_points = 0usize;
     let client_id = format!("qpredund-client-{}", std::process::id());
     let mut q = start_q(&info);
     let mut tally = Tally::default();
@@ -275,15 +283,8 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         let request = SolveRequest {
             robot: robot.to_string(),
             q: q.clone(),
-            terms: extra_point
-                .iter()
-                .map(|p| Term {
-                    point: p.clone(),
-                    velocity: vec![0.0; point_rows],
-                    weight: 0.1,
-                    ..Default::default()
-                })
-                .collect(),
+            obstacles: vec![obstacle.clone()],
+            references: Some(references.clone()),
             ee_velocity,
             qdot_min,
             qdot_max,
@@ -305,6 +306,11 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
                         tally.scaled += 1;
                     }
                     rtts.push(rtt.as_secs_f64() * 1e6);
+                    referenced_points = reply.references.len();
+                    for term in &reply.references {
+                        let speed = term.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        fastest_reference = fastest_reference.max(speed);
+                    }
                     qdot = reply.qdot;
                 }
                 Err(why) => tally.fail(&format!("step {}: {why}", k + 1)),
@@ -328,8 +334,17 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
             .join(", "),
         worst_limit.max(0.0)
     );
+    println!(
+        "server-side references: {referenced_points} points, fastest |Xd_i| {fastest_reference:.4} m/s \
+         (from obstacle {:?})",
+        obstacle.id
+    );
     print_rtt("round trip", &mut rtts);
     let mut ok = tally.failed == 0;
+    if tally.ok > 0 && referenced_points == 0 {
+        eprintln!("qpredund-client: FAIL the server reported no server-side references");
+        ok = false;
+    }
     if late == o.requests {
         eprintln!("qpredund-client: FAIL every reply was late");
         ok = false;
