@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -25,6 +27,7 @@ from qpredund.service.config import Defaults, RobotEntry, default_robots
 from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
 from qpredund.service.remote import (reference_request, serve_config_text, served_robot_table,
                                      simulate_remote)
+from qpredund.service.world import WorldOptions
 from qpredund.simulation import simulate
 from qpredund.wire import obstacle_to_proto
 
@@ -148,7 +151,8 @@ def test_world_needs_a_store(harvest, served):
 @pytest.fixture(scope="module")
 def harvest_server(tmp_path_factory, harvest):
     path = tmp_path_factory.mktemp("serve") / "serve.toml"
-    path.write_text(serve_config_text({"harvest_panda": harvest}))
+    path.write_text(serve_config_text({"harvest_panda": harvest},
+                                      worlds=WorldOptions(max_age=1.0, frame="base")))
     server = start_server("--workers", "1", config=path)
     try:
         yield server
@@ -172,3 +176,31 @@ def test_remote_harvest_equals_local(harvest, harvest_server):
     assert [s.value for s in remote.status] == [s.value for s in local.status]
     assert remote.active_constraints == local.active_constraints
     assert float(np.max(np.abs(by_client.q - local.q[:by_client.q.shape[0]]))) <= 1e-9
+
+
+def test_remote_harvest_through_a_world(harvest, harvest_server):
+    """The canopy comes from a world that perception republishes at 20 Hz; the run names it."""
+    short = replace(harvest, duration=0.4)
+    local = simulate(short, "qp", "osqp", progress=False)
+    stop = threading.Event()
+    with Client(connect=[harvest_server.endpoint], timeout=10.0) as client:
+        publisher = client.world_publisher("canopy", frame="base")
+
+        def perceive() -> None:
+            for _ in range(2000):           # bounded: at most 100 s
+                publisher.publish(harvest.obstacles)
+                if stop.wait(0.05):
+                    return
+        thread = threading.Thread(target=perceive, daemon=True)
+        thread.start()
+        try:
+            deadline = time.monotonic() + 10.0
+            while not client.world_servers("canopy") and time.monotonic() < deadline:
+                time.sleep(0.05)
+            remote = simulate_remote(client, "harvest_panda", short, "qp", "osqp",
+                                     client_id="test-harvest-world", world="canopy")
+        finally:
+            stop.set()
+            thread.join(5.0)
+            publisher.close()
+    assert float(np.max(np.abs(remote.q - local.q))) <= 1e-9

@@ -48,6 +48,7 @@ from ..result import Method, Solver, Status
 from ..scenario import Scenario
 from ..simulation import StepOutcome, Trace, run_closed_loop
 from ..wire import constraints_to_proto, obstacle_to_proto
+from .world import WorldOptions
 
 STATUS_FROM_PROTO = {
     pb.STATUS_OK: Status.OK, pb.STATUS_SCALED: Status.SCALED,
@@ -165,13 +166,18 @@ def served_robot_table(scenario: Scenario, name: str) -> dict[str, Any]:
 
 
 def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scenario]],
-                      extra_robots: Sequence[Mapping[str, Any]] = ()) -> str:
+                      extra_robots: Sequence[Mapping[str, Any]] = (),
+                      worlds: WorldOptions | None = None) -> str:
     """A ``qpredund serve`` TOML that serves each scenario's robot under its name (and the
-    ``extra_robots`` tables as they are)."""
+    ``extra_robots`` tables as they are), with ``worlds`` as its ``[worlds]`` table."""
     pairs = list(robots.items()) if isinstance(robots, Mapping) else list(robots)
     tables = [served_robot_table(scenario, name) for name, scenario in pairs] + \
         [dict(table) for table in extra_robots]
     lines = ["# written by qpredund.service.remote.serve_config_text"]
+    if worlds is not None:
+        lines += ["[worlds]", f"max_age = {worlds.max_age!r}", f"stale = {json.dumps(worlds.stale)}"]
+        if worlds.frame is not None:
+            lines.append(f"frame = {json.dumps(worlds.frame)}")
     for table in tables:
         lines.append("\n[[robots]]")
         lines.extend(f"{key} = {json.dumps(value)}" for key, value in table.items())
