@@ -118,8 +118,12 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
     a = float(d1 @ d1)
     e = float(d2 @ d2)
     b = float(d1 @ d2)
-    c = float(d1 @ r)
     f = float(d2 @ r)
+    if a == 0.0:
+        # A point (the reference law's control points): its projection onto the other segment,
+        # the first of the candidates below and never beaten by them, without their cost.
+        return 0.0, (_clamp01(f / e) if e > 0.0 else 0.0)
+    c = float(d1 @ r)
     candidates = [
         (0.0, _clamp01(f / e) if e > 0.0 else 0.0),
         (1.0, _clamp01((f + b) / e) if e > 0.0 else 0.0),
