@@ -13,7 +13,7 @@ import pytest
 
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import Client, ServiceError, model_request
-from qpredund.geometry import Circle
+from qpredund.geometry import Circle, PointCloud
 from qpredund.references import ReferenceLaw
 from qpredund.robots import load_robot
 from qpredund.service.config import Defaults, ConfigError, default_robots, parse_config
@@ -183,3 +183,19 @@ def _reply(client: Client, stamp: float):
     response = client.solve(_request())
     assert response.world == "canopy"
     return response if response.world_stamp == stamp else None
+
+
+def test_a_point_cloud_world():
+    """A depth camera's cloud as a world: the server's references are the law's on that cloud."""
+    clock = Clock()
+    store, solve = _handler(WorldOptions(), clock)
+    rng = np.random.default_rng(4)
+    cloud = PointCloud(np.array([-0.6, 0.6]) + rng.normal(0.0, 0.05, (500, 2)), 0.01,
+                       id="leaves", flexible=True, max_impact_speed=0.05, label="leaf")
+    store.receive("canopy", world_message("canopy", [cloud], stamp=clock.now).SerializeToString())
+    response, ok = solve(_request())
+    assert ok, response.message
+    expected = _expected([cloud])
+    for term in response.references:
+        np.testing.assert_array_equal(term.velocity, expected[term.point])
+    assert np.linalg.norm(expected["link1"]) > 0
