@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from qpredund import Controller
+from qpredund import Controller, Problem, Term
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import Client, model_request
 from qpredund.geometry import Circle
@@ -29,7 +29,7 @@ from qpredund.service.remote import (reference_request, serve_config_text, serve
                                      simulate_remote)
 from qpredund.service.world import WorldOptions
 from qpredund.simulation import simulate
-from qpredund.wire import obstacle_to_proto
+from qpredund.wire import obstacle_to_proto, request_from_problem
 
 from service_fixtures import start_server
 
@@ -204,3 +204,17 @@ def test_remote_harvest_through_a_world(harvest, harvest_server):
             thread.join(5.0)
             publisher.close()
     assert float(np.max(np.abs(remote.q - local.q))) <= 1e-9
+
+
+@pytest.mark.parametrize("field", ["world", "references"])
+def test_scene_fields_are_model_mode_only(served, field):
+    problem = Problem(terms=(Term(jacobian=np.eye(2), velocity=[0.0, 0.0]),),
+                      ee_jacobian=np.eye(2), ee_velocity=[0.1, 0.0])
+    request = request_from_problem(problem)
+    if field == "world":
+        request.world = "canopy"
+    else:
+        request.references.from_obstacles.d_influence = 0.2
+    handler = RequestHandler({served.name: served}, Defaults(), 4)
+    response, ok = handler.solve(request.SerializeToString(), None, PoolCache())
+    assert not ok and response.message.startswith(f"{field}:"), response.message

@@ -39,7 +39,8 @@ from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
                     invalid_response, parse_request, problem_from_request, response_from_result)
 from .config import Defaults, RobotEntry
-from .scene import Scene, describe_scene, referencable_points, request_scene, server_references
+from .scene import (Scene, describe_scene, referencable_points, reject_in_raw_mode, request_scene,
+                    server_references)
 from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
@@ -271,6 +272,7 @@ class RequestHandler:
                 raise InvalidRequest(f"client_id: {len(request.client_id)} characters exceed the "
                                      f"limit of {MAX_CLIENT_ID}")
             if served is None:
+                reject_in_raw_mode(request)
                 problem = problem_from_request(request)
                 method, solver = self._choice(request, self.defaults)
             else:

@@ -77,6 +77,17 @@ def request_scene(request: pb.SolveRequest, worlds: "WorldStore | None") -> Scen
     return Scene(obstacles, world)
 
 
+def reject_in_raw_mode(request: pb.SolveRequest) -> None:
+    """A raw-mode request carries its terms and rows itself: a world or server-side references
+    there would be silently ignored, so they are errors."""
+    if request.world:
+        raise InvalidRequest(f"world: {request.world!r} named on the raw-mode key (model mode "
+                             "only: send it to robots/<name>/solve)")
+    if request.HasField("references"):
+        raise InvalidRequest("references: model mode only (the server needs the robot's model; "
+                             "raw mode carries its terms with their Jacobians)")
+
+
 def law_from_proto(message: pb.ObstacleReferenceLaw) -> ReferenceLaw:
     """The :class:`ReferenceLaw` of ``references.from_obstacles`` (errors name its fields)."""
     try:
