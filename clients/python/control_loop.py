@@ -8,9 +8,11 @@
 At every control step (10 ms in the paper scenario) the loop
 
 1. reads the arm's joint positions ``q`` (here: integrates its own commands);
-2. computes the end-effector velocity ``Xd_n = xdot_d + K (x_d - x)`` that tracks the path, and the
-   reference velocity ``Xd_i`` of each referenced link point (the obstacles are the client's);
-3. sends ``q``, the per-point references and ``Xd_n`` to ``qpredund/robots/<robot>/solve``: the
+2. computes the end-effector velocity ``Xd_n = xdot_d + K (x_d - x)`` that tracks the path, and,
+   for explicit references (the paper scenario), the reference velocity ``Xd_i`` of each point;
+3. sends ``q``, ``Xd_n`` and the references to ``qpredund/robots/<robot>/solve`` (for references
+   from obstacles, e.g. ``--scenario harvest_panda`` on a server of that robot, the obstacles and
+   ``references.from_obstacles`` instead: the server applies the reference law at ``q``): the
    server computes the Jacobians from its model and solves cost (3) under ``J_n qd = Xd_n`` and the
    joint-velocity bounds;
 4. commands the ``qd`` it gets back.
@@ -33,7 +35,9 @@ from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import Client, ClientError, model_request
 from qpredund.compare import RUNS
 from qpredund.scenario import load_scenario
-from qpredund.service.remote import check_robot, compare_table, simulate_remote
+from qpredund.service.remote import (check_robot, compare_table, reference_request,
+                                     simulate_remote)
+from qpredund.wire import obstacle_to_proto
 
 
 def one_step(client: Client, robot: str, scenario, q: np.ndarray, t: float) -> np.ndarray:
@@ -41,9 +45,15 @@ def one_step(client: Client, robot: str, scenario, q: np.ndarray, t: float) -> n
     x = scenario.robot.ee_pose(q)                       # forward kinematics of the client's model
     x_desired, xdot_desired, _ = scenario.path(t)       # where the gripper should be, and how fast
     ee_velocity = xdot_desired + scenario.tracking_gain * (x_desired - x)
-    references = scenario.references(q)                 # {"link1": Xd_1, "link2": Xd_2}, m/s
-    request = model_request(robot, q, ee_velocity, references, scenario.weights, seq=1,
-                            qdot_min=scenario.velocity_floor, qdot_max=scenario.velocity_limit)
+    if scenario.reference_source == "obstacles":        # the server applies the reference law at q
+        request = model_request(robot, q, ee_velocity, None, seq=1,
+                                qdot_min=scenario.velocity_floor, qdot_max=scenario.velocity_limit)
+        request.references.CopyFrom(reference_request(scenario))
+        request.obstacles.extend(obstacle_to_proto(o) for o in scenario.obstacles)
+    else:                                               # explicit: a direction and a speed per point
+        references = scenario.references(q)             # {"link1": Xd_1, "link2": Xd_2}, m/s
+        request = model_request(robot, q, ee_velocity, references, scenario.weights, seq=1,
+                                qdot_min=scenario.velocity_floor, qdot_max=scenario.velocity_limit)
     response = client.solve(request)                    # raises on an error reply or no reply
     if response.status not in (pb.STATUS_OK, pb.STATUS_SCALED):
         return np.zeros_like(q)                         # no command: hold still this step
