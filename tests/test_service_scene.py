@@ -218,3 +218,20 @@ def test_scene_fields_are_model_mode_only(served, field):
     handler = RequestHandler({served.name: served}, Defaults(), 4)
     response, ok = handler.solve(request.SerializeToString(), None, PoolCache())
     assert not ok and response.message.startswith(f"{field}:"), response.message
+
+
+def test_the_world_loop_example_with_point_clouds():
+    """Perception publishes the canopy as point clouds; the remote run equals the local one."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "clients" / "python" / "world_loop.py"
+    done = subprocess.run([sys.executable, str(script), "--spawn", "--cloud", "2000",
+                           "--duration", "0.5", "--rate", "20"],
+                          capture_output=True, text=True, timeout=240, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    gap = re.search(r"max \|q\| gap to the local run on the same obstacles: (\S+) rad", done.stdout)
+    assert gap and float(gap.group(1)) <= 1e-9, done.stdout
+    assert "1998 points in 3 clouds" in done.stdout, done.stdout   # 2000 // 3 per kind

@@ -36,31 +36,12 @@ def _median_us(function: Callable[[], Any], rounds: int) -> float:
 
 
 def canopy_points(count: int, seed: int = 0) -> np.ndarray:
-    """``count`` points on the surfaces of harvest_panda's obstacles (area-weighted), (count, 3) m."""
-    from ..geometry import Capsule, Sphere
+    """``count`` points on the surfaces of harvest_panda's obstacles, (count, 3) m."""
+    from ..geometry.pointcloud import surface_points
     from ..scenario import load_scenario
 
-    rng = np.random.default_rng(seed)
-    obstacles = load_scenario("harvest_panda").obstacles
-    areas = []
-    for o in obstacles:
-        if isinstance(o, Capsule):
-            areas.append(2 * np.pi * o.radius * np.linalg.norm(o.b - o.a) + 4 * np.pi * o.radius ** 2)
-        else:
-            areas.append(4 * np.pi * o.radius ** 2)
-    which = rng.choice(len(obstacles), size=count, p=np.asarray(areas) / np.sum(areas))
-    directions = rng.normal(size=(count, 3))
-    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    points = np.empty((count, 3))
-    for k, obstacle in enumerate(obstacles):
-        mask = which == k
-        if isinstance(obstacle, Capsule):
-            t = rng.uniform(size=(int(mask.sum()), 1))
-            core = obstacle.a + t * (obstacle.b - obstacle.a)
-        else:
-            core = obstacle.center
-        points[mask] = core + obstacle.radius * directions[mask]
-    return points
+    return surface_points(load_scenario("harvest_panda").obstacles, count,
+                          np.random.default_rng(seed))
 
 
 def run(points: int = 10_000, rounds: int = 200, postures: int = 10) -> dict[str, Any]:

@@ -29,7 +29,7 @@ most :data:`MAX_CLOUD_POINTS`, every coordinate finite, ``radius`` finite and ``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -138,3 +138,31 @@ class PointCloud:
     def nearest_core(self, start: FloatArray, end: FloatArray) -> FloatArray:
         """The point ``c_k*`` nearest the segment: the core of the ball that is nearest."""
         return self.points[self.nearest_index(start, end)]
+
+
+def surface_points(obstacles: Sequence[Any], count: int, rng: np.random.Generator) -> FloatArray:
+    """``count`` points on the surfaces of 3-D ``obstacles`` (spheres, capsules), spread by area,
+    (count, 3) m: a stand-in for what a depth camera sees of a scene (for tests and examples)."""
+    from .obstacles import Capsule, Sphere
+
+    areas = []
+    for obstacle in obstacles:
+        if not isinstance(obstacle, (Sphere, Capsule)) or obstacle.dim != 3:
+            raise InvalidScenario(f"surface_points: {type(obstacle).__name__} {obstacle.id!r} is "
+                                  "not a 3-D sphere or capsule")
+        area = 4.0 * np.pi * obstacle.radius ** 2
+        if isinstance(obstacle, Capsule):
+            area += 2.0 * np.pi * obstacle.radius * float(np.linalg.norm(obstacle.b - obstacle.a))
+        areas.append(area)
+    which = rng.choice(len(areas), size=count, p=np.asarray(areas) / np.sum(areas))
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    points = np.empty((count, 3))
+    for k, obstacle in enumerate(obstacles):
+        mask = which == k
+        if isinstance(obstacle, Capsule):
+            core = obstacle.a + rng.uniform(size=(int(mask.sum()), 1)) * (obstacle.b - obstacle.a)
+        else:
+            core = obstacle.center
+        points[mask] = core + obstacle.radius * directions[mask]
+    return points
