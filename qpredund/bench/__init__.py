@@ -9,7 +9,7 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
-* :mod:`.harvest`   6. the constrained ``harvest_panda`` step: the one QP (DAQP, ProxSuite) against
+* :mod:`.harvest`   7. the constrained ``harvest_panda`` step: the one QP (DAQP, ProxSuite) against
   the former LP+QP path (:mod:`.lexicographic`);
 * :mod:`.report`    the markdown tables and the plots; :mod:`.profiles` the profiles of misses.
 
@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "harvest")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "harvest")
 
 
 @dataclass(frozen=True)
@@ -127,8 +127,13 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
+    if "pointcloud" in sections:
+        from . import pointcloud
+
+        section("pointcloud", "6. point-cloud queries",
+                lambda: pointcloud.run(rounds=20 if quick else 200, postures=3 if quick else 10))
     if "harvest" in sections:
-        section("harvest", "6. harvest_panda constrained step",
+        section("harvest", "7. harvest_panda constrained step",
                 lambda: harvest.run(steps=plan.harvest_steps, rounds=max(1, plan.rounds // 2)))
     results["targets"] = targets
     results["errors"] = {key: value["error"] for key, value in results.items()

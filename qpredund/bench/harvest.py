@@ -1,4 +1,4 @@
-"""Benchmark 6: the constrained step of ``harvest_panda``, the one QP against the former LP+QP path.
+"""Benchmark 7: the constrained step of ``harvest_panda``, the one QP against the former LP+QP path.
 
 The scene's constrained run (collision, position and acceleration rows) is simulated once with the
 default solver, recording every step's :class:`~qpredund.Problem` (the rows depend on ``q`` and on
@@ -82,7 +82,7 @@ def step_functions(problems: list[Problem]) -> dict[str, Callable[[int], Any]]:
 
 
 def run(*, steps: int | None = None, rounds: int = 5) -> dict[str, Any]:
-    """Benchmark 6; ``steps`` cuts the scene (``--quick``)."""
+    """Benchmark 7; ``steps`` cuts the scene (``--quick``)."""
     from .stepping import time_methods
 
     problems = harvest_problems(steps=steps)
