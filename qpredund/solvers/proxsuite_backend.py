@@ -2,10 +2,11 @@
 
 ProxQP solves ``min 1/2 x'Hx + g'x  s.t.  A x = b,  l <= C x <= u,  l_box <= x <= u_box`` — the
 formulation maps one to one (``C = G``, ``l = -inf``, ``u = h``, box = joint-velocity bounds). The
-workspace is set up afresh for every solve, which starts cold from the equality-constrained
-initial guess: warm-started from the previous result, ProxQP ran up to 1e5 iterations on a step
-whose active set had changed, where a cold start takes 14-50, and kept state of earlier solves
-changed the answer.
+workspace is kept per dimension triple and updated every step with a new preconditioner and the
+default proximal parameters, and every solve starts cold from the equality-constrained initial
+guess: warm-started from the previous result, ProxQP ran up to 1e5 iterations on a step whose
+active set had changed, where a cold start takes 14-50, and state kept from earlier solves changed
+the answer.
 """
 
 from __future__ import annotations
@@ -75,10 +76,17 @@ class ProxsuiteSolver:
             output = self._run(qp, closest_feasible_is_solved=True)
             self.reset()
             return output
-        # A fresh init every step: ``update`` keeps the proximal parameters ProxQP adapted on
-        # earlier solves, so the same problem gave answers 2e-3 apart after different histories
-        # (on a floored, nearly flat direction); a dense init of a 9-variable QP costs ~20 us.
-        self._setup(qp)
+        if self._key != (qp.n, qp.n_eq, qp.n_in):
+            self._setup(qp)
+        else:
+            # A new preconditioner and the default proximal parameters every step: kept from
+            # earlier solves, they made the same problem's answer depend on the history (2e-3
+            # apart on a floored, nearly flat direction).
+            s = self._workspace.settings
+            self._workspace.update(H=qp.P, g=qp.q, A=qp.A, b=qp.b, C=qp.G,
+                                   l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb, u_box=qp.ub,
+                                   update_preconditioner=True, rho=s.default_rho,
+                                   mu_eq=s.default_mu_eq, mu_in=s.default_mu_in)
         return self._run(qp)
 
     def _run(self, qp: DenseQP, closest_feasible_is_solved: bool = False) -> SolverOutput:
