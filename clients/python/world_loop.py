@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 if client.world_servers("canopy"):
                     break
                 stop.wait(0.05)
-            trace = simulate_remote(client, ROBOT, scene, "qp", "osqp", client_id="world-loop",
+            trace = simulate_remote(client, ROBOT, scene, "qp", "daqp", client_id="world-loop",
                                     world="canopy")
             stop.set()
             thread.join(5.0)
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{scene.name}, {scene.steps} steps; world 'canopy' ({kind}) published "
           f"{len(stamps)} times at {args.rate:g} Hz")
     print(compare_table([trace]))
-    local = simulate(scene, "qp", "osqp", progress=False)
+    local = simulate(scene, "qp", "daqp", progress=False)
     print(f"max |q| gap to the local run on the same obstacles: "
           f"{float(np.max(np.abs(local.q - trace.q))):.1e} rad")
     return 0

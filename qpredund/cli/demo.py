@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(args.scenario)
     everything = [(m.value, s.value if s else None) for m, s in RUNS]  # compare's six runs
-    runs = (("closed-form", None), ("qp", "osqp"), ("qp", "proxsuite"))
+    runs = (("closed-form", None), ("qp", "daqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
     # there the velocity limits bind, which Eq. (21) cannot respect and the QP does
     variants = [(f"{scenario.name}", scenario, everything, args.robot)]
