@@ -111,14 +111,16 @@ def test_quick_writes_every_section(quick_run) -> None:
 def test_baselines_solve_the_same_problem() -> None:
     """The hand-written peers answer what the Controller answers (the comparison is like for like)."""
     sequence = planar_sequence(7, 8)
-    closed, osqp = Controller("closed-form"), Controller("qp", "osqp")
+    # DAQP, the default: OSQP on the task-scale QP is not held to 1e-5 (tests/test_core.py).
+    closed, controller = Controller("closed-form"), Controller("qp", "daqp")
     for problem, raw in zip(sequence.problems, sequence.raw):
         np.testing.assert_allclose(numpy_eq21_step(raw), closed.solve(problem).qdot,
                                    rtol=1e-9, atol=1e-12)
+        answer = controller.solve(problem).qdot
         by_hand = qpsolvers_step(raw, "osqp", qpsolvers_settings("osqp"))
-        np.testing.assert_allclose(by_hand, osqp.solve(problem).qdot, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(by_hand, answer, rtol=1e-5, atol=1e-6)
         by_hand = qpsolvers_step(raw, "proxsuite", qpsolvers_settings("proxsuite"))
-        np.testing.assert_allclose(by_hand, osqp.solve(problem).qdot, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(by_hand, answer, rtol=1e-5, atol=1e-6)
 
 
 def test_statistics_and_interleaving() -> None:
