@@ -10,6 +10,7 @@ from scipy.optimize import linprog
 
 from qpredund import Controller, InvalidProblem, Method, Problem, Status, Term, formulate, solve
 from qpredund.controller import relative_difference
+from qpredund.formulation import floored_hessian
 from qpredund.examples import PAPER_THETA0, paper_example, planar_point_jacobian
 
 from strategies import problems
@@ -155,6 +156,11 @@ def test_rank_deficient_task_jacobian_is_singular() -> None:
 def test_qp_equals_closed_form_while_no_bound_binds(solver: str, problem: Problem) -> None:
     reference = solve(problem, "closed-form").qdot
     assume(np.max(np.abs(reference)) < 100.0)
+    # Where Sigma1^'s condition number exceeds 1e6 the eigenvalue floor lifts the smallest
+    # eigenvalue (by design: near-singular arms get the near-minimum-norm answer), so Eq. (21),
+    # which uses Sigma1^ as it is, is the reference only where the floor leaves it alone.
+    qp = formulate(problem)
+    assume(floored_hessian(qp.P) is qp.P)
     result = Controller("qp", solver, cross_check=True).solve(problem)
     assert result.status is Status.OK, result.message
     assert relative_difference(result.qdot, reference) <= 1e-6
@@ -406,8 +412,6 @@ def test_singular_problems_give_the_minimum_norm_optimum_warm_or_cold(solver: st
 
 
 def test_the_eigenvalue_floor_leaves_well_posed_hessians_alone() -> None:
-    from qpredund.formulation import floored_hessian
-
     qp = formulate(paper_example())
     assert floored_hessian(qp.P) is qp.P
     singular = np.diag([4.0, 1.0, 0.0])
