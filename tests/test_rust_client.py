@@ -26,6 +26,8 @@ from pathlib import Path
 
 import pytest
 
+from qpredund.bench.cargo import cargo_env, find_cargo
+
 ROOT = Path(__file__).resolve().parent.parent
 CRATE = ROOT / "clients" / "rust"
 BUILD_TIMEOUT_S = 2400  # a cold release build of zenoh on 2 cores takes about 5 minutes
@@ -33,15 +35,7 @@ SERVER_READY_TIMEOUT_S = 60.0
 ROBOT = "planar3"  # served by default (qpredund/service/config.py)
 
 
-def _find_cargo() -> str | None:
-    found = shutil.which("cargo")
-    if found:
-        return found
-    home = Path.home() / ".cargo" / "bin" / "cargo"
-    return str(home) if home.is_file() and os.access(home, os.X_OK) else None
-
-
-CARGO = _find_cargo()
+CARGO = find_cargo()
 
 pytestmark = [
     pytest.mark.rust,
@@ -49,15 +43,6 @@ pytestmark = [
                        "client tests need a Rust toolchain; install it with rustup to run them"),
     pytest.mark.timeout(BUILD_TIMEOUT_S + 600),
 ]
-
-
-def cargo_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("CARGO_TARGET_DIR", str(Path.home() / ".cache" / "qpredund" / "cargo-target"))
-    if CARGO:  # cargo calls rustc from its own folder when PATH lacks it
-        env["PATH"] = f"{Path(CARGO).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.setdefault("CARGO_TERM_COLOR", "never")
-    return env
 
 
 def run_cargo(*args: str) -> subprocess.CompletedProcess[str]:

@@ -44,6 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .cargo import cargo_env
 from .common import Progress, Stats, ratio, say, target, time_call
 from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
@@ -82,8 +83,7 @@ def build_rust_client(timeout: float = 1800.0) -> tuple[str | None, str]:
     cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
     if not os.access(cargo, os.X_OK):
         return None, "cargo not found"
-    env = child_env()
-    env.setdefault("CARGO_TARGET_DIR", str(Path.home() / ".cache" / "qpredund" / "cargo-target"))
+    env = cargo_env(child_env())
     say("round trip: building the Rust client (cargo build --release), minutes on 2 cores")
     try:
         done = subprocess.run([cargo, "build", "--release", "--manifest-path",
