@@ -197,15 +197,35 @@ def floored_hessian(P: FloatArray) -> FloatArray:
     return lifted
 
 
-def cost_unit(qp: QuadraticProgram) -> float:
-    """The unit the task penalty's weights are counted in: cost (3) at rest, with the ``k_n`` term.
+def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
+    """The unit the task penalty's weights are counted in (dimension of cost (3)).
 
-    ``max(1, sum_i k_i |Xd_i|^2 + k_n |Xd_n|^2)``, the cost of not moving at all: the penalty then
-    follows the user's scale of ``k_i`` and of the velocities. (Scaling by ``|Sigma1^|`` as well
-    made ``w`` reach 1e8 on problems with large references, and DAQP returned suboptimal answers.)
+    The larger of 1, cost (3) at rest with the ``k_n`` term (``sum_i k_i |Xd_i|^2 + k_n |Xd_n|^2``)
+    and ``|dc/ds|`` at ``s = 1`` of the equality-constrained problem (no bound), computed with
+    ``hessian`` (the floored ``Sigma1^``): the penalty is exact once ``w1`` exceeds the slope of the
+    least cost at scale ``s``, and a task that needs fast joints can cost far more than rest (a
+    random singular problem with ``|qd| ~ 70 rad/s`` was scaled to 0.96 with the rest cost alone).
+    (Scaling by ``|Sigma1^|`` as well made ``w`` reach 1e8 on problems with large references, and
+    DAQP returned suboptimal answers.)
     """
     rest = float(qp.reference_weight @ (qp.reference_velocity * qp.reference_velocity))
-    return max(1.0, rest + qp.ee_weight * float(qp.b @ qp.b))
+    unit = max(1.0, rest + qp.ee_weight * float(qp.b @ qp.b))
+    if hessian is None or qp.n_eq == 0:
+        return unit
+    from scipy.linalg import LinAlgError
+
+    from .closed_form import Cholesky    # closed_form imports this module: imported when used
+    try:
+        factor = Cholesky.of(hessian, "Sigma1~")
+        both = factor.solve(np.column_stack([-qp.q, qp.A.T]))
+        gradient, w_inv_jt = both[:, 0], both[:, 1:]
+        task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n'")
+    except LinAlgError:
+        return unit
+    direction = w_inv_jt @ task.solve(qp.b)                    # d qd / d s
+    qdot = gradient + w_inv_jt @ task.solve(qp.b - qp.A @ gradient)
+    slope = float((hessian @ qdot + qp.q) @ direction)
+    return max(unit, abs(slope)) if np.isfinite(slope) else unit
 
 
 @dataclass(frozen=True)
@@ -241,11 +261,12 @@ def scaled_task_program(qp: QuadraticProgram) -> ScaledTaskProgram:
     n = qp.n
     relaxation = qp.relaxation
     size = n + 1 + (relaxation is not None)
-    unit = cost_unit(qp)
+    hessian = floored_hessian(qp.P)
+    unit = cost_unit(qp, hessian)
     weight, linear = TASK_WEIGHT * unit, TASK_LINEAR_WEIGHT * unit
     slope = 2.0 * weight + linear              # w (1 - s)^2 + w1 (1 - s) = w s^2 - slope s + c
     P = np.zeros((size, size))
-    P[:n, :n] = floored_hessian(qp.P)
+    P[:n, :n] = hessian
     P[n, n] = 2.0 * weight
     q = np.zeros(size)
     q[:n] = qp.q
