@@ -6,8 +6,8 @@
 * :class:`LoadClient`: one load-generating client *process* (this file run as a script), driven
   over its stdin/stdout and stopped by its PID.
 * :func:`launch_server`: ``qpredund serve`` on any endpoint (``tls/...``), reusing
-  :class:`qpredund.service.process.ServerProcess`; :func:`server_zid`, :func:`probe_session`,
-  :func:`replies`, :func:`wait_until`.
+  :class:`qpredund.service.process.ServerProcess`; :func:`server_zid`, :func:`server_id`,
+  :func:`probe_session`, :func:`replies`, :func:`wait_until`.
 * :func:`make_certificates`: a test CA, a server certificate for ``localhost`` and a client
   certificate, made with ``openssl`` (as tests/test_rust_client.py does) or, without it, with the
   ``cryptography`` package; ``None`` when neither is there. Keys live in the test's tmp dir only.
@@ -320,12 +320,23 @@ def launch_server(listen: str, *args: str, ready_timeout: float = 60.0):
     return server
 
 
-def server_zid(server) -> str:
-    """The Zenoh id a server logged at start (its replies' ``replier_id.zid``)."""
+def _started_field(server, name: str) -> str:
     for line in server.log.splitlines():
         if " started id=" in line:
-            return line.split(" started id=", 1)[1].split()[0]
-    raise AssertionError(f"no 'started id=' line in the log:\n{server.log}")
+            for word in line.split(" started ", 1)[1].split():
+                if word.startswith(f"{name}="):
+                    return word[len(name) + 1:]
+    raise AssertionError(f"no '{name}=' in a 'started' line of the log:\n{server.log}")
+
+
+def server_zid(server) -> str:
+    """The Zenoh id a server logged at start (its replies' ``replier_id.zid``)."""
+    return _started_field(server, "zid")
+
+
+def server_id(server) -> str:
+    """The server id a server logged at start (``SolveResponse.server_id``, its token's name)."""
+    return _started_field(server, "id")
 
 
 def stopped_counts(server) -> dict[str, int]:

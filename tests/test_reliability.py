@@ -35,7 +35,7 @@ from qpredund.wire import parse_request, problem_from_request, request_from_prob
 
 from reliability_helpers import (LoadClient, assert_safe_qp, bounded_call, json_config,
                                  load_variants, probe_session, qp_violations, replies, rss_mib,
-                                 server_zid, stopped_counts, wait_until)
+                                 server_id, server_zid, stopped_counts, wait_until)
 from service_fixtures import start_server
 
 pytestmark = pytest.mark.reliability
@@ -252,7 +252,7 @@ def test_replicas_one_answer_each_failover_and_a_hung_one_within_the_lease(tmp_p
             survivor = b if victim is a else a
             with Client(connect=[victim.endpoint, survivor.endpoint], timeout=0.5,
                         zenoh_config_file=attach) as attached:
-                assert attached.servers() == [server_zid(victim)]  # attached to the victim
+                assert attached.servers() == [server_id(victim)]  # attached to the victim
                 victim.stop(signal.SIGKILL)
                 killed_at = time.monotonic()
                 for _ in range(20):  # at once: no sleep, no wait for the routing to settle
@@ -277,13 +277,13 @@ def test_replicas_one_answer_each_failover_and_a_hung_one_within_the_lease(tmp_p
             try:
                 with Client(connect=[hung.endpoint, other.endpoint], timeout=0.5,
                             zenoh_config_file=attach) as attached:
-                    assert attached.servers() == [server_zid(hung)]
+                    assert attached.servers() == [server_id(hung)]
                     hung.send(signal.SIGSTOP)
                     stopped_at = time.monotonic()
                     detected, failures = until_answered(client, stopped_at)
                     assert wait_until(lambda: server_zid(hung) not in {
                         str(z) for z in client._session.info.peers_zid()}, 10.0)
-                    assert client.servers() == [server_zid(other)]
+                    assert client.servers() == [server_id(other)]
                     assert _answerers(client._session, payload, zids, 5) == \
                         [zids[server_zid(other)]] * 5
                     reattached, attached_failures = until_answered(attached, stopped_at)

@@ -24,7 +24,7 @@ from qpredund.wire import request_from_problem
 
 from reliability_helpers import (CONFIGS, assert_safe_qp, certificate_tool, config_from_example,
                                  json_config, launch_server, probe_session, replies,
-                                 server_zid, stopped_counts)
+                                 server_id, server_zid, stopped_counts)
 from service_fixtures import start_server
 
 pytestmark = pytest.mark.reliability
@@ -163,7 +163,7 @@ def test_access_control_lets_only_the_named_user_query(tmp_path):
             for _ in range(3):
                 _served(client)
             assert client.info("planar3").dof == 3
-            assert client.servers() == [server_zid(server)]
+            assert client.servers() == [server_id(server)]
         # the named user may query, not serve: its own queryable on the key is never reached
         with probe_session([server.endpoint], mode="client", config_file=str(robot)) as fake, \
                 probe_session([server.endpoint], mode="client", config_file=str(robot)) as raw:

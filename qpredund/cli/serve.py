@@ -9,7 +9,7 @@ Serve the controller over Zenoh. Key expressions (prefix configurable):
   <prefix>/solve                 raw mode: the request carries the Jacobians
   <prefix>/robots/<name>/solve   model mode: q and per-control-point references
   <prefix>/robots/<name>/info    RobotInfo of a served robot
-  <prefix>/servers/<id>          liveliness token while the server is up
+  <prefix>/servers/<id>          liveliness token while the server is up (id: --server-id)
 With no options: a peer listening on tcp/127.0.0.1:7447, scouting off, serving planar3
 (the paper's unit 3-link arm) and panda. Logs go to stderr: one line per start, ready, stop, error.
 SIGINT/SIGTERM stop it cleanly (exit 0)."""
@@ -30,6 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="standard Zenoh JSON5 configuration (TLS, auth, ACL, timeouts); "
                              "the options above override its endpoints and mode")
     parser.add_argument("--prefix", help="key-expression prefix (default qpredund)")
+    parser.add_argument("--server-id", metavar="ID",
+                        help="this replica's id, sent in every reply (SolveResponse.server_id) and "
+                             "naming its liveliness token (default <hostname>-<pid>)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="solver threads (default: the number of cores)")
     parser.add_argument("--scout", action="store_true", default=None,
@@ -54,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config) if args.config else ServeConfig()
         config = config.with_overrides(listen=args.listen, connect=args.connect, mode=args.mode,
                                        zenoh_config=args.zenoh_config, prefix=args.prefix,
-                                       workers=args.workers, scout=args.scout)
+                                       workers=args.workers, scout=args.scout,
+                                       server_id=args.server_id)
         server = Server(config)
     except (QpredundError, ValueError, OSError) as exc:
         log.error("%s", exc)

@@ -12,7 +12,7 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     workers = 2                # solver threads (default: the number of cores)
     max_sessions = 256         # client_id sessions kept warm (least recently used evicted)
     max_pending = 4096         # queued requests beyond which new ones are refused
-    id = "arm-controller-1"    # liveliness token id (default: the Zenoh session id)
+    id = "arm-controller-1"    # server id: in every reply and the liveliness token (default <hostname>-<pid>)
 
     [zenoh]
     mode = "peer"              # peer | client | router
@@ -125,6 +125,16 @@ class ServeConfig:
         if "zenoh_config" in kept:
             kept["zenoh_config"] = Path(kept["zenoh_config"])
         return replace(self, **kept)
+
+
+def default_server_id() -> str:
+    """``<hostname>-<pid>``, made one key chunk (other characters become ``-``): unique per
+    process on a host, and it tells an operator which machine and process answered."""
+    import re
+    import socket
+
+    host = re.sub(r"[^A-Za-z0-9_.\-]", "-", socket.gethostname()) or "host"
+    return f"{host}-{os.getpid()}"
 
 
 def default_robots() -> tuple[RobotEntry, ...]:

@@ -16,6 +16,29 @@ Queryables (``complete=True``, so that with several replicas on a key one of the
   that gets both an error and a normal reply keeps the normal one (:mod:`qpredund.client` does).
 
 Every query is finalised (``with query:``), so a client never waits for its timeout after a reply.
+
+Stopping (:meth:`Server.close`, on SIGTERM/SIGINT) hands the service over to the other replicas
+before the session ends, without a query left unanswered:
+
+1. withdraw the liveliness token (``<prefix>/servers/<id>``: this replica is leaving);
+2. for each complete queryable declare an incomplete twin on the same key with the same callback,
+   undeclare the complete one, then declare a second, silent incomplete twin. Every Zenoh node
+   recomputes its query routes of a key when a queryable is *declared* on it, so after step 2 each
+   node routes the key to a remaining complete queryable (another replica) when there is one, and
+   to this replica's answering twin when there is none;
+3. drain: keep answering until no query arrived for ``DRAIN_QUIET_S`` and the queue is empty
+   (at most ``DRAIN_MAX_S``);
+4. refuse what still arrives with an error reply ("server stopping"), let the workers finish the
+   queue, and close the session *without undeclaring*: the other nodes then remove this replica's
+   queryables with its connection, which also recomputes their routes.
+
+Why not undeclare and close, as Zenoh's examples do: with eclipse-zenoh 1.10.2 a peer (and a
+router's client and peer faces) does not recompute its routes when one of two complete queryables
+on a key is undeclared (the merged queryable information is unchanged), so it keeps sending the
+key's queries to the undeclared one, and, once that replica's session is closed, into a closed
+connection: no reply until the client's timeout, for every query, until some other declaration on
+the key (eclipse-zenoh/zenoh#2660 fixed this for routers only; the peer and broker hats still
+return ``Noop``). docs/restarts.md has the measurements.
 """
 
 from __future__ import annotations
@@ -28,15 +51,24 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from .config import ServeConfig, server_zenoh_config
+from .config import ServeConfig, default_server_id, server_zenoh_config
 from .handlers import PoolCache, RequestHandler, ServedRobot
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
 
 log = logging.getLogger("qpredund.service")
 
+#: The error reply to a solve query that reaches a replica after its drain.
+STOPPING_MESSAGE = "server stopping: retry (another replica serves the key, if one is up)"
+
 #: Longest wait for the workers to finish their current solve at shutdown, s.
 JOIN_TIMEOUT_S = 10.0
+#: The drain ends once no query arrived for this long (queries already on the wire when the
+#: other nodes rerouted have arrived by then; loopback and LAN latencies are far below), s.
+DRAIN_QUIET_S = 0.2
+#: ... or after this long in any case (clients that can only reach this replica, e.g. client-mode
+#: sessions attached to it, keep sending to it until its session closes), s.
+DRAIN_MAX_S = 3.0
 
 
 @dataclass
@@ -64,7 +96,12 @@ class Server:
         self.server_id: str | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._workers: list[threading.Thread] = []
-        self._declared: list = []
+        self._declared: list = []                      # referenced until the session closes
+        self._complete: list = []                      # the complete queryables, until hand-over
+        self._complete_specs: list[tuple[str, Callable]] = []
+        self._token = None
+        self._refusing = False
+        self._last_query_at = time.monotonic()
         self._session = None
         self._stop = threading.Event()
         self._closed = False
@@ -81,9 +118,10 @@ class Server:
         self._info_encoding = zenoh.Encoding(INFO_ENCODING)
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
-        self.server_id = config.server_id or str(self._session.zid())
-        log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d",
-                 self.server_id, _json_or(zconfig, "mode", "peer"),
+        self.server_id = config.server_id or default_server_id()
+        log.info("started id=%s zid=%s mode=%s listen=%s connect=%s prefix=%s robots=%s "
+                 "workers=%d", self.server_id, self._session.zid(),
+                 _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
                  ",".join(_endpoints(zconfig, "connect")) or "-", config.prefix,
                  ",".join(self.robots), config.workers)
@@ -96,16 +134,16 @@ class Server:
             self._workers.append(thread)
         prefix = config.prefix
         session = self._session
-        self._declared.append(session.declare_queryable(
-            solve_key(prefix), self._enqueuer(solve_key(prefix), None), complete=True))
+        specs = [(solve_key(prefix), self._tracked(self._enqueuer(solve_key(prefix), None)))]
         for name, served in self.robots.items():
             key = robot_solve_key(name, prefix)
-            self._declared.append(session.declare_queryable(
-                key, self._enqueuer(key, served), complete=True))
+            specs.append((key, self._tracked(self._enqueuer(key, served))))
             info_key = robot_info_key(name, prefix)
-            self._declared.append(session.declare_queryable(
-                info_key, self._info_replier(info_key, served.info().SerializeToString()),
-                complete=True))
+            specs.append((info_key, self._tracked(
+                self._info_replier(info_key, served.info().SerializeToString()), refuse=False)))
+        for key, callback in specs:
+            self._complete.append(session.declare_queryable(key, callback, complete=True))
+            self._complete_specs.append((key, callback))
         self._declared.append(session.declare_queryable(
             f"{robots_root(prefix)}/**", self._unknown_robot, complete=False))
         self._token = session.liveliness().declare_token(server_token_key(self.server_id, prefix))
@@ -128,26 +166,66 @@ class Server:
         return True
 
     def close(self, reason: str = "stopped") -> None:
-        """Undeclare everything, let the workers finish what is queued, close the session."""
+        """Hand the keys over to the other replicas, drain, close (see the module docstring)."""
         if self._closed:
             return
         self._closed = True
-        for entity in reversed(self._declared):
-            _quietly(entity.undeclare)
-        token = getattr(self, "_token", None)
-        if token is not None:
-            _quietly(token.undeclare)
+        began = time.monotonic()
+        if self._session is not None and self._token is not None:
+            _quietly(self._token.undeclare)
+            self._hand_over()
+            drained = self._drain()
+            log.info("stopping (%s): token withdrawn, queries handed over, drained in %.2f s%s",
+                     reason, time.monotonic() - began, "" if drained else
+                     f" (queries still arriving after {DRAIN_MAX_S:g} s: the rest are refused)")
+        self._refusing = True
         for _ in self._workers:
             self._queue.put(None)
         deadline = time.monotonic() + JOIN_TIMEOUT_S
         for thread in self._workers:
             thread.join(max(0.0, deadline - time.monotonic()))
+        self._refuse_queued()
         if self._session is not None:
+            # Not undeclared first: see the module docstring (the other nodes drop this
+            # replica's queryables with its connection, and recompute their routes).
             _quietly(self._session.close)
         stats = self.stats
         log.info("stopped (%s): %d solved, %d invalid, %d refused, %d internal errors, up %.1f s",
                  reason, stats.solved, stats.invalid, stats.refused, stats.internal_errors,
                  time.monotonic() - stats.started_at)
+
+    def _hand_over(self) -> None:
+        """Step 2 of the module docstring: every node reroutes this replica's keys."""
+        session = self._session
+        for key, callback in self._complete_specs:  # answers while the routes still lead here
+            self._declared.append(session.declare_queryable(key, callback, complete=False))
+        for queryable in self._complete:
+            _quietly(queryable.undeclare)
+        self._complete.clear()
+        for key, _callback in self._complete_specs:  # a declaration on the key: nodes reroute
+            self._declared.append(session.declare_queryable(key, _finalise, complete=False))
+
+    def _drain(self) -> bool:
+        """Step 3: wait for quiet (True) or ``DRAIN_MAX_S`` (False)."""
+        self._last_query_at = time.monotonic()
+        deadline = self._last_query_at + DRAIN_MAX_S
+        while True:
+            now = time.monotonic()
+            if now - self._last_query_at >= DRAIN_QUIET_S and self._queue.qsize() == 0:
+                return True
+            if now >= deadline:
+                return False
+            time.sleep(0.01)
+
+    def _refuse_queued(self) -> None:
+        """Queries enqueued after the workers' stop marks (a callback racing the stop)."""
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if item is not None:
+                self._refuse(item[2], STOPPING_MESSAGE)
 
     def __enter__(self) -> "Server":
         return self.start()
@@ -157,22 +235,32 @@ class Server:
 
     # -- callbacks (Zenoh threads: hand over, never block) ------------------------------------
 
+    def _tracked(self, callback: Callable, refuse: bool = True) -> Callable:
+        """``callback`` behind the life cycle: notes the arrival (for the drain) and, once the
+        server stops taking queries, refuses solve queries with an error reply."""
+        def on_query(query) -> None:
+            self._last_query_at = time.monotonic()
+            if refuse and self._refusing:
+                self._refuse(query, STOPPING_MESSAGE)
+            else:
+                callback(query)
+        return on_query
+
     def _enqueuer(self, key: str, served: ServedRobot | None) -> Callable:
         put, size, limit = self._queue.put, self._queue.qsize, self.config.max_pending
         key_expr = self._zenoh.KeyExpr(key)  # parsed once, not per reply
 
         def enqueue(query) -> None:
             if size() >= limit:
-                self._refuse(query)
+                self._refuse(query, f"server busy: {limit} requests queued; retry later")
             else:
                 put((key_expr, served, query))
         return enqueue
 
-    def _refuse(self, query) -> None:
+    def _refuse(self, query, message: str) -> None:
         self.stats.refused += 1
-        response = pb.SolveResponse(
-            status=pb.STATUS_SOLVER_FAILED,
-            message=f"server busy: {self.config.max_pending} requests queued; retry later")
+        response = pb.SolveResponse(status=pb.STATUS_SOLVER_FAILED, message=message,
+                                    server_id=self.server_id)
         try:
             with query:
                 query.reply_err(response.SerializeToString(), encoding=self._response_encoding)
@@ -205,8 +293,8 @@ class Server:
                 else:
                     message = (f"robot: unknown robot {rest[0]!r} (this server serves "
                                f"{', '.join(self.robots)})")
-                query.reply_err(pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST,
-                                                 message=message).SerializeToString(),
+                query.reply_err(pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=message,
+                                                 server_id=self.server_id).SerializeToString(),
                                 encoding=self._response_encoding)
         except Exception as exc:  # noqa: BLE001
             log.debug("unknown-robot reply failed: %s", exc)
@@ -215,6 +303,7 @@ class Server:
 
     def _work(self, pools: PoolCache) -> None:
         get, handle, stats = self._queue.get, self.handler.solve, self.stats
+        server_id = self.server_id
         encoding = self._response_encoding
         while True:
             item = get()
@@ -234,6 +323,7 @@ class Server:
                         response, ok = pb.SolveResponse(
                             status=pb.STATUS_SOLVER_FAILED,
                             message=f"internal error: {type(exc).__name__}: {exc}"), False
+                    response.server_id = server_id
                     body = response.SerializeToString()
                     if ok:
                         stats.solved += 1
@@ -245,6 +335,12 @@ class Server:
                         query.reply_err(body, encoding=encoding)
             except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
                 log.debug("reply on %s failed: %s", key, exc)
+
+
+def _finalise(query) -> None:
+    """The silent twin's callback: no reply (the answering twin replies)."""
+    with query:
+        pass
 
 
 def _quietly(action: Callable[[], object]) -> None:
