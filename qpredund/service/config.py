@@ -12,7 +12,7 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     workers = 2                # solver threads (default: the number of cores)
     max_sessions = 256         # client_id sessions kept warm (least recently used evicted)
     max_pending = 4096         # queued requests beyond which new ones are refused
-    id = "arm-controller-1"    # server id: in every reply and the liveliness token (default <hostname>-<pid>)
+    id = "arm-controller-1"    # server id, in every reply and the token (default <hostname>-<pid>)
 
     [zenoh]
     mode = "peer"              # peer | client | router
