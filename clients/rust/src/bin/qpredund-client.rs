@@ -245,6 +245,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
     let mut late = 0u64;
     let mut rtts = Vec::with_capacity(o.requests as usize);
     let mut worst_limit = 0.0f64;
+    let mut answering = String::new(); // SolveResponse.server_id of the latest reply
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     println!(
@@ -300,6 +301,15 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
             Ok(Err(e)) => tally.fail(&format!("step {}: {e}", k + 1)),
             Ok(Ok(reply)) => match check::check_reply(&request, &reply, Tolerance::default()) {
                 Ok(()) => {
+                    if reply.server_id != answering {
+                        // The first reply, or another replica took over: say which, once.
+                        println!(
+                            "qpredund-client: answered by {} from step {}",
+                            reply.server_id,
+                            k + 1
+                        );
+                        answering = reply.server_id.clone();
+                    }
                     tally.ok += 1;
                     if reply.status == qpredund_client::Status::Scaled as i32 {
                         tally.scaled += 1;
