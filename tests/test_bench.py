@@ -39,16 +39,17 @@ def quick_run(tmp_path_factory) -> tuple[dict, Path, str]:
     folder = tmp_path_factory.mktemp("bench")
     out = subprocess.run(
         [sys.executable, "-m", "qpredund", "bench", "--quick", "--json", str(folder / "r.json"),
-         "--out", str(folder)], capture_output=True, text=True, timeout=170, check=False)
+         "--out", str(folder)], capture_output=True, text=True, timeout=200, check=False)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads((folder / "r.json").read_text()), folder, out.stdout
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(230)
 def test_quick_writes_every_section(quick_run) -> None:
     results, folder, stdout = quick_run
     assert results["quick"] is True
-    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "targets"):
+    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "restarts",
+                "targets"):
         assert key in results, key
     machine = results["machine"]
     assert machine["nproc"] >= 1 and machine["cpu_model"]
@@ -94,6 +95,12 @@ def test_quick_writes_every_section(quick_run) -> None:
         assert memory["sessions"] == 100 and memory["server_exit_code"] == 0
         for key in ("rss_ready_mib", "rss_after_first_solve_mib", "rss_with_sessions_mib"):
             assert math.isfinite(memory[key]) and memory[key] > 10.0
+
+    restarts = results["restarts"]
+    assert set(restarts["peer"]) == {"graceful", "crash", "rolling"}, restarts
+    for row in restarts["peer"].values():
+        assert row["longest_gap_ms"] is not None and row["longest_gap_ms"] > 0, row
+        assert all(run["answered"] > 0 for run in row["runs"]), row
 
     assert all(math.isfinite(t["ratio"]) for t in results["targets"])
     assert (folder / "scaling.png").stat().st_size > 1000

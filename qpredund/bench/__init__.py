@@ -9,6 +9,8 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
+* :mod:`.restarts`  6. the gap in answers while a replica stops, crashes or is replaced (rolling
+  restart), per topology;
 * :mod:`.report`    the markdown tables and the plots; :mod:`.profiles` the profiles of misses.
 
 Statistics are medians and p99 over many repetitions after a warm-up (:mod:`.common`); ratios are
@@ -24,7 +26,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "restarts")
 
 
 @dataclass(frozen=True)
@@ -44,16 +46,22 @@ class Plan:
     memory_sessions: int
     memory_steps: int
     rust: bool
+    restart_rounds: int
+    restart_topologies: tuple[str, ...]
+    restart_after_s: float
 
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),
-                       throughput_s=0.5, memory_sessions=100, memory_steps=1, rust=False)
+                       throughput_s=0.5, memory_sessions=100, memory_steps=1, rust=False,
+                       restart_rounds=1, restart_topologies=("peer",), restart_after_s=1.0)
         return cls(steps=3000, warmup=300, rounds=10, scaling_steps=600, scaling_warmup=100,
                    rt_rounds=20, rt_per_round=100, rt_warmup=50, clients=(1, 2, 4),
-                   throughput_s=5.0, memory_sessions=100, memory_steps=3, rust=True)
+                   throughput_s=5.0, memory_sessions=100, memory_steps=3, rust=True,
+                   restart_rounds=3, restart_topologies=("peer", "client", "router"),
+                   restart_after_s=2.0)
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -72,7 +80,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
     """Run the benchmarks of ``sections``; returns every figure, ratio and target as a dict."""
     import numpy as np  # noqa: F401  (BLAS loaded before the machine is described)
 
-    from . import memory, peers, roundtrip, scaling, sequences, stepping
+    from . import memory, peers, restarts, roundtrip, scaling, sequences, stepping
     from .common import machine, say
 
     plan = Plan.of(quick)
@@ -123,6 +131,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
+    if "restarts" in sections:
+        section("restarts", "6. restarts",
+                lambda: restarts.run(plan.restart_topologies, rounds=plan.restart_rounds,
+                                     after=plan.restart_after_s))
     results["targets"] = targets
     results["errors"] = {key: value["error"] for key, value in results.items()
                          if isinstance(value, dict) and "error" in value}

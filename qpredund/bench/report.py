@@ -138,6 +138,17 @@ def markdown(results: dict[str, Any]) -> str:
                 ("after one solve", f"{memory['rss_after_first_solve_mib']:.1f} MiB"),
                 (f"{memory['sessions']} warm sessions", f"{memory['rss_with_sessions_mib']:.1f} MiB"),
                 ("per session", f"{memory['per_session_kib']:.0f} KiB"))))
+    restarts = results.get("restarts")
+    if restarts and "error" not in restarts:
+        parts.append(f"## 6. Restarts: the gap in answers of a {restarts['period_ms']:.0f} ms "
+                     f"control loop while the replica answering it goes ({restarts['rounds']} "
+                     f"round(s); query timeout {restarts['query_timeout_s']:g} s)")
+        rows = [(topology, event, "no answer" if row["longest_gap_ms"] is None
+                 else f"{row['longest_gap_ms']:.0f} ms", row["unanswered"],
+                 sum(run["answered"] for run in row["runs"]))
+                for topology, events in restarts.items() if isinstance(events, dict)
+                for event, row in events.items()]
+        parts.append(_table(("topology", "event", "longest gap", "unanswered", "answered"), rows))
     targets = results.get("targets", [])
     if targets:
         parts.append("## Targets")

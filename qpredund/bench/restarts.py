@@ -304,12 +304,14 @@ def run_event(deployment: Deployment, client, event: str, after: float = AFTER_S
     return result
 
 
-def run(topologies: Sequence[str] = TOPOLOGIES, rounds: int = 3) -> dict[str, Any]:
-    """``rounds`` of each event in each topology, with the project's Python Client."""
+def run(topologies: Sequence[str] = TOPOLOGIES, rounds: int = 3,
+        after: float = AFTER_S) -> dict[str, Any]:
+    """``rounds`` of each event in each topology, with the project's Python Client (its one
+    retry on an empty reply, as a user runs it), ``after`` s of loop after each event."""
     import tempfile
 
     results: dict[str, Any] = {"period_ms": PERIOD_S * 1e3, "rounds": rounds,
-                               "query_timeout_s": QUERY_TIMEOUT_S}
+                               "query_timeout_s": QUERY_TIMEOUT_S, "after_s": after}
     with tempfile.TemporaryDirectory() as folder:
         for topology in topologies:
             rows: dict[str, list[dict]] = {event: [] for event in EVENTS}
@@ -323,7 +325,7 @@ def run(topologies: Sequence[str] = TOPOLOGIES, rounds: int = 3) -> dict[str, An
                             for name in list(deployment.replicas):
                                 wait_visible(watcher, name)
                             rows[event].append(run_event(deployment, client, event,
-                                                         watcher=watcher))
+                                                         after=after, watcher=watcher))
                             if event != "rolling":  # back to two replicas
                                 deployment.start()
             results[topology] = summary(rows)

@@ -32,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", metavar="FILE", help="write every figure and ratio to FILE")
     parser.add_argument("--out", metavar="DIR", help="write the plots (and profiles) into DIR")
     parser.add_argument("--only", metavar="LIST",
-                        help="comma-separated sections: steps, pink, scaling, roundtrip, memory")
+                        help="comma-separated sections: steps, pink, scaling, roundtrip, memory, "
+                             "restarts")
     parser.add_argument("--profile", action="store_true",
                         help="profile the qpredund side of every missed in-process target "
                              "(cProfile + pyinstrument; text files in --out)")
