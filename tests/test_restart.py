@@ -117,15 +117,16 @@ def test_zenoh_peer_routes_after_one_of_two_complete_queryables_goes(stop):
             time.sleep(0.1)
         assert answer, "no answer before the stop"
         name = answer[0]
-        victim, survivor = sessions[name], sessions[b"b" if name == b"a" else b"a"]
+        victim, other = sessions[name], b"b" if name == b"a" else b"a"
         if stop == "undeclare, close":
             queryables[name].undeclare()
         else:
+            # the twins stay referenced (declared) until the close, as in the server
             twins = [victim.declare_queryable(key, lambda q: q.reply(key, b"twin"), complete=False)]
             queryables[name].undeclare()
             twins.append(victim.declare_queryable(key, lambda q: q.drop(), complete=False))
             time.sleep(0.2)
-            assert _who(client, key) == [b"b" if name == b"a" else b"a"]  # rerouted before the close
+            assert _who(client, key) == [other]  # rerouted before the close
         victim.close()
         after = [_who(client, key) for _ in range(4)]
     finally:
@@ -137,8 +138,7 @@ def test_zenoh_peer_routes_after_one_of_two_complete_queryables_goes(stop):
         # the hand-over in qpredund/service/server.py is still correct, just no longer needed.
         assert after == [[]] * 4, f"the peer rerouted after an undeclaration: {after}"
     else:
-        assert after == [[b"b" if name == b"a" else b"a"]] * 4, after
-    del survivor
+        assert after == [[other]] * 4, after
 
 
 # -- the server id -------------------------------------------------------------------------------

@@ -151,8 +151,8 @@ class Deployment:
 
     ``peer`` and ``client``: ``slots`` fixed endpoints; each replica listens on a free one and
     connects nowhere; the clients (peer or client mode) connect to every slot (a free slot is where
-    the next replica of a rolling restart starts; Zenoh keeps retrying it). ``router``: one router in this process; replicas (peer mode)
-    and clients (client mode) connect to it.
+    the next replica of a rolling restart starts; Zenoh keeps retrying it). ``router``: one router
+    in this process; replicas (peer mode) and clients (client mode) connect to it.
     """
 
     topology: str
