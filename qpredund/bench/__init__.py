@@ -9,7 +9,7 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
-* :mod:`.restarts`  6. the gap in answers while a replica stops, crashes or is replaced (rolling
+* :mod:`.restarts`  7. the gap in answers while a replica stops, crashes or is replaced (rolling
   restart), per topology;
 * :mod:`.report`    the markdown tables and the plots; :mod:`.profiles` the profiles of misses.
 
@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "restarts")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts")
 
 
 @dataclass(frozen=True)
@@ -131,8 +131,13 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
+    if "pointcloud" in sections:
+        from . import pointcloud
+
+        section("pointcloud", "6. point-cloud queries",
+                lambda: pointcloud.run(rounds=20 if quick else 200, postures=3 if quick else 10))
     if "restarts" in sections:
-        section("restarts", "6. restarts",
+        section("restarts", "7. restarts",
                 lambda: restarts.run(plan.restart_topologies, rounds=plan.restart_rounds,
                                      after=plan.restart_after_s))
     results["targets"] = targets

@@ -1,4 +1,4 @@
-"""Benchmark 6: the gap in answers while a replica stops, crashes or is replaced.
+"""Benchmark 7: the gap in answers while a replica stops, crashes or is replaced.
 
 A control loop (:class:`Prober`: one query every ``PERIOD_S``, from its own thread) runs against
 replicated ``qpredund serve`` processes (:class:`Deployment`: free loopback ports, scouting off,
