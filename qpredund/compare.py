@@ -32,6 +32,17 @@ A row (:func:`row`, the ``--json`` output) has the keys
   (not compared);
 * ``mean_step_us``: mean wall time of one control step (references, problem, solve), µs;
 
+and, for paths followed on the scaled clock (:mod:`qpredund.simulation`, issue 11):
+
+* ``max_time_lag_error_m``: the largest ``|x_d(t_k) - x_k|`` against the *nominal-time* target
+  (``max_ee_error_m`` is against the clock's target ``x_d(tau_k)``; the two agree when no step is
+  scaled);
+* ``max_path_distance_m``: the largest distance of the end-effector from the path's geometry;
+* ``duration_s`` (the time the run took), ``nominal_duration_s`` (without scaling) and
+  ``path_done`` (false: stopped at ``MAX_DURATION_FACTOR`` times the nominal length);
+* ``max_qdot_jump``: the largest ``|qd_k - qd_{k-1}|`` over joints and steps, rad/s
+  (``qd_{-1} = 0``);
+
 and these extras: ``max_qdot_diff_vs_closed_form_unbound`` (the same over the steps where no
 velocity bound is active: the claim "QP = Eq. (21) while no limit binds"), ``bound_active_steps``,
 ``exceeds_velocity_limit``, ``min_rigid_clearance_m``, ``contacts``, ``first_contact_t_s``,
@@ -116,6 +127,12 @@ def row(trace: Trace) -> dict[str, Any]:
         "max_abs_qdot": trace.max_abs_qdot,
         "max_qdot_diff_vs_closed_form": difference,
         "mean_step_us": trace.mean_step_us,
+        "max_time_lag_error_m": trace.max_time_lag_error,
+        "max_path_distance_m": trace.max_path_distance,
+        "duration_s": trace.duration,
+        "nominal_duration_s": trace.nominal_duration,
+        "path_done": trace.path_done,
+        "max_qdot_jump": trace.max_qdot_jump,
         "max_qdot_diff_vs_closed_form_unbound": (
             trace.max_qdot_diff_vs_closed_form(unbound_only=True) if trace.is_qp else difference),
         "bound_active_steps": summary["bound_active_steps"],
@@ -138,13 +155,75 @@ def compare(scenario: Scenario, *, progress: bool | None = None) -> list[dict[st
     return [row(trace) for trace in run_all(scenario, progress=progress)]
 
 
+def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Solver | None]]:
+    """``compare --sweep``: for each ``[sweep]`` magnitude, the runs of :data:`RUNS` and the QP with
+    the default collision constraints (:func:`qpredund.scenes.default_constraints`, both solvers):
+    ``(label, constraints, scenario, method, solver)``; ``constraints`` is ``"none"`` (closed
+    forms), ``"velocity"`` (the QP's joint-velocity bounds) or ``"collision+limits"``."""
+    from .scenes import default_constraints
+
+    runs = []
+    for label, _, variant in scenario.sweep():
+        for method, solver in RUNS:
+            runs.append((label, "velocity" if method is Method.QP else "none", variant, method, solver))
+        constrained = variant.with_constraints(default_constraints(variant))
+        for solver in (Solver.OSQP, Solver.PROXSUITE):
+            runs.append((label, "collision+limits", constrained, Method.QP, solver))
+    return runs
+
+
+def compare_sweep(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
+    """The rows of :func:`sweep_runs` (:func:`row` plus ``variant`` and ``constraints``)."""
+    from .errors import InvalidScenario
+
+    if not scenario.sweep_magnitudes:
+        raise InvalidScenario(f"{scenario.name}: --sweep needs a [sweep] of reference magnitudes")
+    runs = sweep_runs(scenario)
+    iterator: Any = runs
+    bar = None
+    if progress_enabled(progress):
+        from tqdm import tqdm
+        bar = tqdm(runs, desc=f"sweep {scenario.name}", unit="run", leave=False, file=sys.stderr)
+        iterator = bar
+    rows = []
+    try:
+        for label, constraints, variant, method, solver in iterator:
+            result = row(simulate(variant, method, solver, progress=False))
+            result.update(variant=label, constraints=constraints)
+            rows.append(result)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+def format_sweep_rows(rows: Sequence[dict[str, Any]]) -> str:
+    """The human table of ``qpredund compare --sweep``: one row per magnitude and run."""
+    headers = ("m", "m/s", "method", "solver", "constraints", "collided", "min clear. mm",
+               "max ee err mm", "lag mm", "off path mm", "time s", "max |qd| rad/s", "max jump",
+               "trouble")
+    body = []
+    for r in rows:
+        method = r["method"].removeprefix("METHOD_").lower().replace("_", "-")
+        solver = r["solver"].removeprefix("SOLVER_").lower()
+        body.append((r["variant"], f"{r['reference_magnitude_mps']:g}", method, solver or "-",
+                     r["constraints"], "YES" if r["collided"] else "no",
+                     _fmt(r["min_clearance_m"], "{:.1f}", 1e3), f"{r['max_ee_error_m'] * 1e3:.3f}",
+                     *path_cells(r), f"{r['max_abs_qdot']:.3f}", f"{r['max_qdot_jump']:.3f}",
+                     "; ".join(r["trouble"]) or "-"))
+    return format_table(headers, body)
+
+
 def format_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of ``qpredund compare``."""
+    if rows and "variant" in rows[0]:
+        return format_sweep_rows(rows)
     if rows and "run" in rows[0]:
         from .scenes import format_scene_rows
         return format_scene_rows(rows)
-    headers = ("method", "solver", "collided", "min clear. m", "max ee err mm", "max |qd| rad/s",
-               "bound steps", "max diff vs (21)", "mean step us", "trouble")
+    headers = ("method", "solver", "collided", "min clear. m", "max ee err mm", "lag mm",
+               "off path mm", "time s", "max |qd| rad/s", "max jump", "bound steps",
+               "max diff vs (21)", "mean step us", "trouble")
     body = []
     for r in rows:
         method = r["method"].removeprefix("METHOD_").lower().replace("_", "-")
@@ -152,11 +231,20 @@ def format_rows(rows: Sequence[dict[str, Any]]) -> str:
         diff = r["max_qdot_diff_vs_closed_form"]
         body.append((method, solver or "-", "YES" if r["collided"] else "no",
                      _fmt(r["min_clearance_m"], "{:.3f}"), f"{r['max_ee_error_m'] * 1e3:.3f}",
-                     f"{r['max_abs_qdot']:.3f}", str(r["bound_active_steps"]),
+                     *path_cells(r), f"{r['max_abs_qdot']:.3f}", f"{r['max_qdot_jump']:.3f}",
+                     str(r["bound_active_steps"]),
                      "-" if diff is None else f"{diff:.1e}", f"{r['mean_step_us']:.0f}",
                      "; ".join(r["trouble"]) or "-"))
     return format_table(headers, body)
 
 
-def _fmt(value: float | None, pattern: str) -> str:
-    return "-" if value is None else pattern.format(value)
+def path_cells(r: dict[str, Any]) -> tuple[str, str, str]:
+    """The table cells of the path metrics: time-lag error, distance from the path (mm), and the
+    run's duration (s; ``!`` when it was stopped before its path was done)."""
+    done = "" if r["path_done"] else "!"
+    return (f"{r['max_time_lag_error_m'] * 1e3:.3f}", f"{r['max_path_distance_m'] * 1e3:.3f}",
+            f"{r['duration_s']:.2f}{done}")
+
+
+def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:
+    return "-" if value is None else pattern.format(value * scale)

@@ -10,7 +10,9 @@
     QP): joint velocities over time for the four reference magnitudes a < b < c < d of the
     scenario's ``[sweep]``, with the velocity limits (paper Fig. 6);
   - ``fig7_reference_magnitudes.png`` (Eq. (21)) and ``fig7b_reference_magnitudes_qp.png``:
-    configurations for the four magnitudes (paper Fig. 7).
+    configurations for the four magnitudes (paper Fig. 7); ``fig7c_reference_magnitudes_qp_constrained.png``:
+    the same with the QP and the default collision constraints
+    (:func:`qpredund.scenes.default_constraints`; beyond the paper).
 
 * :func:`trace_figures`: ``arm.png`` and ``timeseries.png`` of one :class:`Trace`
   (``qpredund simulate``).
@@ -369,9 +371,13 @@ def paper_figures(scenario: Scenario, out_dir: str | Path, *, progress: bool | N
         raise InvalidScenario(f"{scenario.name}: Figs. 6-7 need a [sweep] of reference magnitudes")
     jobs: list[tuple[str, Any]] = [(f"method {m.value}", (scenario, m, None)) for m, *_ in METHOD_FIGURES]
     sweep = scenario.sweep()
+    from .scenes import default_constraints
+
     for label, _, variant in sweep:
         jobs.append((f"sweep {label} closed-form", (variant, Method.CLOSED_FORM, None)))
         jobs.append((f"sweep {label} qp", (variant, Method.QP, Solver.OSQP)))
+        constrained = variant.with_constraints(default_constraints(variant))
+        jobs.append((f"sweep {label} qp-constrained", (constrained, Method.QP, Solver.OSQP)))
     iterator: Any = jobs
     bar = None
     if progress_enabled(progress):
@@ -406,6 +412,12 @@ def paper_figures(scenario: Scenario, out_dir: str | Path, *, progress: bool | N
     written.append(magnitude_figure(
         bounded, scenario, f"Fig. 7b - the bounded QP (OSQP) for reference magnitudes {labels}",
         out / "fig7b_reference_magnitudes_qp.png"))
+    constrained_runs = [(label, magnitude, traces[f"sweep {label} qp-constrained"])
+                        for label, magnitude, _ in sweep]
+    written.append(magnitude_figure(
+        constrained_runs, scenario, f"Fig. 7c - the QP with velocity bounds and collision "
+        f"constraints (OSQP) for reference magnitudes {labels}",
+        out / "fig7c_reference_magnitudes_qp_constrained.png"))
     return written
 
 

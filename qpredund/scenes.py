@@ -25,7 +25,11 @@ Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
   rows bound, and ``max_impact_speed_step_mps``: the same contacts measured over the whole step,
   ``(d_k - d_{k+1}) / dt`` (which adds the step's curvature error); ``impacts_over_limit``: contact
   steps whose instantaneous speed exceeds the obstacle's ``max_impact_speed`` (by > 1e-6 m/s);
-* ``max_ee_error_m``, ``final_ee_error_m``: tracking error over the run and at its end (m);
+* ``max_ee_error_m``, ``final_ee_error_m``: tracking error over the run and at its end (m),
+  against the path clock's target; ``max_time_lag_error_m`` against the nominal-time target,
+  ``max_path_distance_m`` from the path's geometry, ``duration_s`` / ``nominal_duration_s`` /
+  ``path_done`` and ``max_qdot_jump`` (largest ``|qd_k - qd_{k-1}|``, rad/s): the keys of
+  :func:`qpredund.compare.row`;
 * ``exceeds_velocity_limit``, ``max_position_excess_rad`` (how far a joint went beyond its position
   limits), ``max_acceleration_ratio`` (largest ``|qd_k - qd_{k-1}| / (qddot_max dt)``; ``null``
   without acceleration limits): the limit violations;
@@ -265,10 +269,12 @@ def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:
 
 def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of a constraint scene (``qpredund compare`` on a ``[constraints]`` scene)."""
+    from .compare import path_cells
+
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
-               "(over step)", "max ee err mm", "final ee err mm", "|qd| > limit",
-               "q beyond limit rad", "max acc/limit", "scaled/no qd", "violations",
-               "mean solve us")
+               "(over step)", "max ee err mm", "final ee err mm", "lag mm", "off path mm",
+               "time s", "|qd| > limit", "q beyond limit rad", "max acc/limit", "max jump",
+               "scaled/no qd", "violations", "mean solve us")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -277,9 +283,9 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      _fmt(r["max_impact_speed_mps"], "{:.3f}"),
                      _fmt(r["max_impact_speed_step_mps"], "{:.3f}"),
                      f"{r['max_ee_error_m'] * 1e3:.2f}", f"{r['final_ee_error_m'] * 1e3:.3f}",
-                     "YES" if r["exceeds_velocity_limit"] else "no",
+                     *path_cells(r), "YES" if r["exceeds_velocity_limit"] else "no",
                      f"{r['max_position_excess_rad']:.3g}",
-                     _fmt(r["max_acceleration_ratio"], "{:.2f}"),
+                     _fmt(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}"))

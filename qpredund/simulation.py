@@ -1,24 +1,44 @@
 """Closed-loop kinematic simulation of a scenario with one method: the paper's Figs. 2-7 experiment.
 
-Step ``k`` (``t_k = k dt``, ``k = 0 .. N-1``, ``N = ceil(duration / dt)``), at the state ``q_k``:
+Step ``k`` (``t_k = k dt``), at the state ``q_k`` and the path clock ``tau_k`` (s, ``tau_0 = 0``):
 
-1. the desired point, velocity ``(x_d, xdot_d) = path(t_k)`` and the actual ``x_k = ee(q_k)``;
+1. the desired point, velocity ``(x_d, xdot_d) = path(tau_k)`` and the actual ``x_k = ee(q_k)``;
 2. the end-effector velocity with closed-loop tracking ``Xd_n = xdot_d + K (x_d - x_k)``;
 3. the references ``Xd_i`` (explicit, or from the obstacles at ``q_k``) and the
    :class:`~qpredund.Problem` of cost (3) (:meth:`Scenario.build_problem`);
 4. ``qd_k`` from the method's :class:`~qpredund.Controller` (one per run, kept warm); for a QP
    run also Eq. (21) on the *same* problem, for the step-by-step comparison;
 5. ``q_{k+1} = q_k + qd_k dt``. That is exact for a joint velocity held over the step, so the only
-   tracking error is the controller's linearisation, corrected by ``K`` on the next step.
+   tracking error is the controller's linearisation, corrected by ``K`` on the next step;
+6. the path clock advances by the step's task scale: ``tau_{k+1} = tau_k + s_k dt``, with
+   ``s_k = task_scale`` of the answer (1 unless ``scaled``) and ``s_k = 0`` when it has no ``qd``.
+
+Why step 6 (issue 11): a scaled answer meets ``J_n qd = s Xd_n``, so the whole commanded
+end-effector velocity, the path's feed-forward *and* its correction, shrinks by ``s``. With the
+clock on wall time the target would run on while the hand moves at ``s`` times its speed: the arm
+falls behind, and the correction ``K (x_d - x)`` then cuts the corner towards a target further
+along. With the clock scaled too, the target waits for the hand: the arm stays on the path and
+arrives later ("approach slowly"). When no step is scaled, ``tau_k = t_k`` and the run is the
+wall-clock run.
+
+The run ends when the clock reaches the scenario's ``duration`` (``N = ceil(duration / dt)``
+steps when nothing was scaled), and after at most :data:`MAX_DURATION_FACTOR` ``* N`` steps
+whatever the clock says (``Trace.path_done`` is then false): an arm stopped by its constraints
+does not run for ever.
 
 If a method returns no ``qd`` (status ``singular``, ``infeasible``, ``solver_failed``), the arm is
 stopped for that step (``qd = 0``) and the status is recorded.
 
-Recorded for every state ``k = 0 .. N``: ``q``, the end-effector position and its error
-``|x_d - x|``, and the signed clearance of every link segment to every obstacle
-(:func:`~qpredund.geometry.clearances`, exact). For every step: ``qd``, status, solve time, whole
-step time (references + problem + solve), whether a velocity bound was active, and for QP runs the
-difference ``max_j |qd_j - qd21_j|`` (rad/s) against Eq. (21) on the same state.
+Recorded for every state ``k = 0 .. N``: ``q``, the clock ``tau_k``, the end-effector position, its
+tracking error ``|x_d(tau_k) - x_k|`` (``ee_error``), its *time-lag error* ``|x_d(t_k) - x_k|``
+against the nominal-time target (what an arm on wall-clock time would be judged by), its distance
+from the path's geometry (the nearest point of the waypoint polyline,
+:meth:`~qpredund.trajectory.Trajectory.distance`), and the signed clearance of every link segment to
+every obstacle (:func:`~qpredund.geometry.clearances`, exact). For every step: ``qd``, status, solve
+time, whole step time (references + problem + solve), whether a velocity bound was active, the task
+scale, and for QP runs the difference ``max_j |qd_j - qd21_j|`` (rad/s) against Eq. (21) on the
+same state. Summaries add the largest command jump ``max_k max_j |qd_k - qd_{k-1}|`` (rad/s,
+``qd_{-1} = 0``: the arm starts at rest), the run's length and whether the path was done.
 
 Contacts, checked at every state (and the step that led to it):
 
@@ -65,6 +85,9 @@ from .scenario import Scenario
 TRACKING_TOLERANCE = 1e-3
 #: Largest |qd - qd21| (rad/s) for the QP to "agree with Eq. (21)" while no bound binds.
 AGREEMENT_TOLERANCE = 1e-6
+#: A run stops after this many times its nominal steps ``ceil(duration / dt)`` even when its path
+#: clock (slowed by scaled steps) has not reached ``duration``.
+MAX_DURATION_FACTOR = 3.0
 
 
 def progress_enabled(progress: bool | None) -> bool:
@@ -127,6 +150,11 @@ class Trace:
     active_constraints: list[tuple[str, ...]] = field(default_factory=list)  # (N,) labels
     impact_speed: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))  # (N, obstacles)
     position_excess: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) rad
+    path_time: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) s, the clock tau_k
+    time_lag_error: FloatArray = field(default_factory=lambda: np.zeros(0))  # (N+1,) m, vs x_d(t_k)
+    path_distance: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) m, to the path
+    nominal_steps: int = 0             # ceil(duration / dt): the run's length without scaling
+    path_done: bool = True             # the clock reached duration (False: stopped by the cap)
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -157,7 +185,36 @@ class Trace:
 
     @property
     def max_ee_error(self) -> float:
+        """Largest tracking error ``|x_d(tau_k) - x_k|`` against the clock's target, m."""
         return float(np.max(self.ee_error))
+
+    @property
+    def max_time_lag_error(self) -> float:
+        """Largest ``|x_d(t_k) - x_k|`` against the nominal-time target, m."""
+        return float(np.max(self.time_lag_error, initial=0.0))
+
+    @property
+    def max_path_distance(self) -> float:
+        """Largest distance of the end-effector from the path's geometry, m."""
+        return float(np.max(self.path_distance, initial=0.0))
+
+    @property
+    def duration(self) -> float:
+        """How long the run took, s (``steps * dt``)."""
+        return float(self.qdot.shape[0] * self.dt)
+
+    @property
+    def nominal_duration(self) -> float:
+        """The run's length had no step been scaled, s."""
+        return float(self.nominal_steps * self.dt)
+
+    @property
+    def max_qdot_jump(self) -> float:
+        """``max_k max_j |qd_k - qd_{k-1}|`` (rad/s), ``qd_{-1} = 0`` (the arm starts at rest)."""
+        if not self.qdot.size:
+            return 0.0
+        previous = np.vstack([np.zeros((1, self.qdot.shape[1])), self.qdot[:-1]])
+        return float(np.max(np.abs(self.qdot - previous)))
 
     def max_impact_speed(self) -> float | None:
         """Largest recorded ``impact_speed`` on a flexible obstacle, m/s (``None``: no contact)."""
@@ -272,6 +329,12 @@ class Trace:
             "max_impact_speed_mps": self.max_impact_speed(),
             "max_position_excess_rad": self.max_position_excess,
             "final_ee_error_m": float(self.ee_error[-1]),
+            "max_time_lag_error_m": self.max_time_lag_error,
+            "max_path_distance_m": self.max_path_distance,
+            "duration_s": self.duration,
+            "nominal_duration_s": self.nominal_duration,
+            "path_done": self.path_done,
+            "max_qdot_jump": self.max_qdot_jump,
         }
 
     # -- output ---------------------------------------------------------------------------------
@@ -303,6 +366,9 @@ class Trace:
             "impact_speed": [[None if not math.isfinite(v) else float(v) for v in row]
                              for row in self.impact_speed],
             "position_excess": self.position_excess.tolist(),
+            "path_time": self.path_time.tolist(),
+            "time_lag_error": self.time_lag_error.tolist(),
+            "path_distance": self.path_distance.tolist(),
         }
 
     def write_json(self, path: str | Path) -> Path:
@@ -314,7 +380,7 @@ class Trace:
         dof = self.q.shape[1]
         dim = self.x.shape[1]
         axes = "xyz"[:dim] if dim <= 3 else [str(i) for i in range(dim)]
-        header = ["step", "t"] + [f"q{j + 1}" for j in range(dof)] + [f"qd{j + 1}" for j in range(dof)]
+        header = ["step", "t", "path_time"] + [f"q{j + 1}" for j in range(dof)] + [f"qd{j + 1}" for j in range(dof)]
         header += [f"ee_{a}" for a in axes] + [f"ee_desired_{a}" for a in axes] + ["ee_error"]
         header += [f"clearance_{s}_{o}" for s in self.segment_names for o in self.obstacle_ids]
         header += ["status", "solve_time_us", "step_time_us", "bound_active", "task_scale",
@@ -330,7 +396,7 @@ class Trace:
             writer = csv.writer(handle)
             writer.writerow(self.csv_header())
             for k in range(steps + 1):
-                row: list[Any] = [k, f"{self.t[k]:.6g}"]
+                row: list[Any] = [k, f"{self.t[k]:.6g}", f"{self.path_time[k]:.6g}"]
                 row += [f"{v:.10g}" for v in self.q[k]]
                 if k < steps:
                     row += [f"{v:.10g}" for v in self.qdot[k]]
@@ -413,7 +479,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
 
     robot = scenario.robot
     obstacles = scenario.obstacles
-    steps = scenario.steps
+    nominal = scenario.steps
+    capacity = int(math.ceil(MAX_DURATION_FACTOR * nominal - 1e-9))
     dt = scenario.dt
     gain = scenario.tracking_gain
     dof = robot.dof
@@ -421,43 +488,49 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     segment_names = tuple(name for name, _, _ in robot.segments(scenario.q0))
     n_seg, n_obs = len(segment_names), len(obstacles)
 
-    t = np.arange(steps + 1) * dt
-    q_log = np.zeros((steps + 1, dof))
-    qdot_log = np.zeros((steps, dof))
-    x_log = np.zeros((steps + 1, dim))
-    xd_log = np.zeros((steps + 1, dim))
-    clearance = np.zeros((steps + 1, n_seg, n_obs))
+    t = np.arange(capacity + 1) * dt
+    q_log = np.zeros((capacity + 1, dof))
+    qdot_log = np.zeros((capacity, dof))
+    x_log = np.zeros((capacity + 1, dim))
+    xd_log = np.zeros((capacity + 1, dim))
+    xn_log = np.zeros((capacity + 1, dim))       # the nominal-time target x_d(t_k)
+    clock = np.zeros(capacity + 1)               # tau_k, s
+    clearance = np.zeros((capacity + 1, n_seg, n_obs))
     status: list[Status] = []
-    solve_time = np.zeros(steps)
-    step_time = np.zeros(steps)
-    bound_active = np.zeros(steps, dtype=bool)
-    task_scale = np.ones(steps)
-    diff = np.full(steps, np.nan)
+    solve_time = np.zeros(capacity)
+    step_time = np.zeros(capacity)
+    bound_active = np.zeros(capacity, dtype=bool)
+    task_scale = np.ones(capacity)
+    diff = np.full(capacity, np.nan)
     active_log: list[tuple[str, ...]] = []
 
-    def record_state(k: int, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def record_state(k: int, q: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         q_log[k] = q
         x = robot.ee_pose(q)
-        x_desired, xdot_desired, _ = scenario.path(float(t[k]))
+        x_desired, xdot_desired, _ = scenario.path(tau)
         x_log[k] = x
         xd_log[k] = x_desired
+        xn_log[k] = scenario.path.position(float(t[k]))
+        clock[k] = tau
         if n_obs:
             values = [c.distance for c in clearances(robot, q, obstacles, scenario.link_radius)]
             clearance[k] = np.asarray(values).reshape(n_seg, n_obs)
         return x, x_desired, xdot_desired
 
     q = np.array(scenario.q0, dtype=np.float64)
-    iterator = range(steps)
     bar = None
     if progress_enabled(progress):
         from tqdm import tqdm
-        bar = tqdm(iterator, desc=f"{scenario.name} {method.value}", unit="step", leave=False,
+        bar = tqdm(total=nominal, desc=f"{scenario.name} {method.value}", unit="step", leave=False,
                    file=sys.stderr)
-        iterator = bar
     zero = np.zeros(dof)
+    # the clock in steps (tau = progress dt): exact integers while nothing is scaled
+    progress_steps = 0.0
+    steps = 0
     try:
-        for k in iterator:
-            x, x_desired, xdot_desired = record_state(k, q)
+        while progress_steps < nominal - 1e-9 and steps < capacity:
+            k = steps
+            x, x_desired, xdot_desired = record_state(k, q, progress_steps * dt)
             started = time.perf_counter()
             ee_velocity = xdot_desired + gain * (x_desired - x)
             outcome, problem = step(k, q, ee_velocity)
@@ -476,12 +549,25 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                     diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
             qdot_log[k] = qdot
             q = q + qdot * dt
+            scale = 0.0 if outcome.qdot is None else min(1.0, max(0.0, float(outcome.task_scale)))
+            progress_steps += scale
+            steps += 1
+            if bar is not None:
+                bar.update(scale)
     finally:
         if bar is not None:
             bar.close()
-    record_state(steps, q)
+    record_state(steps, q, progress_steps * dt)
+    path_done = progress_steps >= nominal - 1e-9
+    t, q_log, x_log, xd_log, xn_log, clock = (
+        a[:steps + 1] for a in (t, q_log, x_log, xd_log, xn_log, clock))
+    clearance = clearance[:steps + 1]
+    qdot_log, solve_time, step_time, bound_active, task_scale, diff = (
+        a[:steps] for a in (qdot_log, solve_time, step_time, bound_active, task_scale, diff))
 
     ee_error = np.linalg.norm(xd_log - x_log, axis=1)
+    time_lag = np.linalg.norm(xn_log - x_log, axis=1)
+    path_distance = np.array([scenario.path.distance(x) for x in x_log])
     approach = (clearance[:-1] - clearance[1:]) / dt
     contacts = detect_contacts(t, clearance, approach, segment_names, obstacles)
     impact = contact_impact_speeds(scenario, q_log, qdot_log, clearance)
@@ -496,7 +582,9 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                  task_scale=task_scale, qdot_diff_vs_closed_form=diff,
                  qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
                  constraints=scenario.constraints if method is Method.QP else None,
-                 active_constraints=active_log, impact_speed=impact, position_excess=excess)
+                 active_constraints=active_log, impact_speed=impact, position_excess=excess,
+                 path_time=clock, time_lag_error=time_lag, path_distance=path_distance,
+                 nominal_steps=nominal, path_done=bool(path_done))
 
 
 def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,

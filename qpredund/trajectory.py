@@ -136,6 +136,23 @@ class Trajectory:
         """``xdot_d(t)``, m/s."""
         return self(t)[1]
 
+    def distance(self, point: ArrayLike) -> float:
+        """Distance (m) from ``point`` to the path's geometry: the nearest point of the polyline
+        through the waypoints, whatever the time (a lagging arm on the path is at distance 0)."""
+        x = np.asarray(point, dtype=np.float64).reshape(-1)
+        if x.shape != (self.dim,):
+            raise ValueError(f"point: expected {self.dim} coordinates, got shape {x.shape}")
+        points = self.waypoints
+        if points.shape[0] == 1:
+            return float(np.linalg.norm(x - points[0]))
+        a, b = points[:-1], points[1:]
+        ab = b - a
+        lengths = np.einsum("ij,ij->i", ab, ab)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s = np.where(lengths > 0.0, np.einsum("ij,ij->i", x - a, ab) / lengths, 0.0)
+        nearest = a + np.clip(s, 0.0, 1.0)[:, None] * ab
+        return float(np.min(np.linalg.norm(nearest - x, axis=1)))
+
     def sample(self, count: int = 200) -> FloatArray:
         """``count`` points of the path at evenly spaced times (for plotting), (count, dim)."""
         if self.waypoints.shape[0] == 1:

@@ -19,6 +19,12 @@ extras (see qpredund.compare).
 [constraints] table; a scenario with constraints is compared as a constraint scene: Eq. (21),
 the QP with joint limits only, the QP with collision constraints (OSQP and ProxSuite), with rigid
 contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.scenes).
+--sweep runs every magnitude of the scenario's [sweep] (Figs. 6-7: a < b < c < d) with the six
+runs and the QP with the default collision constraints (OSQP, ProxSuite); rows add variant and
+constraints (qpredund.compare.compare_sweep).
+Every row reports the path metrics: time-lag error against the nominal-time target, distance
+from the path, the run's duration (a scaled step slows the path's clock) and the largest
+|qd_k - qd_k-1|.
 Exit codes: 0 done, 2 invalid scenario or arguments."""
 
 
@@ -30,6 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--constraints", action="store_true",
                         help="compare as a constraint scene, with the default constraint rows "
                              "when the scenario has no [constraints] table")
+    parser.add_argument("--sweep", action="store_true",
+                        help="every [sweep] magnitude, with the constrained QP too")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     parser.set_defaults(func=run)
 
@@ -67,20 +75,27 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from ..compare import compare, format_rows
+    from ..compare import compare, compare_sweep, format_rows
     from ..errors import InvalidScenario
 
     try:
         scenario = resolve_scenario(args)
+        if args.sweep and (args.constraints or args.magnitude is not None or args.variant):
+            raise InvalidScenario("--sweep: runs every magnitude; give no --magnitude, --variant "
+                                  "or --constraints with it")
+        rows = compare_sweep(scenario) if args.sweep else compare(scenario)
     except InvalidScenario as exc:
         print(f"qpredund compare: {exc}", file=sys.stderr)
         return 2
-    rows = compare(scenario)
     if args.json:
         print(json.dumps(rows, indent=2, allow_nan=False))
     else:
         magnitude = scenario.nominal_magnitude()
         extra = f", reference magnitude {magnitude:g} m/s" if magnitude is not None else ""
+        if args.sweep:
+            extra = ", reference magnitudes " + ", ".join(
+                f"{label} = {value:g}" for label, value in zip(scenario.sweep_labels,
+                                                               scenario.sweep_magnitudes)) + " m/s"
         print(f"scenario {scenario.name}: {scenario.steps} steps of {scenario.dt:g} s{extra}")
         print(format_rows(rows))
     return 0

@@ -16,8 +16,10 @@ Simulate the scenario (default: paper) and write to DIR:
   fig6b_joint_velocities_qp.png      the same with the bounded QP
   fig7_reference_magnitudes.png      configurations, Eq. (21), a-d   (paper Fig. 7)
   fig7b_reference_magnitudes_qp.png  the same with the bounded QP
+  fig7c_reference_magnitudes_qp_constrained.png  the same with the QP and collision constraints
 Figs. 2-5 are stroboscopic arm configurations with the obstacles, the end-effector path and the
-contacts. Figs. 6-7 need a [sweep] in the scenario.
+contacts. Figs. 6-7 need a [sweep] in the scenario. `--scenario paper_contrast` draws them for
+the scene whose branch lies where the reference-free runs go (issue 13).
 A scenario with a [constraints] table (e.g. harvest_panda) is a constraint scene instead:
   scene_sweep.png                    the arm's sweep (3-D for spatial arms) for Eq. (21), the QP
                                      with limits and the QP with collision constraints
