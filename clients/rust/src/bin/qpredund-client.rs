@@ -252,9 +252,12 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         client.prefix(),
         o.requests
     );
+    // The circle's clock: it advances by s dt, s the reply's task scale (0 without a command),
+    // so a scaled step slows the circle down instead of leaving the arm behind it (issue 11).
+    let mut clock = 0.0f64;
     for k in 0..o.requests {
         ticker.tick().await;
-        let t = k as f64 * dt;
+        let t = clock;
         // A circle of 5 cm/s in the task's first two rows; zero in the others.
         let w = std::f64::consts::TAU * 0.25;
         let mut ee_velocity = vec![0.0; m];
@@ -295,6 +298,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         let outcome = tokio::time::timeout(period, client.solve(&request, period)).await;
         let rtt = started.elapsed();
         let mut qdot = vec![0.0; n]; // what is commanded unless a good reply came in time
+        let mut scale = 0.0f64;
         match outcome {
             Err(_) | Ok(Err(Error::Timeout(_))) => late += 1,
             Ok(Err(e)) => tally.fail(&format!("step {}: {e}", k + 1)),
@@ -305,11 +309,13 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
                         tally.scaled += 1;
                     }
                     rtts.push(rtt.as_secs_f64() * 1e6);
+                    scale = reply.task_scale.clamp(0.0, 1.0);
                     qdot = reply.qdot;
                 }
                 Err(why) => tally.fail(&format!("step {}: {why}", k + 1)),
             },
         }
+        clock += scale * dt;
         for i in 0..n {
             q[i] += qdot[i] * dt;
             let over = (info.q_min[i] - q[i]).max(q[i] - info.q_max[i]);
