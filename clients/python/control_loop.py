@@ -13,7 +13,9 @@ At every control step (10 ms in the paper scenario) the loop
 3. sends ``q``, the per-point references and ``Xd_n`` to ``qpredund/robots/<robot>/solve``: the
    server computes the Jacobians from its model and solves cost (3) under ``J_n qd = Xd_n`` and the
    joint-velocity bounds;
-4. commands the ``qd`` it gets back.
+4. commands the ``qd`` it gets back, and advances the path's clock by ``s dt`` (``s`` the reply's
+   ``task_scale``, 0 without a ``qd``): a step slowed to fit the limits slows the path too, so the
+   arm arrives later instead of falling behind its target.
 
 It runs the scenario with every method of ``qpredund compare`` (Eq. (21), its particular part,
 both Moore-Penrose variants, the QP with OSQP and with ProxSuite) and prints the same table, with
@@ -36,18 +38,21 @@ from qpredund.scenario import load_scenario
 from qpredund.service.remote import check_robot, compare_table, simulate_remote
 
 
-def one_step(client: Client, robot: str, scenario, q: np.ndarray, t: float) -> np.ndarray:
-    """One control step written out: state in, joint velocity command out (rad/s)."""
+def one_step(client: Client, robot: str, scenario, q: np.ndarray, tau: float
+             ) -> tuple[np.ndarray, float]:
+    """One control step written out: state and path clock ``tau`` (s) in, the joint velocity
+    command (rad/s) and the clock's next value out."""
     x = scenario.robot.ee_pose(q)                       # forward kinematics of the client's model
-    x_desired, xdot_desired, _ = scenario.path(t)       # where the gripper should be, and how fast
+    x_desired, xdot_desired, _ = scenario.path(tau)     # where the gripper should be, and how fast
     ee_velocity = xdot_desired + scenario.tracking_gain * (x_desired - x)
     references = scenario.references(q)                 # {"link1": Xd_1, "link2": Xd_2}, m/s
     request = model_request(robot, q, ee_velocity, references, scenario.weights, seq=1,
                             qdot_min=scenario.velocity_floor, qdot_max=scenario.velocity_limit)
     response = client.solve(request)                    # raises on an error reply or no reply
     if response.status not in (pb.STATUS_OK, pb.STATUS_SCALED):
-        return np.zeros_like(q)                         # no command: hold still this step
-    return np.asarray(response.qdot)
+        return np.zeros_like(q), tau                    # no command: hold still, the path waits
+    # a scaled reply moved the gripper at s times the asked speed: the path's clock does the same
+    return np.asarray(response.qdot), tau + response.task_scale * scenario.dt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             info = check_robot(client, args.robot, scenario)
             print(f"server robot {info.name!r}: {info.dof} DoF, control points "
                   f"{', '.join(info.control_points)}, |qd| <= {max(info.qdot_max):g} rad/s")
-            qdot = one_step(client, args.robot, scenario, np.asarray(scenario.q0), 0.0)
+            qdot, _ = one_step(client, args.robot, scenario, np.asarray(scenario.q0), 0.0)
             print(f"first command at theta0: qd = {np.round(qdot, 6).tolist()} rad/s")
             traces = [simulate_remote(client, args.robot, scenario, method, solver,
                                       client_id="control-loop")

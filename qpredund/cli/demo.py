@@ -4,7 +4,8 @@
 2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
    every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
    closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
-   (Fig. 7d), where the velocity limits bind;
+   (Fig. 7d), where the velocity limits bind; with the default scenario also every method on
+   ``paper_contrast`` (issue 13: the branch placed where the reference-free motions go);
 3. prints the comparison tables (those of ``qpredund compare``), checks each run against the same
    run simulated locally (largest joint-position gap), and writes each run's trace (JSON and CSV)
    under ``--out``;
@@ -59,6 +60,12 @@ def run(args: argparse.Namespace) -> int:
         label, magnitude, strongest = max(sweep, key=lambda item: item[1])
         variants.append((f"{scenario.name}, reference magnitude {label} = {magnitude:g} m/s",
                          strongest, runs))
+    if args.scenario == "paper":
+        # the paper's contrast next to the nominal scene: the same arm, start and path, the
+        # branch where the reference-free runs (Figs. 3, 5) go
+        contrast = load_scenario("paper_contrast")
+        variants.append((f"{contrast.name} (the branch where the reference-free runs go)",
+                         contrast, everything))
     tables: dict[str, list] = {}
 
     started = time.monotonic()
@@ -75,8 +82,9 @@ def run(args: argparse.Namespace) -> int:
                     trace = simulate_remote(client, args.robot, variant, method, solver,
                                             client_id=f"demo-{method}-{solver or ''}")
                     tables.setdefault(title, []).append(trace)
-                    suffix = "" if variant is scenario else f"_m{variant.reference_magnitude:g}"
-                    stem = out / f"{scenario.name}{suffix}_{trace.label}"
+                    suffix = "" if variant.reference_magnitude is None \
+                        else f"_m{variant.reference_magnitude:g}"
+                    stem = out / f"{variant.name}{suffix}_{trace.label}"
                     trace.write_json(stem.with_suffix(".json"))
                     trace.write_csv(stem.with_suffix(".csv"))
     finally:
