@@ -117,3 +117,21 @@ def test_distance_is_to_the_nearest_point_of_the_polyline():
 def test_a_scenario_still_rejects_bad_paths():
     with pytest.raises(InvalidScenario, match="path.times"):
         Trajectory.through([[0.0, 0.0], [1.0, 0.0]], [0.0, 0.0])
+
+
+# -- the remote loop (simulate_remote) follows the same clock -----------------------------------------
+
+
+def test_remote_loop_slows_the_path_like_the_local_one(scaled_run):
+    from service_fixtures import start_server
+
+    from qpredund.client import Client
+    from qpredund.service.remote import simulate_remote
+
+    with start_server() as server:
+        with Client(connect=[server.endpoint], timeout=5.0) as client:
+            remote = simulate_remote(client, "planar3", slow_arm(0.05), Method.QP, Solver.OSQP,
+                                     client_id="clock-test")
+    assert remote.path_done and remote.qdot.shape == scaled_run.qdot.shape
+    assert np.allclose(remote.path_time, scaled_run.path_time, atol=1e-6)
+    assert remote.max_path_distance < 1e-3 and remote.duration > remote.nominal_duration + 0.05
