@@ -152,7 +152,11 @@ def test_harvest_constraints_hold_at_every_step(harvest_results):
     assert len(trace.active_constraints) == trace.qdot.shape[0]
     assert trace.impact_speed.shape == (trace.qdot.shape[0], len(run.scenario.obstacles))
     kinds = trace.constraint_steps()
-    assert kinds.get("impact", 0) > 0 and kinds.get("damper", 0) > 0   # both kinds bound
+    # the impact rows bind; the damper rows no longer do since the path's clock slows with the
+    # task scale (issue 11): the hand stays on its path, 93 mm from the branches (42 mm when it
+    # lagged behind on wall-clock time). test_bad_reference_* exercises the dampers.
+    assert kinds.get("impact", 0) > 0
+    assert trace.min_clearance(rigid_only=True) > run.scenario.constraints.safety_distance
     impact = trace.max_impact_speed()
     assert impact is not None and impact <= 0.05 + 1e-6                # leaf_front was touched
 
@@ -176,6 +180,17 @@ def test_harvest_the_constrained_arm_stops_at_the_fruit(harvest_results):
     trace = by_name(harvest_results, "qp-constrained")
     assert trace.ee_error[-1] <= TRACKING_TOLERANCE
     assert not [c for c in trace.contacts if c.kind == "rigid"]
+
+
+def test_harvest_the_slowed_arm_stays_on_its_path_and_arrives_later(harvest_results):
+    """Issue 11 item 4: scaled steps slow the path's clock, so the hand stays on the path (<= 5 mm,
+    1.1 mm measured) instead of lagging it (58 mm on wall-clock time), and arrives later."""
+    trace = by_name(harvest_results, "qp-constrained")
+    assert any(s is Status.SCALED for s in trace.status)
+    assert trace.path_done and trace.duration > trace.nominal_duration + 0.5
+    assert trace.max_path_distance <= 5e-3
+    assert trace.max_ee_error <= 5e-3                      # against the clock's target
+    assert trace.max_time_lag_error > 0.02                 # behind the wall-clock target, by design
 
 
 def test_paper_7d_does_not_collide_so_no_row_binds(paper_7d_results):
@@ -217,11 +232,14 @@ def test_scene_rows_and_table(short_results):
         for key in ("method", "solver", "collided", "min_clearance_m", "max_ee_error_m",
                     "max_abs_qdot", "mean_step_us", "run", "constraints", "rigid_contacts",
                     "min_rigid_clearance_m", "max_impact_speed_mps", "final_ee_error_m",
-                    "max_position_excess_rad", "mean_solve_us", "constraint_violations"):
+                    "max_position_excess_rad", "mean_solve_us", "constraint_violations",
+                    "max_time_lag_error_m", "max_path_distance_m", "duration_s",
+                    "nominal_duration_s", "path_done", "max_qdot_jump"):
             assert key in row, key
     json.dumps(rows, allow_nan=False)
     table = format_scene_rows(rows)
     assert "qp-constrained" in table and "eq21" in table and "qp-limits" in table
+    assert "lag mm" in table and "off path mm" in table and "max jump" in table
     assert rows[2]["constraint_violations"] == 0 and rows[0]["constraint_violations"] is None
 
 
