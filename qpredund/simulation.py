@@ -471,8 +471,11 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                     *, progress: bool | None = None, cross_check: bool | None = None) -> Trace:
     """The closed loop of the module docstring around any solve ``step`` (local or remote).
 
-    ``Xd_n = xdot_d + K (x_d - x)`` at each step, ``q`` integrated with the returned ``qd`` at ``dt``
-    (zero velocity when the step returned none); ``step_time_s`` is the whole step.
+    ``Xd_n = xdot_d + K (x_d - x)`` at each step with ``x_d`` at the path clock ``tau``, ``q``
+    integrated with the returned ``qd`` at ``dt`` (zero velocity when the step returned none),
+    ``tau`` advanced by ``s dt`` (``s`` the outcome's task scale, 0 without ``qd``) until it reaches
+    the duration or the run reaches :data:`MAX_DURATION_FACTOR` times its nominal steps;
+    ``step_time_s`` is the whole step.
     """
     check = method is Method.QP if cross_check is None else cross_check
     reference = Controller(Method.CLOSED_FORM) if check else None
