@@ -12,13 +12,18 @@ venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,viewer]'
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m qpredund demo
 
+# The viewer's screenshot tests drive Debian's headless Chromium (installed once, when missing).
+CHROMIUM := /usr/bin/chromium
+
 test: $(STAMP)
+	@test -x $(CHROMIUM) || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
+		echo "make test: could not install chromium; the viewer's browser tests will be skipped"
 	$(PY) -m pytest -q
 
 # Regenerate the Python wire code after editing proto/ (tests/test_proto_fresh.py fails while it is stale).

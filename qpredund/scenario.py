@@ -474,6 +474,39 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
     return tuple(obstacles)
 
 
+def parse_obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
+    """The obstacles of an ``[[obstacles]]`` array (the file format above) for ``robot``."""
+    return _obstacles(value, robot)
+
+
+def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
+    """One ``[[obstacles]]`` entry of the file format for ``obstacle``: the inverse of
+    :func:`parse_obstacles` (lists of floats, JSON- and TOML-ready)."""
+    table: dict[str, Any] = {"id": obstacle.id, "radius": float(obstacle.radius),
+                             "flexible": bool(obstacle.flexible),
+                             "max_impact_speed": float(obstacle.max_impact_speed)}
+    if isinstance(obstacle, Capsule):
+        table.update(kind="capsule", a=obstacle.a.tolist(), b=obstacle.b.tolist())
+    else:
+        table.update(kind="circle" if isinstance(obstacle, Circle) else "sphere",
+                     center=obstacle.center.tolist())
+    return table
+
+
+def scene_table(scenario: Scenario) -> dict[str, Any]:
+    """What a viewer needs to redraw a run of ``scenario`` without its file: ``robot`` (the
+    ``[robot]`` table, a relative URDF ``path`` made absolute), ``link_radius`` (m), ``obstacles``
+    (``[[obstacles]]`` entries) and the end-effector ``path`` waypoints (m)."""
+    robot = dict(scenario.robot_spec)
+    if "path" in robot and scenario.source_path is not None:
+        path = Path(str(robot["path"])).expanduser()
+        if not path.is_absolute():
+            robot["path"] = str((scenario.source_path.parent / path).resolve())
+    return {"robot": robot, "link_radius": scenario.link_radius,
+            "obstacles": [obstacle_table(o) for o in scenario.obstacles],
+            "waypoints": np.asarray(scenario.path.waypoints, dtype=np.float64).tolist()}
+
+
 def _references(table: Mapping[str, Any], robot: Robot):
     source = _text(table.get("source", "none"), "references.source")
     if source not in REFERENCE_SOURCES:

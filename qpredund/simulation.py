@@ -37,6 +37,9 @@ step: the labels of the binding rows (``active_constraints``) and, for every fle
 contact at ``k`` or ``k + 1``, the instantaneous approach speed ``-n^T J_p qd_k`` at ``q_k`` of the
 segments in contact (``impact_speed``, m/s; NaN without contact): the speed the impact rows bound.
 Per state: ``position_excess``, how far (rad) the furthest joint is beyond its position limits.
+Per step: ``references``, the reference velocity ``Xd_i`` (m/s) of every referenced control point.
+Per run: ``scene`` (:func:`~qpredund.scenario.scene_table`: robot, link radius, obstacles, path
+waypoints), so that ``qpredund view --trace`` redraws the run without its scenario file.
 
 A progress bar (tqdm) is shown only when ``progress`` is true, or ``None`` and stderr is a terminal.
 """
@@ -59,7 +62,7 @@ from .controller import Controller
 from .geometry import clearances
 from .problem import FloatArray, Problem
 from .result import Method, Solver, Status
-from .scenario import Scenario
+from .scenario import Scenario, scene_table
 
 #: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
 TRACKING_TOLERANCE = 1e-3
@@ -127,6 +130,8 @@ class Trace:
     active_constraints: list[tuple[str, ...]] = field(default_factory=list)  # (N,) labels
     impact_speed: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))  # (N, obstacles)
     position_excess: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) rad
+    references: list[dict[str, FloatArray]] = field(default_factory=list)  # (N,) point -> Xd_i, m/s
+    scene: dict[str, Any] = field(default_factory=dict)  # scenario.scene_table: robot, obstacles
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -303,6 +308,9 @@ class Trace:
             "impact_speed": [[None if not math.isfinite(v) else float(v) for v in row]
                              for row in self.impact_speed],
             "position_excess": self.position_excess.tolist(),
+            "references": [{point: np.asarray(v).tolist() for point, v in step.items()}
+                           for step in self.references],
+            "scene": self.scene,
         }
 
     def write_json(self, path: str | Path) -> Path:
@@ -434,6 +442,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     task_scale = np.ones(steps)
     diff = np.full(steps, np.nan)
     active_log: list[tuple[str, ...]] = []
+    reference_log: list[dict[str, FloatArray]] = []
 
     def record_state(k: int, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         q_log[k] = q
@@ -474,6 +483,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                 closed = reference.solve(problem)
                 if closed.qdot is not None:
                     diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
+            reference_log.append({term.point: term.velocity for term in problem.terms}
+                                 if problem is not None else scenario.references(q))
             qdot_log[k] = qdot
             q = q + qdot * dt
     finally:
@@ -496,7 +507,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                  task_scale=task_scale, qdot_diff_vs_closed_form=diff,
                  qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
                  constraints=scenario.constraints if method is Method.QP else None,
-                 active_constraints=active_log, impact_speed=impact, position_excess=excess)
+                 active_constraints=active_log, impact_speed=impact, position_excess=excess,
+                 references=reference_log, scene=scene_table(scenario))
 
 
 def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,

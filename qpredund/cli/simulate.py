@@ -10,7 +10,8 @@ DESCRIPTION = """\
 Simulate a scenario with one method and write to DIR:
   trace.csv    one row per state: t, q, qd, ee position/desired/error, clearance of every link to
                every obstacle, status, solve/step time, bound activity, |qd - qd21| (QP runs)
-  trace.json   the summary and every recorded array
+  trace.json   the summary, every recorded array, the references per step and the scene (robot,
+               obstacles, path): what `qpredund view --trace` plays back
   arm.png      stroboscopic arm configurations with the obstacles, the path and the contacts
   timeseries.png  joint velocities, end-effector error and clearances over time
 and print the summary. Exit codes: 0 done, 2 invalid scenario or arguments."""
