@@ -10,6 +10,7 @@ Serve the controller over Zenoh. Key expressions (prefix configurable):
   <prefix>/robots/<name>/solve   model mode: q and per-control-point references
   <prefix>/robots/<name>/info    RobotInfo of a served robot
   <prefix>/servers/<id>          liveliness token while the server is up
+  <prefix>/state/<name>          with --publish-state: StepState of each solved step (rate-limited)
 With no options: a peer listening on tcp/127.0.0.1:7447, scouting off, serving planar3
 (the paper's unit 3-link arm) and panda. Logs go to stderr: one line per start, ready, stop, error.
 SIGINT/SIGTERM stop it cleanly (exit 0)."""
@@ -34,6 +35,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="solver threads (default: the number of cores)")
     parser.add_argument("--scout", action="store_true", default=None,
                         help="turn multicast scouting and gossip on (default off)")
+    parser.add_argument("--publish-state", action="store_true",
+                        help="publish each solved step (q, qd, status, task scale, active rows) "
+                             "on <prefix>/state/<robot> for `qpredund view --connect`")
+    parser.add_argument("--publish-rate", type=float, default=30.0, metavar="HZ",
+                        help="most published states per second per robot and client (default 30)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"),
                         help="stderr log level (debug logs every invalid request)")
     parser.set_defaults(func=run)
@@ -55,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_overrides(listen=args.listen, connect=args.connect, mode=args.mode,
                                        zenoh_config=args.zenoh_config, prefix=args.prefix,
                                        workers=args.workers, scout=args.scout)
-        server = Server(config)
+        from ..service.publish import PublishOptions
+        publish = PublishOptions(rate_hz=args.publish_rate) if args.publish_state else None
+        server = Server(config, publish)
     except (QpredundError, ValueError, OSError) as exc:
         log.error("%s", exc)
         return 2

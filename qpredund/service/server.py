@@ -32,6 +32,7 @@ from .config import ServeConfig, server_zenoh_config
 from .handlers import PoolCache, RequestHandler, ServedRobot
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
+from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
 
@@ -56,8 +57,10 @@ class Server:
     Usable as a context manager (``with Server(config) as server: ...``), which starts and closes.
     """
 
-    def __init__(self, config: ServeConfig) -> None:
+    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None) -> None:
         self.config = config
+        self.publish = publish          # --publish-state: StepState per solved step (publish.py)
+        self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions)
         self.stats = ServerStats()
@@ -82,6 +85,8 @@ class Server:
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
         self.server_id = config.server_id or str(self._session.zid())
+        if self.publish is not None:
+            self.publisher = StatePublisher(self._session, config.prefix, self.publish).start()
         log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d",
                  self.server_id, _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
@@ -142,6 +147,8 @@ class Server:
         deadline = time.monotonic() + JOIN_TIMEOUT_S
         for thread in self._workers:
             thread.join(max(0.0, deadline - time.monotonic()))
+        if self.publisher is not None:
+            self.publisher.close()
         if self._session is not None:
             _quietly(self._session.close)
         stats = self.stats
@@ -215,6 +222,7 @@ class Server:
 
     def _work(self, pools: PoolCache) -> None:
         get, handle, stats = self._queue.get, self.handler.solve, self.stats
+        publish = self.publisher.offer if self.publisher is not None else None
         encoding = self._response_encoding
         while True:
             item = get()
@@ -238,6 +246,8 @@ class Server:
                     if ok:
                         stats.solved += 1
                         query.reply(key, body, encoding=encoding)
+                        if publish is not None:   # after the reply: never delays it
+                            publish(served.name if served else "", data, response)
                     else:
                         stats.invalid += 1
                         if log.isEnabledFor(logging.DEBUG):

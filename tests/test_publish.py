@@ -1,0 +1,155 @@
+"""``qpredund serve --publish-state`` (StepState per solved step, rate-limited, off the request
+path) and the viewer's live mode (``qpredund view --connect``) attached to such a server."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from qpredund._generated.qpredund.v1 import controller_pb2 as pb
+from qpredund.client import Client, model_request
+from qpredund.errors import QpredundError
+from qpredund.scenario import load_scenario
+from qpredund.service.publish import PublishOptions, StatePublisher, state_key, step_state
+from service_fixtures import free_port, start_server
+
+REQUESTS = 200
+RATE_HZ = 20.0
+
+
+def paper_requests(count: int) -> list[pb.SolveRequest]:
+    """``count`` model-mode requests for planar3 along a sweep of postures, explicit references."""
+    requests = []
+    for k in range(count):
+        q = np.radians([180.0 - 0.1 * k, -90.0 + 0.05 * k, 0.0])
+        requests.append(model_request("planar3", q, [0.05, 0.0],
+                                      references={"link1": [-0.1, 0.1], "link2": [-0.1, 0.1]},
+                                      qdot_min=[-1.0] * 3, qdot_max=[1.0] * 3, seq=k + 1))
+    return requests
+
+
+def answers(endpoint: str, requests: list[pb.SolveRequest]) -> list[tuple]:
+    with Client(connect=[endpoint], timeout=10.0) as client:
+        replies = [client.solve(request) for request in requests]
+    return [(r.status, tuple(np.round(r.qdot, 12))) for r in replies]
+
+
+def test_publishing_server_gives_the_same_answers_and_publishes_the_latest_states():
+    import zenoh
+
+    from qpredund.service.config import zenoh_config
+
+    requests = paper_requests(REQUESTS)
+    plain = start_server("--workers", "1")
+    try:
+        expected = answers(plain.endpoint, requests)
+    finally:
+        assert plain.stop() == 0
+    publishing = start_server("--workers", "1", "--publish-state", "--publish-rate", str(RATE_HZ))
+    received: list[pb.StepState] = []
+    lock = threading.Lock()
+
+    def on_sample(sample) -> None:
+        with lock:
+            received.append(pb.StepState.FromString(sample.payload.to_bytes()))
+
+    config = zenoh_config(mode="client", connect=[publishing.endpoint])
+    config.insert_json5("listen/endpoints", "[]")
+    session = zenoh.open(config)
+    try:
+        subscriber = session.declare_subscriber(state_key("planar3", "qpredund"), on_sample)
+        time.sleep(0.5)  # the subscription reaches the server before the first state
+        started = time.monotonic()
+        got = answers(publishing.endpoint, requests)
+        elapsed = time.monotonic() - started
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:       # the last state comes within one period
+            with lock:
+                if received and received[-1].seq == requests[-1].seq:
+                    break
+            time.sleep(0.05)
+        subscriber.undeclare()
+    finally:
+        session.close()
+        assert publishing.stop() == 0
+    assert got == expected                     # every request answered, the same answers
+    with lock:
+        states = list(received)
+    assert states, "no StepState published"
+    # Rate-limited: at most one per period (plus the first and the last); the rest skipped.
+    assert len(states) <= (elapsed + 1.0) * RATE_HZ + 2
+    assert len(states) + sum(s.skipped for s in states) <= REQUESTS
+    last = states[-1]
+    assert last.seq == requests[-1].seq and last.robot == "planar3"
+    np.testing.assert_allclose(last.q, requests[-1].q)
+    assert (last.status, tuple(np.round(last.qdot, 12))) == expected[-1]
+    assert [t.point for t in last.references] == ["link1", "link2"]
+
+
+def test_offer_never_blocks_and_drops_when_the_queue_is_full():
+    import zenoh
+
+    from qpredund.service.config import zenoh_config
+
+    config = zenoh_config(mode="peer")
+    config.insert_json5("listen/endpoints", "[]")
+    session = zenoh.open(config)
+    try:
+        publisher = StatePublisher(session, "qpredund", PublishOptions(queue_size=2))
+        request = paper_requests(1)[0].SerializeToString()
+        for _ in range(5):                      # the thread is not started: nothing drains
+            publisher.offer("planar3", request, pb.SolveResponse(status=pb.STATUS_OK))
+        assert publisher.dropped == 3
+    finally:
+        session.close()
+
+
+def test_step_state_copies_the_request_and_the_reply():
+    request = paper_requests(1)[0]
+    request.client_id, request.seq = "arm-1", 7
+    response = pb.SolveResponse(qdot=[0.1, 0.2, 0.3], status=pb.STATUS_SCALED, task_scale=0.5,
+                                active_constraints=["damper:link2/branch"])
+    state = step_state("planar3", request, response, stamp=12.5, skipped=4)
+    assert (state.client_id, state.seq, state.stamp, state.skipped) == ("arm-1", 7, 12.5, 4)
+    assert list(state.q) == list(request.q) and list(state.qdot) == [0.1, 0.2, 0.3]
+    assert state.status == pb.STATUS_SCALED and state.task_scale == 0.5
+    assert list(state.active_constraints) == ["damper:link2/branch"]
+    assert not state.references[0].HasField("jacobian")
+
+
+def test_publish_options_are_validated():
+    with pytest.raises(QpredundError, match="publish rate"):
+        PublishOptions(rate_hz=0.0)
+
+
+def test_live_view_draws_the_states_of_a_running_server():
+    pytest.importorskip("viser")
+    from qpredund.service.remote import simulate_remote
+    from qpredund.viewer import start_server as start_viewer
+    from qpredund.viewer.live import LiveOptions, LiveView
+
+    scenario = replace(load_scenario("paper"), duration=0.5)
+    server = start_server("--workers", "1", "--publish-state")
+    viewer = start_viewer("127.0.0.1", free_port())
+    live = LiveView(viewer, LiveOptions((server.endpoint,), "qpredund", scenario))
+    try:
+        time.sleep(0.5)
+        with Client(connect=[server.endpoint], timeout=10.0) as client:
+            trace = simulate_remote(client, "planar3", scenario, "qp", "osqp", client_id="live")
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not (
+                live.latest is not None and live.latest.seq and live.drawn
+                and np.allclose(live.latest.q, trace.q[-2])):
+            time.sleep(0.05)
+        assert live.drawn >= 1 and live.received >= 1
+        np.testing.assert_allclose(live.latest.q, trace.q[-2])   # the last step's state
+        assert set(live.view.link_names) == {"link1", "link2", "link3"}
+        assert live.view.obstacle_nodes == [f"/world/obstacles/{o.id}" for o in scenario.obstacles]
+    finally:
+        live.close()
+        viewer.stop()
+        assert server.stop() == 0
