@@ -82,7 +82,7 @@ def test_publishing_server_gives_the_same_answers_and_publishes_the_latest_state
     assert states, "no StepState published"
     # Rate-limited: at most one per period (plus the first and the last); the rest skipped.
     assert len(states) <= (elapsed + 1.0) * RATE_HZ + 2
-    assert len(states) + sum(s.skipped for s in states) <= REQUESTS
+    assert len(states) + sum(s.skipped for s in states) == REQUESTS  # none lost
     last = states[-1]
     assert last.seq == requests[-1].seq and last.robot == "planar3"
     np.testing.assert_allclose(last.q, requests[-1].q)
@@ -90,7 +90,7 @@ def test_publishing_server_gives_the_same_answers_and_publishes_the_latest_state
     assert [t.point for t in last.references] == ["link1", "link2"]
 
 
-def test_offer_never_blocks_and_drops_when_the_queue_is_full():
+def test_offer_keeps_only_the_latest_state_and_flush_reports_the_skipped_ones():
     import zenoh
 
     from qpredund.service.config import zenoh_config
@@ -98,14 +98,28 @@ def test_offer_never_blocks_and_drops_when_the_queue_is_full():
     config = zenoh_config(mode="peer")
     config.insert_json5("listen/endpoints", "[]")
     session = zenoh.open(config)
+    received: list[pb.StepState] = []
     try:
-        publisher = StatePublisher(session, "qpredund", PublishOptions(queue_size=2))
-        request = paper_requests(1)[0].SerializeToString()
-        for _ in range(5):                      # the thread is not started: nothing drains
-            publisher.offer("planar3", request, pb.SolveResponse(status=pb.STATUS_OK))
-        assert publisher.dropped == 3
+        subscriber = session.declare_subscriber(
+            "qpredund/state/**",
+            lambda sample: received.append(pb.StepState.FromString(sample.payload.to_bytes())))
+        publisher = StatePublisher(session, "qpredund", PublishOptions())
+        requests = paper_requests(5)
+        for request in requests:                 # the thread is not started: nothing publishes
+            publisher.offer("planar3", request.SerializeToString(),
+                            pb.SolveResponse(status=pb.STATUS_OK))
+        publisher.offer("", requests[0].SerializeToString(), pb.SolveResponse())
+        assert publisher.flush() == 2 and publisher.flush() == 0
+        deadline = time.monotonic() + 5
+        while len(received) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        by_robot = {state.robot: state for state in received}
+        assert by_robot["planar3"].seq == requests[-1].seq and by_robot["planar3"].skipped == 4
+        assert by_robot[""].skipped == 0          # raw mode, on qpredund/state/raw
+        subscriber.undeclare()
     finally:
         session.close()
+    assert state_key("", "qpredund") == "qpredund/state/raw"
 
 
 def test_step_state_copies_the_request_and_the_reply():

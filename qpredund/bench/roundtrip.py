@@ -11,6 +11,9 @@ from the call to the decoded reply:
 * ``python-client/serve``: ``qpredund.client.Client.solve(problem)``, what a Python user calls
   (request built and serialised, query, reply parsed and its ``seq`` checked);
 * ``zenoh-get/serve``: a bare Zenoh querier sending the prebuilt payload to the server;
+* ``zenoh-get/serve+publish``: the same to a second server started with ``--publish-state``, with a
+  subscriber (a viewer) receiving its ``StepState`` messages: what publishing costs the requests
+  (target: p50 <= :data:`PUBLISH_LIMIT` x ``zenoh-get/serve`` p50, same run);
 * ``zenoh-get/echo``: the same querier code and payload to the echo: the baseline;
 * ``zenoh-get/echo-via-thread``: a diagnostic, the echo replying from a worker thread fed by a
   queue, as the server does (the cost of that hand-over);
@@ -49,6 +52,8 @@ from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
 
 LIMIT = 1.5
+#: Publishing the step states may cost the round trip at most this factor (p50).
+PUBLISH_LIMIT = 1.1
 CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
 ROOT = Path(__file__).resolve().parents[2]
@@ -126,6 +131,27 @@ class _Querier:
     def close(self) -> None:
         self.querier.undeclare()
         self.session.close()
+
+
+class _StateCounter:
+    """A subscriber to a server's published step states (what a viewer costs the server)."""
+
+    def __init__(self, endpoint: str) -> None:
+        import zenoh
+
+        from ..service.config import zenoh_config
+
+        self.count = 0
+        self.session = zenoh.open(zenoh_config(mode="client", connect=[endpoint], scout=False))
+        self.subscriber = self.session.declare_subscriber("qpredund/state/**", self._on_sample)
+
+    def _on_sample(self, _sample) -> None:
+        self.count += 1
+
+    def close(self) -> int:
+        self.subscriber.undeclare()
+        self.session.close()
+        return self.count
 
 
 def _rust_batch(binary: str, endpoint: str, requests: int, seed: int) -> dict[str, Any]:
@@ -207,12 +233,15 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
     problems, payloads = payloads_of(sequence, 200)
     say("round trip: starting qpredund serve and the echo")
     server = start_server()
+    publishing = start_server("--publish-state")
     echo = start_echo(key)
     echo_thread = start_echo(key, via_thread=True)
     section: dict[str, Any] = {"payload_bytes": {"min": min(map(len, payloads)),
                                                  "max": max(map(len, payloads))},
                                "server": {"command": " ".join(server.command[1:]),
                                           "endpoint": server.endpoint},
+                               "publishing_server": {"command": " ".join(publishing.command[1:]),
+                                                     "endpoint": publishing.endpoint},
                                "echo": {"command": " ".join(echo.command[1:]),
                                         "endpoint": echo.endpoint},
                                "echo_via_thread": {"command": " ".join(echo_thread.command[1:]),
@@ -220,6 +249,8 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
     try:
         client = Client(connect=[server.endpoint], client_id=CLIENT_ID + "-client", timeout=5.0)
         to_server = _Querier(server.endpoint, key)
+        to_publishing = _Querier(publishing.endpoint, key)
+        viewer = _StateCounter(publishing.endpoint)
         to_echo = _Querier(echo.endpoint, key)
         to_echo_thread = _Querier(echo_thread.endpoint, key)
         n = len(problems)
@@ -234,6 +265,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
 
         paths = {"python-client/serve": python_client,
                  "zenoh-get/serve": lambda i: to_server(payloads[i % n]),
+                 "zenoh-get/serve+publish": lambda i: to_publishing(payloads[i % n]),
                  "zenoh-get/echo": lambda i: to_echo(payloads[i % n]),
                  "zenoh-get/echo-via-thread": lambda i: to_echo_thread(payloads[i % n])}
         for function in paths.values():
@@ -260,6 +292,8 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                     bar.update()
         client.close()
         to_server.close()
+        to_publishing.close()
+        section["publishing_server"]["states_received"] = viewer.close()
         to_echo.close()
         to_echo_thread.close()
         stats = {name: Stats.of(values).as_dict() for name, values in samples.items()}
@@ -278,8 +312,12 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                              "p99_us": float(np.median([b["p99_us"] for b in good])),
                              "max_us": float(max(b["max_us"] for b in good))})
                 ratios["rust-client/serve p50 / echo p50"] = ratio(rust["p50_us"], echo_p50)
+        ratios["serve+publish p50 / serve p50"] = ratio(
+            stats["zenoh-get/serve+publish"]["median_us"], stats["zenoh-get/serve"]["median_us"])
         targets = [target(ratios["python-client/serve p50 / echo p50"], LIMIT,
-                          f"python-client/serve p50 <= {LIMIT}x zenoh-get/echo p50")]
+                          f"python-client/serve p50 <= {LIMIT}x zenoh-get/echo p50"),
+                   target(ratios["serve+publish p50 / serve p50"], PUBLISH_LIMIT,
+                          f"zenoh-get/serve+publish p50 <= {PUBLISH_LIMIT}x zenoh-get/serve p50")]
         if "rust-client/serve p50 / echo p50" in ratios:
             targets.append(target(ratios["rust-client/serve p50 / echo p50"], LIMIT,
                                   f"rust-client/serve p50 <= {LIMIT}x zenoh-get/echo p50 "
@@ -307,6 +345,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                                  "server_workers": os.cpu_count()}
     finally:
         section["server"]["exit_code"] = server.stop()
+        section["publishing_server"]["exit_code"] = publishing.stop()
         section["echo"]["exit_code"] = echo.stop()
         section["echo_via_thread"]["exit_code"] = echo_thread.stop()
     return section

@@ -2,18 +2,20 @@
 ``<prefix>/state/<robot>`` (``<prefix>/state/raw`` for raw mode), for viewers.
 
 The request path never waits for it. After a worker has sent its reply it calls
-:meth:`StatePublisher.offer`, which puts ``(robot, request bytes, response)`` on a bounded queue
-without blocking; when the queue is full the state is dropped (counted in ``dropped``). One
-publisher thread does everything else: it parses the request again (only here: the worker does not
-pay for it), keeps the latest state per ``(robot, client_id)`` and publishes those at most
-``rate_hz`` times per second (the states in between are counted in ``StepState.skipped``). A viewer
-at 30 Hz sees the arm move smoothly while a 1 kHz control loop is served at full speed.
+:meth:`StatePublisher.offer`, which only stores ``(request bytes, response, time)`` in the robot's
+one-place mailbox, replacing (dropping) any state not yet published: no lock, no queue, no wake-up
+of another thread, so a worker pays a dictionary assignment per request. One publisher thread
+wakes ``rate_hz`` times per second, takes what the mailboxes hold, parses those requests (only
+those, and only there) and publishes one ``StepState`` per robot; ``StepState.skipped`` says how
+many states of that robot were replaced since the last one. A viewer at 30 Hz sees the arm move
+while a 1 kHz control loop is served at full speed. With several clients on one robot, each period
+publishes the state of whichever was solved last (the key carries the robot, the message the
+``client_id``).
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -37,17 +39,13 @@ def state_key(robot: str, prefix: str) -> str:
 
 @dataclass(frozen=True)
 class PublishOptions:
-    """``rate_hz``: most states per second per (robot, client); ``queue_size``: most states
-    waiting for the publisher thread before new ones are dropped."""
+    """``rate_hz``: most states published per second per robot."""
 
     rate_hz: float = 30.0
-    queue_size: int = 1024
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and self.rate_hz <= 1000):
             raise QpredundError(f"publish rate: expected 0 < rate <= 1000 Hz, got {self.rate_hz!r}")
-        if self.queue_size < 1:
-            raise QpredundError(f"publish queue size: expected >= 1, got {self.queue_size!r}")
 
 
 def step_state(robot: str, request: pb.SolveRequest, response: pb.SolveResponse,
@@ -66,7 +64,7 @@ def step_state(robot: str, request: pb.SolveRequest, response: pb.SolveResponse,
 
 
 class StatePublisher:
-    """The publisher thread and its queue (see the module docstring)."""
+    """The mailboxes and the publisher thread (see the module docstring)."""
 
     def __init__(self, session: Any, prefix: str, options: PublishOptions) -> None:
         import zenoh
@@ -74,11 +72,13 @@ class StatePublisher:
         self.options = options
         self.prefix = prefix
         self.published = 0
-        self.dropped = 0                 # offered while the queue was full
         self._session = session
         self._encoding = zenoh.Encoding(STATE_ENCODING)
-        self._queue: queue.Queue = queue.Queue(maxsize=options.queue_size)
+        self._mailbox: dict[str, tuple[bytes, pb.SolveResponse, float]] = {}
+        self._offered: dict[str, int] = {}     # per robot, not thread-exact (a count only)
+        self._reported: dict[str, int] = {}
         self._publishers: dict[str, Any] = {}
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="qpredund-publish", daemon=True)
 
     def start(self) -> "StatePublisher":
@@ -86,18 +86,32 @@ class StatePublisher:
         return self
 
     def offer(self, robot: str, payload: bytes, response: pb.SolveResponse) -> None:
-        """Hand one solved step over (never blocks; drops it when the queue is full)."""
-        try:
-            self._queue.put_nowait((robot, payload, response, time.time()))
-        except queue.Full:
-            self.dropped += 1
+        """Hand one solved step over: it replaces the robot's unpublished state (never blocks)."""
+        self._mailbox[robot] = (payload, response, time.time())
+        self._offered[robot] = self._offered.get(robot, 0) + 1
+
+    def flush(self) -> int:
+        """Publish what the mailboxes hold now; the number of states published."""
+        count = 0
+        for robot in list(self._mailbox):
+            item = self._mailbox.pop(robot, None)
+            if item is None:
+                continue
+            payload, response, stamp = item
+            try:
+                request = pb.SolveRequest.FromString(payload)
+            except Exception:  # noqa: BLE001 - the worker has answered it already
+                continue
+            offered = self._offered.get(robot, 0)
+            skipped = max(0, offered - self._reported.get(robot, 0) - 1)
+            self._reported[robot] = offered
+            self._put(robot, step_state(robot, request, response, stamp, skipped))
+            count += 1
+        return count
 
     def close(self) -> None:
-        """Publish what is pending, stop the thread, undeclare the publishers."""
-        try:
-            self._queue.put(None, timeout=1.0)
-        except queue.Full:
-            pass
+        """Stop the thread (publishing what is pending), undeclare the publishers."""
+        self._stop.set()
         self._thread.join(5.0)
         for publisher in self._publishers.values():
             try:
@@ -107,31 +121,9 @@ class StatePublisher:
 
     def _run(self) -> None:
         period = 1.0 / self.options.rate_hz
-        pending: dict[tuple[str, str], tuple[pb.StepState, int]] = {}
-        next_publish = time.monotonic()
-        running = True
-        while running:
-            timeout = max(0.0, next_publish - time.monotonic()) if pending else 0.5
-            try:
-                item = self._queue.get(timeout=timeout)
-            except queue.Empty:
-                item = ()
-            if item is None:
-                running = False
-            elif item:
-                robot, payload, response, stamp = item
-                try:
-                    request = pb.SolveRequest.FromString(payload)
-                except Exception:  # noqa: BLE001 - the worker already answered it
-                    continue
-                key = (robot, request.client_id)
-                skipped = pending[key][1] + 1 if key in pending else 0
-                pending[key] = (step_state(robot, request, response, stamp, skipped), skipped)
-            if pending and (not running or time.monotonic() >= next_publish):
-                for (robot, _), (state, _) in pending.items():
-                    self._put(robot, state)
-                pending.clear()
-                next_publish = time.monotonic() + period
+        while not self._stop.wait(period):
+            self.flush()
+        self.flush()
 
     def _put(self, robot: str, state: pb.StepState) -> None:
         publisher = self._publishers.get(robot)
