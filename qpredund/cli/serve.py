@@ -39,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="publish each solved step (q, qd, status, task scale, active rows) "
                              "on <prefix>/state/<robot> for `qpredund view --connect`")
     parser.add_argument("--publish-rate", type=float, default=30.0, metavar="HZ",
-                        help="most published states per second per robot and client (default 30)")
+                        help="most published states per second per robot (default 30)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"),
                         help="stderr log level (debug logs every invalid request)")
     parser.set_defaults(func=run)
