@@ -167,3 +167,24 @@ def test_live_view_draws_the_states_of_a_running_server():
         live.close()
         viewer.stop()
         assert server.stop() == 0
+
+
+def test_spawned_live_viewer_prints_its_url_and_serves_its_page():
+    """What `qpredund demo` starts: `qpredund view --connect` as a child process."""
+    pytest.importorskip("viser")
+    import urllib.request
+
+    from qpredund.viewer import spawn_viewer
+
+    server = start_server("--workers", "1", "--publish-state")
+    process, url = spawn_viewer(["--connect", server.endpoint, "--scenario", "paper", "--robot",
+                                 "planar3", "--port", str(free_port()), "--duration", "60"])
+    try:
+        assert url is not None and url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=20) as reply:
+            page = reply.read().decode("utf-8", "replace")
+        assert reply.status == 200 and "<title>Viser</title>" in page
+    finally:
+        process.terminate()
+        assert process.wait(20) == 0               # SIGTERM: a clean stop
+        assert server.stop() == 0

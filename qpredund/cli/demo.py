@@ -11,6 +11,10 @@
 4. writes the paper's figures with ``qpredund figures --out <out>/figures`` (when that command is
    installed);
 5. stops the server through its PID and checks that it exited cleanly.
+
+With the viewer extra installed (and unless ``--no-viewer``), the server publishes its step states
+and ``qpredund view --connect`` shows the runs live: the demo prints the page's URL (open it while
+the runs go on; the demo needs no browser) and stops the viewer at the end.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML file")
     parser.add_argument("--robot", default="planar3", help="served robot the scenario runs on")
     parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
+    parser.add_argument("--no-viewer", action="store_true", help="do not start the live viewer")
+    parser.add_argument("--viewer-port", type=int, default=8080,
+                        help="the live viewer's port (default 8080; a free one if busy)")
     parser.set_defaults(func=run)
 
 
@@ -63,9 +70,14 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.monotonic()
     print("demo: starting qpredund serve on a free loopback port ...", flush=True)
-    server = start_server()
+    live = not args.no_viewer and importlib.util.find_spec("viser") is not None
+    server = start_server(*(("--publish-state",) if live else ()))
+    viewer = None
     try:
         print(f"demo: server pid {server.pid} ready on {server.endpoint}", flush=True)
+        if live:
+            viewer = start_live_viewer(server.endpoint, args.scenario, args.robot,
+                                       args.viewer_port)
         with Client(connect=[server.endpoint], timeout=5.0) as client:
             info = check_robot(client, args.robot, scenario)
             print(f"demo: {scenario.name!r} ({scenario.steps} steps of {scenario.dt * 1e3:g} ms) "
@@ -80,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
                     trace.write_json(stem.with_suffix(".json"))
                     trace.write_csv(stem.with_suffix(".csv"))
     finally:
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(10)
         code = server.stop()
     for title, traces in tables.items():
         print(f"\n{title}: through the server (the mean step includes the round trip)")
@@ -92,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
             verdict = "; ".join(trace.trouble()) or "tracks the path, no contact, within the limits"
             print(f"  {trace.label:{width}s}  {verdict}  (max |q| gap to the local run: {gap:.1e} rad)")
     print(f"\ndemo: traces written to {out}/ ; server stopped (exit code {code})")
+    if live:
+        print(f"demo: replay one in the browser: qpredund view --trace {stem}.json --play")
 
     status = 0 if code == 0 else 1
     if args.no_figures:
@@ -111,3 +128,22 @@ def run(args: argparse.Namespace) -> int:
             print(f"demo: {len(names)} figures: {', '.join(names)}")
     print(f"demo: done in {time.monotonic() - started:.1f} s")
     return status
+
+
+def start_live_viewer(endpoint: str, scenario: str, robot: str, port: int):
+    """``qpredund view --connect ENDPOINT`` on ``port`` (a free one if busy); prints its URL.
+    The process, or None when it did not start (the demo goes on without it)."""
+    from ..service.process import free_port
+    from ..viewer import spawn_viewer
+
+    for chosen in (port, free_port()):
+        process, url = spawn_viewer(["--connect", endpoint, "--scenario", scenario, "--robot",
+                                     robot, "--port", str(chosen), "--duration", "3600"])
+        if url is not None:
+            print(f"demo: live viewer at {url} (pid {process.pid}): {scenario} on {robot}",
+                  flush=True)
+            return process
+        process.terminate()
+        process.wait(10)
+    print("demo: the live viewer did not start; going on without it", flush=True)
+    return None

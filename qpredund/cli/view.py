@@ -42,6 +42,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scenario", metavar="NAME|FILE",
                         help="live: the scene to draw (robot, obstacles, path; default: the "
                              "robot named by the step states, bundled robots only)")
+    parser.add_argument("--robot", metavar="NAME",
+                        help="live: only this served robot's states (default: every robot's)")
     parser.add_argument("--prefix", default=None, help="live: key-expression prefix")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="exit after S seconds (default: run until Ctrl-C)")
@@ -66,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
             recording = load_recording(args.trace)
         else:
             from ..viewer.live import LiveOptions
-            live_options = LiveOptions.from_arguments(args.connect, args.prefix, args.scenario)
+            live_options = LiveOptions.from_arguments(args.connect, args.prefix, args.scenario,
+                                                      args.robot)
     except QpredundError as exc:
         print(f"qpredund view: {exc}", file=sys.stderr)
         return 2

@@ -9,7 +9,12 @@ this package.
 
 from __future__ import annotations
 
-from typing import Any
+import queue
+import subprocess
+import sys
+import threading
+import time
+from typing import Any, Sequence
 
 #: Default address of the viewer's web page (loopback: the page controls nothing, but it shows
 #: the scene; pass ``--host 0.0.0.0`` to show it to other machines).
@@ -38,3 +43,32 @@ def server_url(server: Any) -> str:
     """The page's address."""
     host = server.get_host()
     return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{server.get_port()}/"
+
+
+def spawn_viewer(arguments: Sequence[str], timeout: float = 60.0
+                 ) -> tuple[subprocess.Popen, str | None]:
+    """Start ``qpredund view ARGUMENTS`` as a child process; ``(process, url)`` once it printed its
+    URL (``url`` None when it did not within ``timeout`` s, e.g. viser missing: see its stderr).
+    Stop it with ``process.terminate()`` (its own PID)."""
+    process = subprocess.Popen([sys.executable, "-m", "qpredund", "view", *arguments],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
+    lines: "queue.Queue[str | None]" = queue.Queue()
+
+    def pump() -> None:
+        assert process.stdout is not None
+        for line in iter(process.stdout.readline, ""):
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            line = lines.get(timeout=max(0.0, min(0.5, deadline - time.monotonic())))
+        except queue.Empty:
+            continue
+        if line is None:
+            return process, None
+        if line.startswith("http://"):
+            return process, line.strip()
+    return process, None

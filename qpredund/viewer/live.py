@@ -6,9 +6,10 @@ only keeps the latest state; a drawing thread draws it at most 30 times per seco
 state's ``q``, the reference arrows of its terms, the witnesses of its binding collision rows, and
 the obstacles (the scenario's with ``--scenario``, else those the request carried).
 
-The robot to draw: the ``--scenario``'s (robot, link radius, obstacles, path), else the robot the
-state names among the server's default ones (``planar3``, ``panda``). Raw-mode states carry no
-``q`` and are counted, not drawn.
+The robot to draw: the ``--scenario``'s (robot, link radius, obstacles, path) for every state
+with its number of joints (``--robot NAME`` keeps one served robot's states: the scenario's robot
+may be served under another name), else the robot the state names among the server's default ones
+(``planar3``, ``panda``). Raw-mode states carry no ``q`` and are counted, not drawn.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from ..scenario import Scenario, load_scenario
 from ..service.keys import DEFAULT_PREFIX
 from ..wire import obstacles_from_proto, status_name
 from .frames import arm_frame, lift
-from .render import SceneView
+from .render import SceneView, thin_radius_for
 
 #: Longest pause between two drawn states, s.
 DRAW_INTERVAL_S = 1.0 / 30.0
@@ -40,12 +41,18 @@ class LiveOptions:
     connect: tuple[str, ...]
     prefix: str = DEFAULT_PREFIX
     scenario: Scenario | None = None
+    robot: str | None = None          # only this served robot's states (None: every robot's)
 
     @classmethod
-    def from_arguments(cls, connect: Sequence[str], prefix: str | None,
-                       scenario: str | None) -> "LiveOptions":
+    def from_arguments(cls, connect: Sequence[str], prefix: str | None, scenario: str | None,
+                       robot: str | None = None) -> "LiveOptions":
         return cls(tuple(connect), prefix or DEFAULT_PREFIX,
-                   load_scenario(scenario) if scenario else None)
+                   load_scenario(scenario) if scenario else None, robot)
+
+    @property
+    def key(self) -> str:
+        """The key expression subscribed to."""
+        return f"{self.prefix}/state/{self.robot or '**'}"
 
 
 def default_robot(name: str) -> Robot | None:
@@ -80,9 +87,9 @@ class LiveView:
         scenario = options.scenario
         self._obstacles: tuple[Obstacle, ...] = scenario.obstacles if scenario else ()
         self.view = SceneView(server, link_radius=scenario.link_radius if scenario else 0.0,
-                              thin_radius=0.01)
+                              thin_radius=thin_radius_for(scenario.robot.segments(scenario.q0))
+                              if scenario else 0.01)
         if scenario is not None:
-            self._robots[scenario.robot.name] = scenario.robot
             self.view.show_obstacles(scenario.obstacles)
             samples = np.array([scenario.path(t)[0] for t in
                                 np.linspace(0.0, scenario.duration, 200)])
@@ -90,8 +97,7 @@ class LiveView:
             self.view.frame_camera(np.array([lift(p) for p in samples]
                                             + [lift(c) for o in scenario.obstacles
                                                for c in o.core()]))
-        self.caption = server.gui.add_markdown("waiting for step states on "
-                                               f"`{options.prefix}/state/**`")
+        self.caption = server.gui.add_markdown(f"waiting for step states on `{options.key}`")
         config = zenoh_config(mode="client", connect=list(options.connect))
         config.insert_json5("listen/endpoints", "[]")
         try:
@@ -99,8 +105,7 @@ class LiveView:
         except Exception as exc:  # zenoh.ZError: nothing reachable
             raise InvalidScenario(f"--connect: cannot open a Zenoh session to "
                                   f"{', '.join(options.connect)}: {exc}") from None
-        self._subscriber = self._session.declare_subscriber(f"{options.prefix}/state/**",
-                                                            self._on_sample)
+        self._subscriber = self._session.declare_subscriber(options.key, self._on_sample)
         self._thread = threading.Thread(target=self._run, name="qpredund-live", daemon=True)
         self._thread.start()
 
@@ -119,6 +124,8 @@ class LiveView:
     # -- drawing -------------------------------------------------------------------------------
 
     def _robot(self, name: str) -> Robot | None:
+        if self.options.scenario is not None:
+            return self.options.scenario.robot
         if name not in self._robots:
             self._robots[name] = default_robot(name)
         return self._robots[name]

@@ -43,6 +43,13 @@ EE_TRACE_COLOR = (20, 40, 120)
 ARROW_SECONDS = 0.5
 
 
+def thin_radius_for(segments) -> float:
+    """Display radius (m) of thin things (rods of radius 0, lines, arrow shafts): 0.8 % of the
+    arm's length, so that a 3 m planar arm and a 1 m Panda look alike; at least 4 mm."""
+    reach = sum(float(np.linalg.norm(np.asarray(b) - np.asarray(a))) for _, a, b in segments)
+    return max(0.004, 0.008 * reach)
+
+
 def quaternion_z_to(direction: FloatArray) -> FloatArray:
     """``wxyz`` of the shortest rotation taking ``+z`` to the unit vector along ``direction``."""
     d = np.asarray(direction, dtype=np.float64)

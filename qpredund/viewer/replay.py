@@ -17,7 +17,7 @@ import numpy as np
 
 from .frames import ArmFrame, lift
 from .recording import Recording
-from .render import SceneView
+from .render import SceneView, thin_radius_for
 
 SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4", "8")
 #: Longest pause between two drawn frames while playing, s (the drawing rate is at most 1/this).
@@ -41,9 +41,8 @@ class Replay:
         self.frames_drawn = 0
         self.ee_path = np.array([lift(x) for x in recording.x])
 
-        reach = sum(float(np.linalg.norm(b - a)) for _, a, b in recording.frame(0).segments)
         self.view = SceneView(server, link_radius=recording.link_radius,
-                              thin_radius=max(0.004, 0.008 * reach))
+                              thin_radius=thin_radius_for(recording.frame(0).segments))
         self.view.show_obstacles(recording.obstacles)
         self.view.show_path(recording.x_desired[0], samples=recording.x_desired)
         self.view.frame_camera(np.array(scene_points(recording)))
