@@ -219,3 +219,44 @@ def test_page_shows_the_arm_and_the_obstacles_and_replays_to_the_end(harvest_tra
     finally:
         replay.close()
         server.stop()
+
+
+# -- URDF visual meshes ----------------------------------------------------------------------------
+
+
+TWO_LINK_URDF = """<robot name="two">
+<link name="base"><visual><geometry><box size="0.2 0.2 0.05"/></geometry></visual></link>
+<link name="l1"><visual><origin xyz="0 0 0.15"/><geometry><mesh filename="link.stl"/></geometry>
+  <material name="red"><color rgba="0.8 0.1 0.1 1"/></material></visual></link>
+<link name="l2"><visual><origin xyz="0 0 0.15"/><geometry><cylinder radius="0.03" length="0.3"/>
+  </geometry></visual><visual><geometry><mesh filename="missing.stl"/></geometry></visual></link>
+<link name="tool"/>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+  <limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/>
+  <axis xyz="0 1 0"/><limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+<joint name="jt" type="fixed"><parent link="l2"/><child link="tool"/><origin xyz="0 0 0.3"/></joint>
+</robot>"""
+
+
+def test_urdf_visual_meshes_are_loaded_and_posed(tmp_path):
+    import trimesh
+
+    from qpredund.viewer.meshes import visual_model
+
+    trimesh.creation.box(extents=[0.05, 0.05, 0.3]).export(tmp_path / "link.stl")
+    (tmp_path / "two.urdf").write_text(TWO_LINK_URDF)
+    visual = visual_model({"kind": "urdf", "path": str(tmp_path / "two.urdf"), "ee_frame": "tool"})
+    assert visual is not None
+    assert [p.name for p in visual.pieces] == ["base_0", "l1_0", "l2_0"]
+    assert visual.skipped == ("l2 (missing.stl)",)           # the missing mesh file
+    assert visual.pieces[1].color == (204, 26, 26)           # its URDF material
+    assert len(visual.pieces[1].faces) == 12                 # the STL box
+    poses = visual.poses([np.pi / 2, 0.0])
+    # l1's mesh is 0.15 m up its link; joint 1 turns +90 deg about y: it points along +x.
+    np.testing.assert_allclose(poses[1][0], [0.15, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(poses[2][0], [0.45, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(poses[1][1], [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0],
+                               atol=1e-12)
+    assert visual_model({"kind": "panda"}) is None           # the bundled URDF has no <visual>
+    assert visual_model({"kind": "planar", "link_lengths": [1.0]}) is None

@@ -24,10 +24,11 @@ from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..errors import InvalidScenario
 from ..geometry import Obstacle
 from ..robots import Robot, load_robot
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario, scene_table
 from ..service.keys import DEFAULT_PREFIX
 from ..wire import obstacles_from_proto, status_name
 from .frames import arm_frame, lift
+from .meshes import visual_model
 from .render import SceneView, thin_radius_for
 
 #: Longest pause between two drawn states, s.
@@ -89,7 +90,11 @@ class LiveView:
         self.view = SceneView(server, link_radius=scenario.link_radius if scenario else 0.0,
                               thin_radius=thin_radius_for(scenario.robot.segments(scenario.q0))
                               if scenario else 0.01)
+        self.visual = None
         if scenario is not None:
+            self.visual = visual_model(scene_table(scenario)["robot"])
+            if self.visual is not None:
+                self.view.show_visual(self.visual)
             self.view.show_obstacles(scenario.obstacles)
             samples = np.array([scenario.path(t)[0] for t in
                                 np.linspace(0.0, scenario.duration, 200)])
@@ -163,7 +168,8 @@ class LiveView:
         frame = arm_frame(robot, np.asarray(state.q), obstacles=self._obstacles,
                           link_radius=self.view.link_radius, references=references,
                           active=state.active_constraints)
-        self.view.show_frame(frame)
+        self.view.show_frame(frame, visual_poses=self.visual.poses(state.q)
+                             if self.visual is not None else ())
         self.drawn += 1
         kinds = sorted({label.split(":", 1)[0] for label in state.active_constraints})
         lines = [f"**{state.robot}** client `{state.client_id or '-'}` seq {state.seq}: "

@@ -35,6 +35,7 @@ class Recording:
     name: str
     label: str                         # method (+ solver)
     robot: Robot
+    robot_spec: Mapping[str, Any]      # the scene's [robot] table (for the URDF's visual meshes)
     obstacles: tuple[Obstacle, ...]
     link_radius: float
     t: FloatArray                      # (N+1,) s
@@ -128,6 +129,7 @@ def parse_recording(data: Mapping[str, Any], source: str = "trace") -> Recording
     solver = summary.get("solver")
     return Recording(name=str(summary.get("scenario", Path(source).stem)),
                      label=f"{method}+{solver}" if solver else method, robot=robot,
+                     robot_spec=dict(scene["robot"]),
                      obstacles=obstacles, link_radius=link_radius, t=t, q=q, x=x,
                      x_desired=x_desired, status=status, task_scale=task_scale, active=active,
                      references=references)

@@ -9,7 +9,9 @@ Scene tree (names a test or a user can look for in the browser's scene-tree pane
   end-effector's desired point of the current frame, a gold ball), ``/world/ee_trace`` (where the
   end-effector has been so far, dark blue);
 * ``/arm/<segment>``: each link segment as a capsule of the collision radius (a thin one when the
-  radius is 0), steel blue;
+  radius is 0), steel blue (translucent when the URDF's visual meshes are drawn as well);
+* ``/visual/<name>``: the URDF's ``<visual>`` meshes and primitives (:mod:`.meshes`), where the
+  robot has them, in their URDF colours;
 * ``/references``: one magenta arrow per control point, its reference velocity ``Xd_i``
   (:data:`ARROW_SECONDS` s of motion: 1 m/s is drawn 0.5 m long);
 * ``/witnesses``: each binding damper row (red) or impact row (orange) as the segment between the
@@ -21,13 +23,16 @@ Every update of a frame is sent atomically (``server.atomic()``): no half-drawn 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from ..geometry import Capsule, Obstacle
 from ..problem import FloatArray
 from .frames import ArmFrame, lift
+
+if TYPE_CHECKING:
+    from .meshes import VisualModel
 
 RIGID_COLOR = (139, 90, 43)          # brown
 FLEXIBLE_COLOR = (60, 180, 75)       # green, drawn with FLEXIBLE_OPACITY
@@ -39,6 +44,8 @@ IMPACT_COLOR = (255, 140, 0)         # orange
 PATH_COLOR = (120, 120, 120)
 TARGET_COLOR = (230, 180, 0)
 EE_TRACE_COLOR = (20, 40, 120)
+#: Opacity of the link capsules when the URDF's visual meshes are drawn too.
+VISUAL_CAPSULE_OPACITY = 0.3
 #: Reference arrows show this many seconds of motion at ``Xd_i`` (m per m/s).
 ARROW_SECONDS = 0.5
 
@@ -84,6 +91,8 @@ class SceneView:
     _dynamic: list[Any] = field(default_factory=list)
     _ee_points: list[FloatArray] = field(default_factory=list)
     obstacle_nodes: list[str] = field(default_factory=list)
+    capsule_opacity: float | None = None
+    _visuals: list[Any] = field(default_factory=list)
 
     # -- the world -----------------------------------------------------------------------------
 
@@ -132,10 +141,25 @@ class SceneView:
         camera.look_at = tuple(center)
         camera.position = tuple(center + size * np.array([0.55, -1.1, 0.45]))
 
+    def show_visual(self, visual: "VisualModel") -> None:
+        """Add the URDF's visual pieces (posed by :meth:`show_frame`); the capsules turn
+        translucent so that both the meshes and the collision model show."""
+        scene = self.server.scene
+        self.capsule_opacity = VISUAL_CAPSULE_OPACITY
+        self._visuals = [scene.add_mesh_simple(f"/visual/{piece.name}", piece.vertices,
+                                               piece.faces, color=piece.color,
+                                               opacity=piece.opacity)
+                         for piece in visual.pieces]
+
+    @property
+    def visual_names(self) -> tuple[str, ...]:
+        return tuple(handle.name for handle in self._visuals)
+
     # -- the arm -------------------------------------------------------------------------------
 
     def show_frame(self, frame: ArmFrame, *, target: FloatArray | None = None,
-                   ee_history: FloatArray | None = None) -> None:
+                   ee_history: FloatArray | None = None,
+                   visual_poses: Sequence[tuple[FloatArray, FloatArray]] = ()) -> None:
         """Draw the arm, its reference arrows and witnesses for ``frame`` (and move the target,
         and redraw the end-effector's trace from ``ee_history`` (K, 3) when given)."""
         radius = self.link_radius if self.link_radius > 0 else self.thin_radius
@@ -143,6 +167,9 @@ class SceneView:
         with self.server.atomic():
             for name, start, end in frame.segments:
                 self._place_link(name, start, end, radius)
+            for handle, (position, wxyz) in zip(self._visuals, visual_poses):
+                handle.position = tuple(position)
+                handle.wxyz = tuple(wxyz)
             for handle in self._dynamic:
                 handle.remove()
             self._dynamic = []
@@ -180,7 +207,8 @@ class SceneView:
             if link is not None:
                 for handle in (link.cylinder, *link.ends):
                     handle.remove()
-            cylinder, ends = self._capsule(f"/arm/{name}", start, end, radius, ARM_COLOR, None)
+            cylinder, ends = self._capsule(f"/arm/{name}", start, end, radius, ARM_COLOR,
+                                           self.capsule_opacity)
             self._links[name] = _Capsule(cylinder, ends, length)
             return
         link.cylinder.position = tuple(0.5 * (start + end))

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .frames import ArmFrame, lift
+from .meshes import visual_model
 from .recording import Recording
 from .render import SceneView, thin_radius_for
 
@@ -43,6 +44,9 @@ class Replay:
 
         self.view = SceneView(server, link_radius=recording.link_radius,
                               thin_radius=thin_radius_for(recording.frame(0).segments))
+        self.visual = visual_model(recording.robot_spec)
+        if self.visual is not None:
+            self.view.show_visual(self.visual)
         self.view.show_obstacles(recording.obstacles)
         self.view.show_path(recording.x_desired[0], samples=recording.x_desired)
         self.view.frame_camera(np.array(scene_points(recording)))
@@ -117,7 +121,8 @@ class Replay:
         self._frame = k
         frame = recording.frame(k)
         self.view.show_frame(frame, target=recording.x_desired[k],
-                             ee_history=self.ee_path[:k + 1])
+                             ee_history=self.ee_path[:k + 1],
+                             visual_poses=self.visual.poses(recording.q[k]) if self.visual else ())
         self.caption.content = caption(recording.caption(k), frame)
         if int(self.slider.value) != k:
             self.slider.value = k
