@@ -3,8 +3,8 @@
 Scene tree (names a test or a user can look for in the browser's scene-tree panel):
 
 * ``/world/obstacles/<id>``: rigid obstacles in brown, flexible ones translucent green (circles
-  and spheres as balls, capsules as a cylinder with two ball ends; a planar circle is drawn as a
-  ball in the drawing plane);
+  and spheres as balls, capsules as a cylinder with two ball ends, point clouds as their points;
+  a planar circle is drawn as a ball in the drawing plane);
 * ``/world/path`` (the end-effector path through the waypoints, grey) and ``/world/target`` (the
   end-effector's desired point of the current frame, a gold ball), ``/world/ee_trace`` (where the
   end-effector has been so far, dark blue);
@@ -107,7 +107,12 @@ class SceneView:
             name = f"/world/obstacles/{obstacle.id or f'obstacle{index}'}"
             color = FLEXIBLE_COLOR if obstacle.flexible else RIGID_COLOR
             opacity = FLEXIBLE_OPACITY if obstacle.flexible else None
-            if isinstance(obstacle, Capsule):
+            points = getattr(obstacle, "points", None)
+            if points is not None:        # a point cloud: its points, at their ball size
+                scene.add_point_cloud(name, np.array([lift(p) for p in points]), color,
+                                      point_size=max(2.0 * obstacle.radius, self.thin_radius),
+                                      point_shape="circle")
+            elif isinstance(obstacle, Capsule):
                 self._capsule(name, lift(obstacle.a), lift(obstacle.b), obstacle.radius, color,
                               opacity)
             else:

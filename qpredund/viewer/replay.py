@@ -33,6 +33,7 @@ class Replay:
         self.server = server
         self.recording = recording
         self._lock = threading.Lock()
+        self._drawing = threading.RLock()
         self._frame = 0
         self._playing = False
         self._loop = loop
@@ -118,15 +119,17 @@ class Replay:
         """Draw state ``k`` (clamped to the recording)."""
         recording = self.recording
         k = int(min(max(k, 0), self.last_frame))
-        self._frame = k
-        frame = recording.frame(k)
-        self.view.show_frame(frame, target=recording.x_desired[k],
-                             ee_history=self.ee_path[:k + 1],
-                             visual_poses=self.visual.poses(recording.q[k]) if self.visual else ())
-        self.caption.content = caption(recording.caption(k), frame)
-        if int(self.slider.value) != k:
-            self.slider.value = k
-        self.frames_drawn += 1
+        with self._drawing:     # the slider's callback and the playback thread both draw
+            frame = recording.frame(k)
+            self.view.show_frame(frame, target=recording.x_desired[k],
+                                 ee_history=self.ee_path[:k + 1],
+                                 visual_poses=self.visual.poses(recording.q[k])
+                                 if self.visual else ())
+            self.caption.content = caption(recording.caption(k), frame)
+            self._frame = k
+            if int(self.slider.value) != k:
+                self.slider.value = k
+            self.frames_drawn += 1
 
     def wait_for_frame(self, k: int, timeout: float) -> bool:
         """Block until state ``k`` (or a later one) has been shown; False after ``timeout`` s."""
@@ -174,7 +177,8 @@ def scene_points(recording: Recording) -> list:
         for _, start, end in recording.frame(int(k)).segments:
             points += [start, end]
     for obstacle in recording.obstacles:
-        for core in obstacle.core():
+        cores = getattr(obstacle, "points", None)
+        for core in obstacle.core() if cores is None else cores:
             points += [lift(core) - obstacle.radius, lift(core) + obstacle.radius]
     return points
 
