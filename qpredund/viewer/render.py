@@ -144,7 +144,7 @@ class SceneView:
         size = max(float(np.linalg.norm(high - low)), 0.2)
         camera = self.server.initial_camera
         camera.look_at = tuple(center)
-        camera.position = tuple(center + size * np.array([0.55, -1.1, 0.45]))
+        camera.position = tuple(center + size * np.array([-0.4, -0.9, 0.45]))
 
     def show_visual(self, visual: "VisualModel") -> None:
         """Add the URDF's visual pieces (posed by :meth:`show_frame`); the capsules turn
@@ -189,7 +189,7 @@ class SceneView:
                 name = f"/witnesses/{witness.kind}_{witness.segment}_{witness.obstacle}"
                 self._dynamic.append(scene.add_line_segments(
                     name, np.array([[witness.on_link, witness.on_obstacle]]), color,
-                    thickness=self.thin_radius * 0.8))
+                    thickness=self.thin_radius * 1.6))
                 self._dynamic.append(scene.add_label(
                     f"{name}_label", witness.label,
                     position=tuple(witness.on_obstacle)))
