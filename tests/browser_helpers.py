@@ -100,8 +100,10 @@ def open_page(url: str, *, chromium: Path = CHROMIUM) -> Iterator[Page]:
         port = int(port_file.read_text().split()[0])
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as reply:
             targets = [t for t in json.load(reply) if t.get("type") == "page"]
-        with connect(targets[0]["webSocketDebuggerUrl"], max_size=None,
-                     open_timeout=10) as socket:
+        # No keepalive pings: a browser busy rendering on the CPU may answer late, and every
+        # call here has its own timeout.
+        with connect(targets[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=10,
+                     ping_interval=None) as socket:
             page = Page(socket)
             page.call("Network.enable")
             page.call("Page.enable")
