@@ -188,3 +188,53 @@ def test_spawned_live_viewer_prints_its_url_and_serves_its_page():
         process.terminate()
         assert process.wait(20) == 0               # SIGTERM: a clean stop
         assert server.stop() == 0
+
+
+def test_live_view_draws_a_published_world_and_the_server_side_references(tmp_path):
+    """A request naming a World (a branch and a point cloud of leaves) with server-side
+    references: the state says which world (and stamp) the reply used and carries the server's
+    references; the live view draws that world's obstacles, the cloud as points."""
+    pytest.importorskip("viser")
+    from qpredund.geometry import Circle, PointCloud
+    from qpredund.viewer import start_server as start_viewer
+    from qpredund.viewer.live import LiveOptions, LiveView
+
+    config = tmp_path / "serve.toml"
+    config.write_text('[worlds]\nmax_age = 30.0\nframe = "base"\n\n[[robots]]\nname = "planar3"\n'
+                      'kind = "planar"\nlink_lengths = [1.0, 1.0, 1.0]\n')
+    server = start_server("--workers", "1", "--publish-state", config=config)
+    viewer = start_viewer("127.0.0.1", free_port())
+    live = LiveView(viewer, LiveOptions((server.endpoint,), "qpredund", None, "planar3"))
+    rng = np.random.default_rng(4)
+    cloud = PointCloud(np.array([-0.6, 0.6]) + rng.normal(0.0, 0.05, (200, 2)), 0.01,
+                       id="leaves", flexible=True, max_impact_speed=0.05, label="leaf")
+    try:
+        with Client(connect=[server.endpoint], timeout=5.0) as client:
+            sent = client.world_publisher("canopy").publish(
+                [Circle([-0.6, 1.2], 0.1, id="branch"), cloud])
+            request = model_request("planar3", [3.0, -1.4, 0.3], [0.1, 0.0], None, seq=7)
+            law = request.references.from_obstacles
+            law.d_influence, law.d_safe, law.v_max = 1.5, 0.05, 0.3
+            request.world = "canopy"
+            deadline = time.monotonic() + 20
+            response = None
+            while time.monotonic() < deadline:     # until the server holds the world
+                try:
+                    response = client.solve(request)
+                    break
+                except Exception:  # noqa: BLE001 - "unknown world" until it arrives
+                    time.sleep(0.1)
+            assert response is not None and response.world_stamp == sent.stamp
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not (live.drawn and live.view.obstacle_nodes):
+                time.sleep(0.05)
+        state = live.latest
+        assert state.world == "canopy" and state.world_stamp == sent.stamp
+        assert [t.point for t in state.references] == [t.point for t in response.references]
+        np.testing.assert_array_equal(state.references[0].velocity,
+                                      response.references[0].velocity)
+        assert live.view.obstacle_nodes == ["/world/obstacles/branch", "/world/obstacles/leaves"]
+    finally:
+        live.close()
+        viewer.stop()
+        assert server.stop() == 0

@@ -1,10 +1,13 @@
 """Live mode: the arm as a running server solves it (``qpredund view --connect ENDPOINT``).
 
 A Zenoh subscriber (client mode, scouting off, like :class:`qpredund.client.Client`) receives the
-``StepState`` messages of ``qpredund serve --publish-state`` on ``<prefix>/state/**``. The callback
-only keeps the latest state; a drawing thread draws it at most 30 times per second: the arm at the
-state's ``q``, the reference arrows of its terms, the witnesses of its binding collision rows, and
-the obstacles (the scenario's with ``--scenario``, else those the request carried).
+``StepState`` messages of ``qpredund serve --publish-state`` on ``<prefix>/state/**``, and the
+``World`` messages on ``<prefix>/worlds/*/obstacles`` (the latest per name, as the servers keep
+them). The callbacks only keep the latest; a drawing thread draws at most 30 times per second: the
+arm at the state's ``q``, the reference arrows of its terms (or of the server's references), the
+witnesses of its binding collision rows, and the obstacles: those the request carried plus those
+of the world the reply used (its latest message here), or the ``--scenario``'s when the state has
+neither.
 
 The robot to draw: the ``--scenario``'s (robot, link radius, obstacles, path) for every state
 with its number of joints (``--robot NAME`` keeps one served robot's states: the scenario's robot
@@ -26,6 +29,7 @@ from ..geometry import Obstacle
 from ..robots import Robot, load_robot
 from ..scenario import Scenario, load_scenario, scene_table
 from ..service.keys import DEFAULT_PREFIX
+from ..service.world import world_name_of_key, worlds_selector
 from ..wire import obstacles_from_proto, status_name
 from .frames import arm_frame, lift
 from .meshes import visual_model
@@ -111,6 +115,9 @@ class LiveView:
             raise InvalidScenario(f"--connect: cannot open a Zenoh session to "
                                   f"{', '.join(options.connect)}: {exc}") from None
         self._subscriber = self._session.declare_subscriber(options.key, self._on_sample)
+        self._worlds: dict[str, pb.World] = {}
+        self._world_subscriber = self._session.declare_subscriber(
+            worlds_selector(options.prefix), self._on_world)
         self._thread = threading.Thread(target=self._run, name="qpredund-live", daemon=True)
         self._thread.start()
 
@@ -125,6 +132,17 @@ class LiveView:
             self.latest = state
             self.received += 1
         self._fresh.set()
+
+    def _on_world(self, sample: Any) -> None:
+        name = world_name_of_key(str(sample.key_expr), self.options.prefix)
+        try:
+            world = pb.World.FromString(sample.payload.to_bytes())
+        except Exception:  # noqa: BLE001 - not a World: ignore
+            return
+        if name is not None:
+            with self._lock:
+                self._worlds[name] = world
+            self._fresh.set()
 
     # -- drawing -------------------------------------------------------------------------------
 
@@ -158,11 +176,14 @@ class LiveView:
                                     f"cannot be drawn: no q, or a robot this viewer does not know "
                                     f"(pass --scenario)")
             return
-        if self.options.scenario is None and state.obstacles:
-            encoded = b"".join(o.SerializeToString() for o in state.obstacles)
+        with self._lock:
+            world = self._worlds.get(state.world) if state.world else None
+        messages = list(state.obstacles) + (list(world.obstacles) if world is not None else [])
+        if messages:
+            encoded = b"".join(o.SerializeToString() for o in messages)
             if encoded != self._obstacle_bytes:
                 self._obstacle_bytes = encoded
-                self._obstacles = obstacles_from_proto(state.obstacles)
+                self._obstacles = obstacles_from_proto(messages)
                 self.view.show_obstacles(self._obstacles)
         references = {term.point: np.asarray(term.velocity) for term in state.references}
         frame = arm_frame(robot, np.asarray(state.q), obstacles=self._obstacles,
@@ -184,7 +205,8 @@ class LiveView:
         self._stop.set()
         self._fresh.set()
         self._thread.join(5.0)
-        for action in (self._subscriber.undeclare, self._session.close):
+        for action in (self._subscriber.undeclare, self._world_subscriber.undeclare,
+                       self._session.close):
             try:
                 action()
             except Exception:  # noqa: BLE001 - shutdown goes on
