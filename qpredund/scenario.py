@@ -31,7 +31,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [[obstacles]]                   # any number
     id = "branch"
-    kind = "circle"                 # circle (center), sphere (center), capsule (a, b)
+    kind = "circle"                 # circle (center), sphere (center), capsule (a, b),
+                                    #  point_cloud (points = [[x, y, z], ...]; label optional)
     center = [0.35, 1.1]
     radius = 0.1
     flexible = false                # true: may be brushed at <= max_impact_speed (m/s)
@@ -88,7 +89,7 @@ from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
 from .errors import InvalidScenario
-from .geometry import Capsule, Circle, Obstacle, Sphere
+from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
@@ -107,6 +108,7 @@ _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "sphere": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+    "point_cloud": ({"points", "radius"}, {"id", "kind", "flexible", "max_impact_speed", "label"}),
 }
 _LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits"}
 
@@ -462,6 +464,9 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
                 obstacle: Obstacle = Circle(_vector(entry["center"], f"{key}.center", 2), **common)
             elif kind == "sphere":
                 obstacle = Sphere(_vector(entry["center"], f"{key}.center", 3), **common)
+            elif kind == "point_cloud":
+                obstacle = PointCloud(entry["points"], label=_text(entry.get("label", ""),
+                                                                   f"{key}.label"), **common)
             else:
                 obstacle = Capsule(_vector(entry["a"], f"{key}.a", dim),
                                    _vector(entry["b"], f"{key}.b", dim), **common)
@@ -487,6 +492,8 @@ def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
                              "max_impact_speed": float(obstacle.max_impact_speed)}
     if isinstance(obstacle, Capsule):
         table.update(kind="capsule", a=obstacle.a.tolist(), b=obstacle.b.tolist())
+    elif isinstance(obstacle, PointCloud):
+        table.update(kind="point_cloud", points=obstacle.points.tolist(), label=obstacle.label)
     else:
         table.update(kind="circle" if isinstance(obstacle, Circle) else "sphere",
                      center=obstacle.center.tolist())

@@ -260,3 +260,24 @@ def test_urdf_visual_meshes_are_loaded_and_posed(tmp_path):
                                atol=1e-12)
     assert visual_model({"kind": "panda"}) is None           # the bundled URDF has no <visual>
     assert visual_model({"kind": "planar", "link_lengths": [1.0]}) is None
+
+
+def test_a_point_cloud_in_a_scenario_is_recorded_and_replayed_as_points():
+    from qpredund.geometry import PointCloud
+
+    rng = np.random.default_rng(1)
+    cloud = PointCloud(np.array([0.55, 0.1, 0.45]) + rng.normal(0.0, 0.03, (300, 3)), 0.005,
+                       id="leaves", flexible=True, max_impact_speed=0.05, label="leaf")
+    base = load_scenario("harvest_panda")
+    scenario = replace(base, duration=0.05, obstacles=base.obstacles[:1] + (cloud,))
+    recording = parse_recording(json.loads(json.dumps(simulate(scenario, "closed-form").to_dict())))
+    trunk, leaves = recording.obstacles
+    assert isinstance(leaves, PointCloud) and leaves.label == "leaf" and leaves.flexible
+    np.testing.assert_array_equal(leaves.points, cloud.points)
+    server = start_server("127.0.0.1", free_port())
+    replay = Replay(server, recording)
+    try:
+        assert replay.view.obstacle_nodes == ["/world/obstacles/trunk", "/world/obstacles/leaves"]
+    finally:
+        replay.close()
+        server.stop()
