@@ -57,6 +57,9 @@ step: the labels of the binding rows (``active_constraints``) and, for every fle
 contact at ``k`` or ``k + 1``, the instantaneous approach speed ``-n^T J_p qd_k`` at ``q_k`` of the
 segments in contact (``impact_speed``, m/s; NaN without contact): the speed the impact rows bound.
 Per state: ``position_excess``, how far (rad) the furthest joint is beyond its position limits.
+Per step: ``references``, the reference velocity ``Xd_i`` (m/s) of every referenced control point.
+Per run: ``scene`` (:func:`~qpredund.scenario.scene_table`: robot, link radius, obstacles, path
+waypoints), so that ``qpredund view --trace`` redraws the run without its scenario file.
 
 A progress bar (tqdm) is shown only when ``progress`` is true, or ``None`` and stderr is a terminal.
 """
@@ -79,7 +82,7 @@ from .controller import Controller
 from .geometry import clearances
 from .problem import FloatArray, Problem
 from .result import Method, Solver, Status
-from .scenario import Scenario
+from .scenario import Scenario, scene_table
 
 #: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
 TRACKING_TOLERANCE = 1e-3
@@ -155,6 +158,8 @@ class Trace:
     path_distance: FloatArray = field(default_factory=lambda: np.zeros(0))   # (N+1,) m, to the path
     nominal_steps: int = 0             # ceil(duration / dt): the run's length without scaling
     path_done: bool = True             # the clock reached duration (False: stopped by the cap)
+    references: list[dict[str, FloatArray]] = field(default_factory=list)  # (N,) point -> Xd_i, m/s
+    scene: dict[str, Any] = field(default_factory=dict)  # scenario.scene_table: robot, obstacles
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -369,6 +374,9 @@ class Trace:
             "path_time": self.path_time.tolist(),
             "time_lag_error": self.time_lag_error.tolist(),
             "path_distance": self.path_distance.tolist(),
+            "references": [{point: np.asarray(v).tolist() for point, v in step.items()}
+                           for step in self.references],
+            "scene": self.scene,
         }
 
     def write_json(self, path: str | Path) -> Path:
@@ -506,6 +514,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     task_scale = np.ones(capacity)
     diff = np.full(capacity, np.nan)
     active_log: list[tuple[str, ...]] = []
+    reference_log: list[dict[str, FloatArray]] = []
 
     def record_state(k: int, q: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         q_log[k] = q
@@ -550,6 +559,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                 closed = reference.solve(problem)
                 if closed.qdot is not None:
                     diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
+            reference_log.append({term.point: term.velocity for term in problem.terms}
+                                 if problem is not None else scenario.references(q))
             qdot_log[k] = qdot
             q = q + qdot * dt
             scale = 0.0 if outcome.qdot is None else min(1.0, max(0.0, float(outcome.task_scale)))
@@ -587,7 +598,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
                  constraints=scenario.constraints if method is Method.QP else None,
                  active_constraints=active_log, impact_speed=impact, position_excess=excess,
                  path_time=clock, time_lag_error=time_lag, path_distance=path_distance,
-                 nominal_steps=nominal, path_done=bool(path_done))
+                 nominal_steps=nominal, path_done=bool(path_done),
+                 references=reference_log, scene=scene_table(scenario))
 
 
 def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,
