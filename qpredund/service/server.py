@@ -60,6 +60,7 @@ from .handlers import PoolCache, RequestHandler, ServedRobot
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
+from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
 
@@ -93,8 +94,10 @@ class Server:
     Usable as a context manager (``with Server(config) as server: ...``), which starts and closes.
     """
 
-    def __init__(self, config: ServeConfig) -> None:
+    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None) -> None:
         self.config = config
+        self.publish = publish          # --publish-state: StepState per solved step (publish.py)
+        self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
         self.worlds = WorldStore(config.worlds, on_held=self._world_held)
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions,
@@ -128,6 +131,8 @@ class Server:
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
         self.server_id = config.server_id or default_server_id()
+        if self.publish is not None:
+            self.publisher = StatePublisher(self._session, config.prefix, self.publish).start()
         log.info("started id=%s zid=%s mode=%s listen=%s connect=%s prefix=%s robots=%s "
                  "workers=%d", self.server_id, self._session.zid(),
                  _json_or(zconfig, "mode", "peer"),
@@ -200,6 +205,8 @@ class Server:
         for thread in self._workers:
             thread.join(max(0.0, deadline - time.monotonic()))
         self._refuse_queued()
+        if self.publisher is not None:
+            self.publisher.close()
         if self._session is not None:
             # Not undeclared first: see the module docstring (the other nodes drop this
             # replica's queryables with its connection, and recompute their routes).
@@ -342,6 +349,7 @@ class Server:
     def _work(self, pools: PoolCache) -> None:
         get, handle, stats = self._queue.get, self.handler.solve, self.stats
         server_id = self.server_id
+        publish = self.publisher.offer if self.publisher is not None else None
         encoding = self._response_encoding
         while True:
             item = get()
@@ -366,6 +374,8 @@ class Server:
                     if ok:
                         stats.solved += 1
                         query.reply(key, body, encoding=encoding)
+                        if publish is not None:   # after the reply: never delays it
+                            publish(served.name if served else "", data, response)
                     else:
                         stats.invalid += 1
                         if log.isEnabledFor(logging.DEBUG):
