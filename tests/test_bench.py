@@ -48,7 +48,7 @@ def quick_run(tmp_path_factory) -> tuple[dict, Path, str]:
 def test_quick_writes_every_section(quick_run) -> None:
     results, folder, stdout = quick_run
     assert results["quick"] is True
-    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "harvest",
+    for key in ("machine", "step_time", "pink", "scaling", "round_trip", "memory", "restarts", "harvest",
                 "targets"):
         assert key in results, key
     harvest = results["harvest"]
@@ -101,6 +101,12 @@ def test_quick_writes_every_section(quick_run) -> None:
         assert memory["sessions"] == 100 and memory["server_exit_code"] == 0
         for key in ("rss_ready_mib", "rss_after_first_solve_mib", "rss_with_sessions_mib"):
             assert math.isfinite(memory[key]) and memory[key] > 10.0
+
+    restarts = results["restarts"]
+    assert set(restarts["peer"]) == {"graceful", "crash", "rolling"}, restarts
+    for row in restarts["peer"].values():
+        assert row["longest_gap_ms"] is not None and row["longest_gap_ms"] > 0, row
+        assert all(run["answered"] > 0 for run in row["runs"]), row
 
     assert all(math.isfinite(t["ratio"]) for t in results["targets"])
     assert (folder / "scaling.png").stat().st_size > 1000

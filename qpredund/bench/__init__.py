@@ -9,7 +9,9 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
-* :mod:`.harvest`   7. the constrained ``harvest_panda`` step: the one QP (DAQP, ProxSuite) against
+* :mod:`.restarts`  7. the gap in answers while a replica stops, crashes or is replaced (rolling
+  restart), per topology;
+* :mod:`.harvest`   8. the constrained ``harvest_panda`` step: the one QP (DAQP, ProxSuite) against
   the former LP+QP path (:mod:`.lexicographic`);
 * :mod:`.report`    the markdown tables and the plots; :mod:`.profiles` the profiles of misses.
 
@@ -26,7 +28,8 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "harvest")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
+            "harvest")
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,9 @@ class Plan:
     memory_sessions: int
     memory_steps: int
     rust: bool
+    restart_rounds: int
+    restart_topologies: tuple[str, ...]
+    restart_after_s: float
     harvest_steps: int | None = None     # None: the whole scene
 
     @classmethod
@@ -54,10 +60,13 @@ class Plan:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),
                        throughput_s=0.5, memory_sessions=100, memory_steps=1, rust=False,
+                       restart_rounds=1, restart_topologies=("peer",), restart_after_s=1.0,
                        harvest_steps=60)
         return cls(steps=3000, warmup=300, rounds=10, scaling_steps=600, scaling_warmup=100,
                    rt_rounds=20, rt_per_round=100, rt_warmup=50, clients=(1, 2, 4),
-                   throughput_s=5.0, memory_sessions=100, memory_steps=3, rust=True)
+                   throughput_s=5.0, memory_sessions=100, memory_steps=3, rust=True,
+                   restart_rounds=3, restart_topologies=("peer", "client", "router"),
+                   restart_after_s=2.0)
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -76,7 +85,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
     """Run the benchmarks of ``sections``; returns every figure, ratio and target as a dict."""
     import numpy as np  # noqa: F401  (BLAS loaded before the machine is described)
 
-    from . import harvest, memory, peers, roundtrip, scaling, sequences, stepping
+    from . import harvest, memory, peers, restarts, roundtrip, scaling, sequences, stepping
     from .common import machine, say
 
     plan = Plan.of(quick)
@@ -132,8 +141,12 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
 
         section("pointcloud", "6. point-cloud queries",
                 lambda: pointcloud.run(rounds=20 if quick else 200, postures=3 if quick else 10))
+    if "restarts" in sections:
+        section("restarts", "7. restarts",
+                lambda: restarts.run(plan.restart_topologies, rounds=plan.restart_rounds,
+                                     after=plan.restart_after_s))
     if "harvest" in sections:
-        section("harvest", "7. harvest_panda constrained step",
+        section("harvest", "8. harvest_panda constrained step",
                 lambda: harvest.run(steps=plan.harvest_steps, rounds=max(1, plan.rounds // 2)))
     results["targets"] = targets
     results["errors"] = {key: value["error"] for key, value in results.items()

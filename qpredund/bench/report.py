@@ -154,9 +154,20 @@ def markdown(results: dict[str, Any]) -> str:
                              f"{cloud['control_points_per_step']} points)"), rows))
         parts.append(f"k-d tree, the same number of points filling the canopy's volume: "
                      f"{_us(kd['worst_volume_step_us'])} per step.")
+    restarts = results.get("restarts")
+    if restarts and "error" not in restarts:
+        parts.append(f"## 7. Restarts: the gap in answers of a {restarts['period_ms']:.0f} ms "
+                     f"control loop while the replica answering it goes ({restarts['rounds']} "
+                     f"round(s); query timeout {restarts['query_timeout_s']:g} s)")
+        rows = [(topology, event, "no answer" if row["longest_gap_ms"] is None
+                 else f"{row['longest_gap_ms']:.0f} ms", row["unanswered"],
+                 sum(run["answered"] for run in row["runs"]))
+                for topology, events in restarts.items() if isinstance(events, dict)
+                for event, row in events.items()]
+        parts.append(_table(("topology", "event", "longest gap", "unanswered", "answered"), rows))
     harvest = results.get("harvest")
     if harvest and "error" not in harvest:
-        parts.append(f"## 7. harvest_panda constrained step ({harvest['steps']} steps, the same "
+        parts.append(f"## 8. harvest_panda constrained step ({harvest['steps']} steps, the same "
                      f"sequence for every method, interleaved)")
         rows = []
         for name, v in harvest["stats"].items():

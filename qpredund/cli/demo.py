@@ -4,7 +4,8 @@
 2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
    every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
    closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
-   (Fig. 7d), where the velocity limits bind;
+   (Fig. 7d), where the velocity limits bind; with the default scenario also every method on
+   ``paper_contrast`` (issue 13: the branch placed where the reference-free motions go);
 3. prints the comparison tables (those of ``qpredund compare``), checks each run against the same
    run simulated locally (largest joint-position gap), and writes each run's trace (JSON and CSV)
    under ``--out``;
@@ -15,6 +16,10 @@
 4. writes the paper's figures with ``qpredund figures --out <out>/figures`` (when that command is
    installed);
 5. stops the server through its PID and checks that it exited cleanly.
+
+With the viewer extra installed (and unless ``--no-viewer``), the server publishes its step states
+and ``qpredund view --connect`` shows the runs live: the demo prints the page's URL (open it while
+the runs go on; the demo needs no browser) and stops the viewer at the end.
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="a scene run whole through the server after the scenario (obstacles, "
                              "server-side references, constraints); 'none' skips it")
     parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
+    parser.add_argument("--no-viewer", action="store_true", help="do not start the live viewer")
+    parser.add_argument("--viewer-port", type=int, default=8080,
+                        help="the live viewer's port (default 8080; a free one if busy)")
     parser.set_defaults(func=run)
 
 
@@ -67,6 +75,12 @@ def run(args: argparse.Namespace) -> int:
         label, magnitude, strongest = max(sweep, key=lambda item: item[1])
         variants.append((f"{scenario.name}, reference magnitude {label} = {magnitude:g} m/s",
                          strongest, runs, args.robot))
+    if args.scenario == "paper":
+        # the paper's contrast next to the nominal scene: the same arm, start and path, the
+        # branch where the reference-free runs (Figs. 3, 5) go
+        contrast = load_scenario("paper_contrast")
+        variants.append((f"{contrast.name} (the branch where the reference-free runs go)",
+                         contrast, everything, args.robot))
     # the scene runs on its own robot, served under the scene's name next to the default robots
     config = out / "serve.toml"
     scenes = {}
@@ -81,9 +95,16 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.monotonic()
     print("demo: starting qpredund serve on a free loopback port ...", flush=True)
-    server = start_server(config=config)
+    live = not args.no_viewer and importlib.util.find_spec("viser") is not None
+    server = start_server(*(("--publish-state",) if live else ()), config=config)
+    viewer = None
     try:
         print(f"demo: server pid {server.pid} ready on {server.endpoint}", flush=True)
+        if live:
+            shown = next(iter(scenes.values()), None)   # the scene if any, else the scenario
+            viewer = start_live_viewer(server.endpoint, str(shown.source_path) if shown
+                                       else args.scenario, shown.name if shown else args.robot,
+                                       args.viewer_port)
         with Client(connect=[server.endpoint], timeout=5.0) as client:
             for title, variant, methods, robot in variants:
                 info = check_robot(client, robot, variant)
@@ -100,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
                     trace.write_json(stem.with_suffix(".json"))
                     trace.write_csv(stem.with_suffix(".csv"))
     finally:
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(10)
         code = server.stop()
     for title, traces in tables.items():
         print(f"\n{title}: through the server (the mean step includes the round trip)")
@@ -112,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
             verdict = "; ".join(trace.trouble()) or "tracks the path, no contact, within the limits"
             print(f"  {trace.label:{width}s}  {verdict}  (max |q| gap to the local run: {gap:.1e} rad)")
     print(f"\ndemo: traces written to {out}/ ; server stopped (exit code {code})")
+    if live:
+        print(f"demo: replay one in the browser: qpredund view --trace {stem}.json --play")
 
     status = 0 if code == 0 else 1
     if args.no_figures:
@@ -131,3 +157,22 @@ def run(args: argparse.Namespace) -> int:
             print(f"demo: {len(names)} figures: {', '.join(names)}")
     print(f"demo: done in {time.monotonic() - started:.1f} s")
     return status
+
+
+def start_live_viewer(endpoint: str, scenario: str, robot: str, port: int):
+    """``qpredund view --connect ENDPOINT`` on ``port`` (a free one if busy); prints its URL.
+    The process, or None when it did not start (the demo goes on without it)."""
+    from ..service.process import free_port
+    from ..viewer import spawn_viewer
+
+    for chosen in (port, free_port()):
+        process, url = spawn_viewer(["--connect", endpoint, "--scenario", scenario, "--robot",
+                                     robot, "--port", str(chosen), "--duration", "3600"])
+        if url is not None:
+            print(f"demo: live viewer at {url} (pid {process.pid}): {scenario} on {robot}",
+                  flush=True)
+            return process
+        process.terminate()
+        process.wait(10)
+    print("demo: the live viewer did not start; going on without it", flush=True)
+    return None

@@ -254,6 +254,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
     let mut late = 0u64;
     let mut rtts = Vec::with_capacity(o.requests as usize);
     let mut worst_limit = 0.0f64;
+    let mut answering = String::new(); // SolveResponse.server_id of the latest reply
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     println!(
@@ -261,9 +262,12 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         client.prefix(),
         o.requests
     );
+    // The circle's clock: it advances by s dt, s the reply's task scale (0 without a command),
+    // so a scaled step slows the circle down instead of leaving the arm behind it (issue 11).
+    let mut clock = 0.0f64;
     for k in 0..o.requests {
         ticker.tick().await;
-        let t = k as f64 * dt;
+        let t = clock;
         // A circle of 5 cm/s in the task's first two rows; zero in the others.
         let w = std::f64::consts::TAU * 0.25;
         let mut ee_velocity = vec![0.0; m];
@@ -298,16 +302,27 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         let outcome = tokio::time::timeout(period, client.solve(&request, period)).await;
         let rtt = started.elapsed();
         let mut qdot = vec![0.0; n]; // what is commanded unless a good reply came in time
+        let mut scale = 0.0f64;
         match outcome {
             Err(_) | Ok(Err(Error::Timeout(_))) => late += 1,
             Ok(Err(e)) => tally.fail(&format!("step {}: {e}", k + 1)),
             Ok(Ok(reply)) => match check::check_reply(&request, &reply, Tolerance::default()) {
                 Ok(()) => {
+                    if reply.server_id != answering {
+                        // The first reply, or another replica took over: say which, once.
+                        println!(
+                            "qpredund-client: answered by {} from step {}",
+                            reply.server_id,
+                            k + 1
+                        );
+                        answering = reply.server_id.clone();
+                    }
                     tally.ok += 1;
                     if reply.status == qpredund_client::Status::Scaled as i32 {
                         tally.scaled += 1;
                     }
                     rtts.push(rtt.as_secs_f64() * 1e6);
+                    scale = reply.task_scale.clamp(0.0, 1.0);
                     referenced_points = reply.references.len();
                     for term in &reply.references {
                         let speed = term.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -318,6 +333,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
                 Err(why) => tally.fail(&format!("step {}: {why}", k + 1)),
             },
         }
+        clock += scale * dt;
         for i in 0..n {
             q[i] += qdot[i] * dt;
             let over = (info.q_min[i] - q[i]).max(q[i] - info.q_max[i]);
