@@ -12,7 +12,7 @@ venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,robots]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -35,6 +35,6 @@ clean:
 BENCH_ARGS ?=
 bench: $(STAMP)
 	$(PY) -c "import pink, pyinstrument, threadpoolctl, psutil" 2>/dev/null || \
-		$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,bench]'
+		$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,robots,bench]'
 	env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE $(PY) -m qpredund bench --profile \
 		--json build/bench/results.json --out build/bench $(BENCH_ARGS)

@@ -299,13 +299,21 @@ def test_load_robot_errors_name_the_key(spec, message) -> None:
 
 
 def test_urdf_with_unsupported_joint_or_bad_file_is_invalid(tmp_path: Path) -> None:
-    continuous = tmp_path / "wheel.urdf"
-    continuous.write_text(
+    for joint_type in ("floating", "planar"):
+        unsupported = tmp_path / f"{joint_type}.urdf"
+        unsupported.write_text(
+            '<robot name="wheel"><link name="a"/><link name="b"/>'
+            f'<joint name="spin" type="{joint_type}"><parent link="a"/><child link="b"/>'
+            '<axis xyz="0 0 1"/></joint></robot>')
+        with pytest.raises(InvalidScenario, match="joint 'spin' of type JointModel.* not supported"):
+            PinocchioArm(unsupported, ee_frame="b")
+    unlimited = tmp_path / "unlimited.urdf"
+    unlimited.write_text(
         '<robot name="wheel"><link name="a"/><link name="b"/>'
         '<joint name="spin" type="continuous"><parent link="a"/><child link="b"/>'
         '<axis xyz="0 0 1"/></joint></robot>')
-    with pytest.raises(InvalidScenario, match="joint 'spin'"):
-        PinocchioArm(continuous, ee_frame="b")
+    with pytest.raises(InvalidScenario, match="joint 'spin' has no velocity limit"):
+        PinocchioArm(unlimited, ee_frame="b")
     garbage = tmp_path / "garbage.urdf"
     garbage.write_text("<robot")
     with pytest.raises(InvalidScenario, match="cannot be parsed"):

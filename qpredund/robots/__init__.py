@@ -7,6 +7,12 @@ the server configuration)::
     {"kind": "urdf", "path": "arm.urdf", "ee_frame": "tool",
      "control_frames": ["link3", "link5"], "ee_task": "position"}  # or "pose"; + name
     {"kind": "panda"}                                           # + ee_task, control_frames, ee_frame, name
+    {"kind": "example-robot-data", "model": "ur5"}              # + the keys of "panda"; see catalog.ARMS
+
+Every URDF kind also takes ``frames`` (a list of ``{name, parent, xyz, rpy}`` tables: frames added to
+the model, usable as ``ee_frame`` or control frames) and ``locked_joints`` (joint name -> position,
+m or rad: those joints are removed from the model); see :mod:`qpredund.robots.model_build`.
+``example-robot-data`` needs the optional extra ``qpredund[robots]``.
 
 Limits are in rad and rad/s. A relative URDF ``path`` is resolved against ``base_dir`` (the
 directory of the file the description came from) when given, else the working directory.
@@ -19,16 +25,20 @@ from typing import Any, Callable, Mapping
 
 from ..errors import InvalidScenario
 from .base import EE_POINT, Robot, build_problem
+from .catalog import ARMS, package_arm
+from .model_build import FrameSpec, frame_specs
 from .pinocchio_arm import PANDA_URDF, PinocchioArm, panda_arm
 from .planar import PlanarArm
 
-__all__ = ["EE_POINT", "PANDA_URDF", "PinocchioArm", "PlanarArm", "Robot", "build_problem",
-           "load_robot", "panda_arm"]
+__all__ = ["ARMS", "EE_POINT", "FrameSpec", "PANDA_URDF", "PinocchioArm", "PlanarArm", "Robot",
+           "build_problem", "load_robot", "package_arm", "panda_arm"]
 
+_MODEL_OPTIONS = frozenset({"control_frames", "ee_task", "name", "frames", "locked_joints"})
 _KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {  # kind -> (required, optional)
     "planar": (frozenset({"link_lengths"}), frozenset({"q_min", "q_max", "qdot_max", "name"})),
-    "urdf": (frozenset({"path", "ee_frame"}), frozenset({"control_frames", "ee_task", "name"})),
-    "panda": (frozenset(), frozenset({"ee_task", "control_frames", "ee_frame", "name"})),
+    "urdf": (frozenset({"path", "ee_frame"}), _MODEL_OPTIONS),
+    "panda": (frozenset(), _MODEL_OPTIONS | {"ee_frame"}),
+    "example-robot-data": (frozenset({"model"}), _MODEL_OPTIONS | {"ee_frame"}),
 }
 
 
@@ -46,6 +56,27 @@ def _frame_list(spec: Mapping[str, Any]) -> tuple[str, ...]:
     return tuple(value)
 
 
+def _locked(spec: Mapping[str, Any]) -> dict[str, float]:
+    value = spec["locked_joints"]
+    if not isinstance(value, Mapping):
+        raise InvalidScenario(
+            f"robot.locked_joints: expected a table of joint name = position, got {value!r}")
+    return dict(value)
+
+
+def _model_options(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """The options every Pinocchio kind shares, read from ``spec`` (only the keys it has)."""
+    options: dict[str, Any] = {key: _text(spec, key) for key in ("ee_task", "ee_frame", "name")
+                               if key in spec}
+    if "control_frames" in spec:
+        options["control_frames"] = _frame_list(spec)
+    if "frames" in spec:
+        options["frames"] = frame_specs(spec["frames"], "robot.frames")
+    if "locked_joints" in spec:
+        options["locked_joints"] = _locked(spec)
+    return options
+
+
 def _planar(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
     return PlanarArm(spec["link_lengths"], q_min=spec.get("q_min"), q_max=spec.get("q_max"),
                      qdot_max=spec.get("qdot_max"),
@@ -56,22 +87,19 @@ def _urdf(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
     path = Path(_text(spec, "path")).expanduser()
     if not path.is_absolute() and base_dir is not None:
         path = Path(base_dir) / path
-    return PinocchioArm(path, ee_frame=_text(spec, "ee_frame"),
-                        control_frames=_frame_list(spec) if "control_frames" in spec else (),
-                        ee_task=_text(spec, "ee_task") if "ee_task" in spec else "position",
-                        name=_text(spec, "name") if "name" in spec else None)
+    return PinocchioArm(path, **_model_options(spec))
 
 
 def _panda(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
-    options: dict[str, Any] = {key: _text(spec, key) for key in ("ee_task", "ee_frame", "name")
-                               if key in spec}
-    if "control_frames" in spec:
-        options["control_frames"] = _frame_list(spec)
-    return panda_arm(**options)
+    return panda_arm(**_model_options(spec))
+
+
+def _package(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
+    return package_arm(_text(spec, "model"), **_model_options(spec))
 
 
 _BUILDERS: dict[str, Callable[[Mapping[str, Any], Path | None], Robot]] = {
-    "planar": _planar, "urdf": _urdf, "panda": _panda}
+    "planar": _planar, "urdf": _urdf, "panda": _panda, "example-robot-data": _package}
 
 
 def load_robot(spec: Mapping[str, Any], *, base_dir: str | Path | None = None) -> Robot:

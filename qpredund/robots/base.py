@@ -192,3 +192,19 @@ def joint_limits(q_min: ArrayLike, q_max: ArrayLike, qdot_max: ArrayLike, dof: i
         raise InvalidScenario(
             f"{owner}.qdot_max[{j}]: must be finite and > 0 rad/s, got {float(speed[j])!r}")
     return lower, upper, speed
+
+
+def continuous_joints(robot: Robot) -> tuple[bool, ...]:
+    """Per joint: whether it is continuous (a robot without the attribute has none)."""
+    return tuple(getattr(robot, "continuous_joints", (False,) * robot.dof))
+
+
+def locked_joints(robot: Robot) -> dict[str, float]:
+    """Joints removed from the robot's model, name -> position (m or rad); empty for most robots."""
+    return dict(getattr(robot, "locked_joints", {}))
+
+
+def segment_names(robot: Robot) -> tuple[str, ...]:
+    """Names of the robot's link segments (what per-link radii are keyed by), base to end-effector."""
+    q = np.clip(np.zeros(robot.dof), robot.q_min, robot.q_max)
+    return tuple(name for name, _, _ in robot.segments(q))

@@ -28,7 +28,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -37,6 +37,8 @@ from numpy.typing import ArrayLike
 from ..errors import InvalidProblem, InvalidScenario
 from ..problem import FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
+from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
+                          merge_frames)
 
 #: End-effector task kinds and their number of rows.
 EE_TASK_ROWS = {"position": 3, "pose": 6}
@@ -62,27 +64,41 @@ def _skew(vector: FloatArray) -> FloatArray:
 
 
 class PinocchioArm:
-    """Serial arm read from a URDF; see the module docstring for the kinematics.
+    """Serial arm from a URDF or a Pinocchio model; see the module docstring for the kinematics.
 
     Args:
-        urdf_path: the URDF file (kinematics only; meshes are not loaded).
-        ee_frame: the end-effector frame's name (a link of the URDF).
+        source: the URDF file (kinematics only; meshes are not loaded) or a ``pin.Model``.
+        ee_frame: the end-effector frame's name (a link of the URDF or an added frame).
         control_frames: frames that become control points, in order; ``"ee"`` is added as the alias
             of ``ee_frame``.
         ee_task: ``"position"`` (3 rows) or ``"pose"`` (6 rows).
-        name: the robot's name; default the URDF's robot name.
+        name: the robot's name; default the model's name.
+        frames: frames to add to the model (:class:`~qpredund.robots.model_build.FrameSpec`).
+        locked_joints: joint name -> fixed position (m or rad): those joints are removed.
 
-    Joint limits ``q_min``, ``q_max`` (rad) and ``qdot_max`` (rad/s) are the URDF's.
+    ``q`` holds one value per velocity DoF: the angle (rad) of a continuous joint, mapped to
+    Pinocchio's ``(cos, sin)`` inside. ``continuous_joints`` flags those joints; their position
+    limits are infinite. Other limits ``q_min``, ``q_max`` (rad) and ``qdot_max`` (rad/s) are the
+    URDF's; ``joint_names`` lists the active (not locked) joints.
 
     Raises:
-        InvalidScenario: unreadable URDF, a joint that is not a 1-DoF revolute/prismatic joint, an
-            unknown frame, an unknown ``ee_task``, missing or inconsistent limits.
+        InvalidScenario: unreadable URDF, a joint that is not 1-DoF revolute, prismatic or
+            continuous, an unknown frame, an unknown ``ee_task``, missing or inconsistent limits, a
+            bad added frame or locked joint.
     """
 
-    def __init__(self, urdf_path: str | Path, ee_frame: str, control_frames: Sequence[str] = (),
-                 ee_task: str = "position", name: str | None = None) -> None:
-        model = self._load_model(Path(urdf_path))
+    def __init__(self, source: str | Path | pin.Model, ee_frame: str,
+                 control_frames: Sequence[str] = (), ee_task: str = "position",
+                 name: str | None = None, *, frames: Sequence[FrameSpec] = (),
+                 locked_joints: Mapping[str, float] | None = None) -> None:
+        model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
+        owner = f"robot {self.name!r}"
+        check_joints(model, owner)
+        model = lock_joints(add_frames(model, frames, owner), dict(locked_joints or {}), owner)
+        self.continuous_joints: tuple[bool, ...] = check_joints(model, owner)
+        self.locked_joints: dict[str, float] = {
+            key: float(value) for key, value in (locked_joints or {}).items()}
         self._model = model
         self._data = model.createData()
         self.dof: int = int(model.nv)
@@ -109,6 +125,18 @@ class PinocchioArm:
         self._segment_by_name = {segment.name: segment for segment in self._segments}
         self._lock = threading.Lock()
         self._q_loaded = np.full(self.dof, np.nan)
+        self._has_continuous = any(self.continuous_joints)
+
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model (frames added, joints locked); its ``nq`` exceeds ``dof`` by one
+        per continuous joint."""
+        return self._model
+
+    def configuration(self, q: ArrayLike) -> FloatArray:
+        """Pinocchio's configuration vector (model.nq,) of joint positions ``q`` (dof,), rad or m."""
+        q_checked = joint_positions(self, q)
+        return configuration(self._model, q_checked) if self._has_continuous else q_checked
 
     # -- construction -----------------------------------------------------------------------------
 
@@ -117,32 +145,25 @@ class PinocchioArm:
         if not path.is_file():
             raise InvalidScenario(f"urdf path: no such file {str(path)!r}")
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            return pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             raise InvalidScenario(f"urdf path {str(path)!r}: cannot be parsed ({exc})") from None
-        if model.nv < 1:
-            raise InvalidScenario(f"urdf path {str(path)!r}: the model has no moving joint")
-        for joint_id in range(1, model.njoints):
-            joint = model.joints[joint_id]
-            if joint.nq != 1 or joint.nv != 1:
-                raise InvalidScenario(
-                    f"urdf path {str(path)!r}: joint {model.names[joint_id]!r} of type "
-                    f"{joint.shortname()} is not a 1-DoF revolute or prismatic joint")
-        return model
 
     def _frame_id(self, frame: str, field_name: str) -> int:
-        if not self._model.existFrame(frame):
-            known = ", ".join(sorted({f.name for f in self._model.frames if f.name != "universe"}))
-            raise InvalidScenario(
-                f"robot {self.name!r}.{field_name}: unknown frame {frame!r} (known: {known})")
-        return int(self._model.getFrameId(frame))
+        return frame_id(self._model, frame, f"robot {self.name!r}.{field_name}")
 
     def _limits(self, model: pin.Model) -> tuple[FloatArray, FloatArray, FloatArray]:
-        lower = np.array(model.lowerPositionLimit, dtype=np.float64)
-        upper = np.array(model.upperPositionLimit, dtype=np.float64)
-        lower[lower <= -UNLIMITED] = -np.inf
-        upper[upper >= UNLIMITED] = np.inf
+        index_q = [int(model.joints[j].idx_q) for j in range(1, model.njoints)]
+        lower = np.array(model.lowerPositionLimit, dtype=np.float64)[index_q]
+        upper = np.array(model.upperPositionLimit, dtype=np.float64)[index_q]
+        continuous = np.array(self.continuous_joints, dtype=bool)
+        lower[(lower <= -UNLIMITED) | continuous] = -np.inf
+        upper[(upper >= UNLIMITED) | continuous] = np.inf
         speed = np.array(model.velocityLimit, dtype=np.float64)
+        for j in np.flatnonzero(~((speed > 0.0) & (speed < UNLIMITED))):
+            raise InvalidScenario(
+                f"robot {self.name!r}: joint {self.joint_names[j]!r} has no velocity limit "
+                f"(got {float(speed[j])!r} rad/s; give <limit velocity=...> in the URDF)")
         return joint_limits(lower, upper, speed, dof=self.dof, owner=f"robot {self.name!r}")
 
     def _body_name(self, model: pin.Model, joint_id: int) -> str:
@@ -174,7 +195,7 @@ class PinocchioArm:
         """Validate ``q`` and bring the Pinocchio data up to date with it (caller holds the lock)."""
         q_checked = joint_positions(self, q)
         if not np.array_equal(q_checked, self._q_loaded):
-            pin.computeJointJacobians(self._model, self._data, q_checked)
+            pin.computeJointJacobians(self._model, self._data, self.configuration(q_checked))
             pin.updateFramePlacements(self._model, self._data)
             self._q_loaded[:] = q_checked
         return q_checked
@@ -238,30 +259,45 @@ class PinocchioArm:
             return np.zeros((3, self.dof))
         with self._lock:
             self._load(q)
-            jacobian = pin.getJointJacobian(self._model, self._data, segment.start_joint,
-                                            pin.LOCAL_WORLD_ALIGNED)
+            jacobian = np.reshape(pin.getJointJacobian(self._model, self._data, segment.start_joint,
+                                                       pin.LOCAL_WORLD_ALIGNED), (6, self.dof))
             offset = x - self._data.oMi[segment.start_joint].translation
         return jacobian[:3] - _skew(offset) @ jacobian[3:]
 
     def _frame_jacobian(self, frame_id: int, rows: int) -> FloatArray:
         """First ``rows`` rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (v; omega), C order."""
         jacobian = pin.getFrameJacobian(self._model, self._data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return np.ascontiguousarray(jacobian[:rows])
+        # reshape: eigenpy hands a one-column (1-DoF) matrix back as a vector
+        return np.ascontiguousarray(np.reshape(jacobian, (6, self.dof))[:rows])
 
 
 #: The bundled kinematic model of the Franka Emika Panda (see the comment in the file).
 PANDA_URDF = Path(__file__).resolve().parent / "data" / "panda.urdf"
 #: The Panda's end-effector: the hand's tool centre point, 0.2104 m beyond the wrist flange axis.
 PANDA_EE_FRAME = "panda_hand_tcp"
+#: Fingertip frames of the open gripper, 0.04 m either side of the tool centre point along the hand's
+#: y axis (the real gripper opens to 0.08 m): every other Panda frame lies on joint 7's axis, so
+#: without a point off that axis joint 7 moves no control point and ``Sigma1^`` of Eq. (21) is
+#: singular with point references only.
+PANDA_FINGERTIPS = (FrameSpec("panda_leftfinger_tip", "panda_hand", (0.0, 0.04, 0.1034)),
+                    FrameSpec("panda_rightfinger_tip", "panda_hand", (0.0, -0.04, 0.1034)))
 #: The Panda's default control points: the link origins that move (shoulder ``panda_link3``, elbow
-#: ``panda_link4``, forearm ``panda_link5``, wrist ``panda_link7``) and the flange ``panda_link8``.
+#: ``panda_link4``, forearm ``panda_link5``, wrist ``panda_link7``), the flange ``panda_link8`` and
+#: the two fingertips (:data:`PANDA_FINGERTIPS`, which make every joint seen).
 #: ``panda_link1``/``panda_link2`` sit on joint 1's axis at a fixed height (zero Jacobian) and
 #: ``panda_link6`` coincides with ``panda_link5``, so they are left out.
-PANDA_CONTROL_FRAMES = ("panda_link3", "panda_link4", "panda_link5", "panda_link7", "panda_link8")
+PANDA_CONTROL_FRAMES = ("panda_link3", "panda_link4", "panda_link5", "panda_link7", "panda_link8",
+                        "panda_leftfinger_tip", "panda_rightfinger_tip")
 
 
 def panda_arm(ee_task: str = "position", control_frames: Sequence[str] = PANDA_CONTROL_FRAMES,
-              ee_frame: str = PANDA_EE_FRAME, name: str = "panda") -> PinocchioArm:
-    """The bundled 7-DoF Franka Panda (position task by default: 4 redundant DoF; pose: 1)."""
+              ee_frame: str = PANDA_EE_FRAME, name: str = "panda",
+              frames: Sequence[FrameSpec] = (),
+              locked_joints: Mapping[str, float] | None = None) -> PinocchioArm:
+    """The bundled 7-DoF Franka Panda (position task by default: 4 redundant DoF; pose: 1).
+
+    ``frames`` are added to :data:`PANDA_FINGERTIPS` (one with a fingertip's name replaces it).
+    """
     return PinocchioArm(PANDA_URDF, ee_frame=ee_frame, control_frames=control_frames,
-                        ee_task=ee_task, name=name)
+                        ee_task=ee_task, name=name, frames=merge_frames(PANDA_FINGERTIPS, frames),
+                        locked_joints=locked_joints)

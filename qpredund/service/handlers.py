@@ -34,6 +34,7 @@ from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Solver
 from ..robots import load_robot
+from ..robots.base import continuous_joints, locked_joints, segment_names
 from ..robots.base import Robot, build_problem
 from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
@@ -71,7 +72,9 @@ class ServedRobot:
             q_min=np.asarray(robot.q_min, dtype=np.float64).tolist(),
             q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
-            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
+            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
+            continuous=list(continuous_joints(robot)), locked_joints=locked_joints(robot),
+            segments=list(segment_names(robot)))
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
