@@ -6,13 +6,16 @@ it); without it those tests are skipped, the others run on the bundled URDFs.
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from service_fixtures import start_server
 
-from qpredund import Problem, Term, solve
+from qpredund import Controller, Problem, Term, solve
+from qpredund.client import Client, model_request
 from qpredund.errors import InvalidScenario
 from qpredund.robots import ARMS, PANDA_URDF, FrameSpec, PinocchioArm, build_problem, load_robot
 from qpredund.robots.model_build import configuration
@@ -21,6 +24,8 @@ try:
     import example_robot_data
 except ImportError:  # the optional extra qpredund[robots] is not installed
     example_robot_data = None
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 needs_package = pytest.mark.skipif(example_robot_data is None,
                                    reason="needs the extra qpredund[robots] (example-robot-data)")
 
@@ -310,3 +315,33 @@ def test_frame_spec_reads_defaults() -> None:
     spec = FrameSpec.from_mapping({"name": "tcp", "parent": "panda_hand"}, "robot.frames[0]")
     assert spec == FrameSpec("tcp", "panda_hand", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert PANDA_URDF.is_file()
+
+
+@needs_package
+def test_served_arms_send_continuous_and_locked_joints_and_solve_like_local(tmp_path: Path) -> None:
+    """Through ``qpredund serve`` and the Python client: RobotInfo of the Jaco 2 (continuous joints)
+    and of configs/panda_tool.toml (locked fingers, tool frame), and model-mode solves equal to
+    local solves of the same robots (a continuous angle beyond 2 pi is accepted as is)."""
+    text = (CONFIGS / "panda_tool.toml").read_text()
+    config = tmp_path / "serve.toml"   # the panda of configs/panda_tool.toml and a Jaco 2
+    config.write_text('[[robots]]\nname = "jaco"\nkind = "example-robot-data"\nmodel = "kinova"\n\n'
+                      + text[text.index("[[robots]]"):])
+    kinova = load_robot({"kind": "example-robot-data", "model": "kinova", "name": "jaco"})
+    panda = load_robot(tomllib.loads(text)["robots"][0])
+    with start_server("--workers", "1", config=config) as server:
+        with Client(connect=[server.endpoint], timeout=10.0) as client:
+            jaco = client.info("jaco")
+            assert list(jaco.continuous) == [True, False, False, True, False, True]
+            assert jaco.q_min[0] == -np.inf and jaco.q_max[5] == np.inf
+            assert list(jaco.segments) == list(kinova.segment_names)
+            tool = client.info("panda")
+            assert tool.dof == 7 and "panda_finger_joint1" not in tool.joint_names
+            assert {(j.name, j.position) for j in tool.locked_joints} == {
+                ("panda_finger_joint1", 0.02), ("panda_finger_joint2", 0.02)}
+            for served, robot, q, refs in (
+                    ("jaco", kinova, [7.0, 2.6, 1.2, -8.0, 1.0, 0.5],
+                     {"j2s6s200_link_finger_tip_1": [0.02, 0.0, 0.01]}),
+                    ("panda", panda, list(READY), {"panda_leftfinger_tip": [0.0, 0.03, 0.0]})):
+                response = client.solve(model_request(served, q, [0.02, 0.0, -0.01], refs))
+                expected = Controller().solve(build_problem(robot, q, refs, {}, [0.02, 0.0, -0.01]))
+                np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)

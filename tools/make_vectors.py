@@ -113,6 +113,22 @@ def vectors() -> dict[str, object]:
         ee_task_size=2,
         ee_point="ee",
     )
+    # Continuous joints (one angle each, unbounded) and a locked joint, as a served Jaco 2 sends them.
+    continuous = pb.RobotInfo(
+        name="arm3",
+        dof=3,
+        joint_names=["spin1", "lift2", "spin3"],
+        q_min=[float("-inf"), -1.5, float("-inf")],
+        q_max=[float("inf"), 1.5, float("inf")],
+        qdot_max=[0.625, 0.625, 0.875],
+        control_points=["tip_1", "ee"],
+        ee_task_size=3,
+        ee_point="ee",
+        continuous=[True, False, True],
+        locked_joints=[pb.LockedJoint(name="finger1", position=0.04),
+                       pb.LockedJoint(name="finger2", position=0.5)],
+        segments=["link_1", "link_2", "link_3"],
+    )
     return {
         "solve_request_raw": raw,
         "solve_request_model": model,
@@ -122,6 +138,7 @@ def vectors() -> dict[str, object]:
         "solve_response_scaled": scaled,
         "solve_response_invalid": invalid,
         "robot_info_planar3": info,
+        "robot_info_continuous": continuous,
     }
 
 

@@ -29,7 +29,8 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
 
     [[robots]]                 # one table per served robot; default: planar3 and panda
     name = "planar3"
-    kind = "planar"            # planar | panda | urdf; the other keys go to qpredund.robots.load_robot
+    kind = "planar"            # planar | panda | urdf | example-robot-data; the other keys go to
+                               # qpredund.robots.load_robot (frames, locked_joints: see its docs)
     link_lengths = [1.0, 1.0, 1.0]
     method = "qp"              # optional per-robot defaults, as in [defaults]
 """
@@ -233,7 +234,7 @@ def _robot(table: Any, where: str, defaults: Defaults, base_dir: Path | None) ->
         raise ConfigError(f"{where}.name: required, one key chunk (letters, digits, '_', '-', '.'),"
                           f" got {name!r}")
     if "kind" not in table:
-        raise ConfigError(f"{where}.kind: required (planar, panda or urdf)")
+        raise ConfigError(f"{where}.kind: required (planar, panda, urdf or example-robot-data)")
     spec = {key: value for key, value in table.items() if key not in _SERVICE_ROBOT_KEYS}
     return RobotEntry(name, spec, _defaults(table, where, defaults), base_dir)
 

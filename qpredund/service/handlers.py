@@ -73,7 +73,9 @@ class ServedRobot:
             q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
             ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
-            continuous=list(continuous_joints(robot)), locked_joints=locked_joints(robot),
+            continuous=list(continuous_joints(robot)),
+            locked_joints=[pb.LockedJoint(name=name, position=position)
+                           for name, position in locked_joints(robot).items()],
             segments=list(segment_names(robot)))
 
 

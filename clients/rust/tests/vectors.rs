@@ -83,6 +83,19 @@ impl Obj {
         }
         self
     }
+    /// Doubles as protobuf's JSON mapping writes them: infinities as "Infinity"/"-Infinity".
+    fn floats(mut self, k: &str, v: &[f64]) -> Self {
+        if !v.is_empty() {
+            let as_json = |x: &f64| match *x {
+                x if x == f64::INFINITY => json!("Infinity"),
+                x if x == f64::NEG_INFINITY => json!("-Infinity"),
+                x => json!(x),
+            };
+            self.0
+                .insert(k.into(), Value::Array(v.iter().map(as_json).collect()));
+        }
+        self
+    }
     fn msg(mut self, k: &str, v: Option<Value>) -> Self {
         if let Some(v) = v {
             self.0.insert(k.into(), v);
@@ -162,12 +175,26 @@ fn info_json(r: &RobotInfo) -> Value {
         .str("name", &r.name)
         .u32("dof", r.dof)
         .list("joint_names", &r.joint_names)
-        .list("q_min", &r.q_min)
-        .list("q_max", &r.q_max)
+        .floats("q_min", &r.q_min)
+        .floats("q_max", &r.q_max)
         .list("qdot_max", &r.qdot_max)
         .list("control_points", &r.control_points)
         .u32("ee_task_size", r.ee_task_size)
         .str("ee_point", &r.ee_point)
+        .list("continuous", &r.continuous)
+        .list(
+            "locked_joints",
+            &r.locked_joints
+                .iter()
+                .map(|j| {
+                    Obj::new()
+                        .str("name", &j.name)
+                        .f64("position", j.position)
+                        .done()
+                })
+                .collect::<Vec<_>>(),
+        )
+        .list("segments", &r.segments)
         .done()
 }
 
@@ -325,4 +352,21 @@ fn responses_and_info_fields() {
     assert_eq!(info.control_points.last().map(String::as_str), Some("ee"));
     assert_eq!((info.ee_task_size, info.ee_point.as_str()), (2, "ee"));
     assert_eq!(info.qdot_max, vec![1.0, 1.5, 2.0]);
+    assert!(info.continuous.is_empty() && info.locked_joints.is_empty());
+}
+
+#[test]
+fn robot_info_with_continuous_and_locked_joints() {
+    let info: RobotInfo = round_trip("robot_info_continuous", info_json);
+    assert_eq!(info.continuous, vec![true, false, true]);
+    assert_eq!(info.q_min[0], f64::NEG_INFINITY);
+    assert_eq!(info.q_max[2], f64::INFINITY);
+    assert_eq!(info.q_min[1], -1.5);
+    let locked: Vec<(&str, f64)> = info
+        .locked_joints
+        .iter()
+        .map(|j| (j.name.as_str(), j.position))
+        .collect();
+    assert_eq!(locked, vec![("finger1", 0.04), ("finger2", 0.5)]);
+    assert_eq!(info.segments, vec!["link_1", "link_2", "link_3"]);
 }
