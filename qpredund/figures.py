@@ -154,7 +154,8 @@ def _bounds(chains: Sequence[np.ndarray], scenario: Scenario,
 
 
 def _contact_point(scenario: Scenario, q: np.ndarray, segment: str, obstacle_id: str) -> np.ndarray:
-    for clearance in clearances(scenario.robot, q, scenario.obstacles, scenario.link_radius):
+    for clearance in clearances(scenario.robot, q, scenario.obstacles, scenario.link_radius,
+                                scenario.link_radii):
         if clearance.segment == segment and clearance.obstacle.id == obstacle_id:
             return clearance.proximity.point_on_link
     return np.zeros(scenario.robot.workspace_dim)  # pragma: no cover - names come from the trace

@@ -16,6 +16,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     dt = 0.01                       # s, control period (also the integration step)
     tracking_gain = 20.0            # K, 1/s: Xd_n = xdot_d + K (x_d - x)
     link_radius = 0.0               # m, links as capsules of this radius (0: thin rods)
+    link_radii = {panda_link7 = 0.1} # m, per link segment (names: Robot.segments), instead of
+                                    #  link_radius for those links (optional)
 
     [robot]                         # passed to qpredund.robots.load_robot (relative URDF paths
     kind = "planar"                 #  are resolved against the scenario file's directory)
@@ -87,11 +89,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
+from .constraints.options import link_radii as constraint_link_radii
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
+from .robots.base import segment_names
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
@@ -99,7 +103,8 @@ REFERENCE_SOURCES = ("explicit", "obstacles", "none")
 #: Largest number of simulation steps a scenario may ask for (duration / dt).
 MAX_STEPS = 1_000_000
 
-_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
+_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "link_radii",
+             "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
               "constraints"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
@@ -188,6 +193,7 @@ class Scenario:
         duration, dt: simulated time and control period, s.
         tracking_gain: ``K``, 1/s.
         link_radius: m.
+        link_radii: segment name -> capsule radius, m, instead of ``link_radius`` (may be empty).
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
@@ -212,6 +218,7 @@ class Scenario:
     dt: float
     tracking_gain: float
     link_radius: float = 0.0
+    link_radii: Mapping[str, float] = field(default_factory=dict)
     obstacles: tuple[Obstacle, ...] = ()
     reference_source: str = "none"
     explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
@@ -286,11 +293,12 @@ class Scenario:
     def with_constraints(self, options: ConstraintOptions | None) -> "Scenario":
         """The same scenario with ``options`` as its ``[constraints]`` (``None``: none).
 
-        ``dt`` and ``link_radius`` of ``options`` are replaced by the scenario's.
+        ``dt``, ``link_radius`` and ``link_radii`` of ``options`` are replaced by the scenario's.
         """
         if options is None:
             return replace(self, constraints=None)
-        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius))
+        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius,
+                                                 link_radii=self.link_radii))
 
     def sweep(self) -> list[tuple[str, float, "Scenario"]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
@@ -371,6 +379,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
 
     robot_spec = dict(_table(data["robot"], "robot"))
     robot = load_robot(robot_spec, base_dir=base_dir)
+    link_radii = _link_radii(data.get("link_radii", {}), robot)
     q0 = _initial(_table(data["initial"], "initial"), robot)
     path = _path(_table(data["path"], "path"), robot, duration)
     obstacles = _obstacles(data.get("obstacles", []), robot)
@@ -382,12 +391,13 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     magnitudes, labels = _sweep(data.get("sweep"), source)
     constraints = None
     if "constraints" in data:
-        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius)
+        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius,
+                                   link_radii)
         constraints.per_joint("qddot_max", robot.dof)  # one value or one per joint
 
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
-                    link_radius=link_radius, obstacles=obstacles, reference_source=source,
+                    link_radius=link_radius, link_radii=link_radii, obstacles=obstacles, reference_source=source,
                     explicit=explicit, law=law, law_points=law_points, weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
@@ -600,8 +610,20 @@ _CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "dampe
                     "position_limits", "position_gain", "recovery_fraction", "qddot_max"}
 
 
-def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> ConstraintOptions:
-    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt``, ``link_radius``."""
+def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
+    """``link_radii``: segment name -> radius (m, >= 0), every name one of the robot's segments."""
+    radii = constraint_link_radii(_table(value, "link_radii"))
+    known = segment_names(robot)
+    for name in radii:
+        if name not in known:
+            raise InvalidScenario(f"link_radii.{name}: not a link segment of robot {robot.name!r} "
+                                  f"(segments: {', '.join(known)})")
+    return radii
+
+
+def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
+                 link_radii: Mapping[str, float]) -> ConstraintOptions:
+    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt`` and the radii."""
     _check_keys(table, "constraints", _CONSTRAINT_KEYS)
     values = dict(table)
     for key in ("collision", "position_limits"):
@@ -616,7 +638,7 @@ def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> Con
         values["qddot_max"] = (_number(value, "constraints.qddot_max")
                                if isinstance(value, (int, float)) and not isinstance(value, bool)
                                else _vector(value, "constraints.qddot_max"))
-    return ConstraintOptions(dt=dt, link_radius=link_radius, **values)
+    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **values)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:

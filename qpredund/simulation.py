@@ -442,7 +442,8 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
         x_log[k] = x
         xd_log[k] = x_desired
         if n_obs:
-            values = [c.distance for c in clearances(robot, q, obstacles, scenario.link_radius)]
+            values = [c.distance for c in clearances(robot, q, obstacles, scenario.link_radius,
+                                                     scenario.link_radii)]
             clearance[k] = np.asarray(values).reshape(n_seg, n_obs)
         return x, x_desired, xdot_desired
 
@@ -512,7 +513,7 @@ def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,
     touching &= flexible[None, None, :]
     for k in np.flatnonzero(touching.any(axis=(1, 2))):
         speeds = approach_speeds(scenario.robot, q[k], qdot[k], scenario.obstacles,
-                                 scenario.link_radius)
+                                 scenario.link_radius, scenario.link_radii)
         for o in np.flatnonzero(touching[k].any(axis=0)):
             impact[k, o] = float(np.max(speeds[touching[k, :, o], o]))
     return impact

@@ -285,6 +285,8 @@ def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
         message.qddot_max[:] = options.qddot_max.tolist()
     if options.qdot_previous is not None:
         message.qdot_previous[:] = options.qdot_previous.tolist()
+    for link, radius in options.link_radii.items():
+        message.link_radii.add(link=link, radius=radius)
     return message
 
 
@@ -308,6 +310,13 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
                                  f"exceed {MAX_DOF} DoF")
         if getattr(message, name):
             values[name] = list(getattr(message, name))
+    if message.link_radii:
+        radii = {}
+        for index, entry in enumerate(message.link_radii):
+            if entry.link in radii:
+                raise InvalidRequest(f"constraints.link_radii[{index}]: link {entry.link!r} twice")
+            radii[entry.link] = entry.radius
+        values["link_radii"] = radii
     try:
         return ConstraintOptions(collision=message.collision,
                                  position_limits=message.position_limits, **values)
@@ -342,6 +351,14 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
             return problem
         obstacles = obstacles_from_proto(request.obstacles)
         options = constraint_options_from_proto(request.constraints)
+        if options.link_radii:
+            from .robots.base import segment_names
+
+            known = segment_names(robot)
+            for link in options.link_radii:
+                if link not in known:
+                    raise InvalidRequest(f"constraints.link_radii: {link!r} is not a link segment of "
+                                         f"robot {robot.name!r} (segments: {', '.join(known)})")
         return apply_constraints(problem, robot, list(request.q), obstacles, options)
     except InvalidRequest:
         raise

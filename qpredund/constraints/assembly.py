@@ -49,7 +49,7 @@ def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Ite
     dof = robot.dof
     parts = []
     if options.collision and obstacles:
-        found = clearances(robot, q_checked, obstacles, options.link_radius)
+        found = clearances(robot, q_checked, obstacles, options.link_radius, options.link_radii)
         indexed = [(k % len(obstacles), c) for k, c in enumerate(found)]
         parts.append(damper_rows(robot, q_checked, [p for p in indexed if not p[1].obstacle.flexible],
                                  options))

@@ -27,7 +27,7 @@ problem infeasible, never move the arm.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -74,12 +74,13 @@ def damper_rows(robot: Robot, q: FloatArray, pairs: Sequence[tuple[int, Clearanc
 
 
 def approach_speeds(robot: Robot, q: FloatArray, qdot: FloatArray, obstacles: Sequence,
-                    link_radius: float = 0.0) -> FloatArray:
+                    link_radius: float = 0.0,
+                    link_radii: Mapping[str, float] | None = None) -> FloatArray:
     """``-n^T J_p qd`` (m/s) of every (segment, obstacle) pair's closest point at ``q``, (S, O).
 
     The instantaneous speed at which each link segment approaches each obstacle along the normal
     (negative: moving away); at a contact it is the impact speed the :mod:`.impact` row bounds.
     """
-    found = clearances(robot, q, obstacles, link_radius)
+    found = clearances(robot, q, obstacles, link_radius, link_radii)
     speeds = np.array([float(approach_row(robot, q, c) @ qdot) for c in found])
     return speeds.reshape(-1, len(obstacles)) if len(obstacles) else speeds.reshape(0, 0)

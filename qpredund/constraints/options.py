@@ -17,7 +17,9 @@ speed and is the user's to choose.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,6 +71,18 @@ def _per_joint(value: ArrayLike, name: str, *, positive: bool) -> FloatArray:
     return array
 
 
+def link_radii(value: Any) -> Mapping[str, float]:
+    """Per-link capsule radii, segment name -> m (finite, >= 0), read-only (raises InvalidScenario)."""
+    if not isinstance(value, Mapping):
+        raise InvalidScenario(f"constraints.link_radii: expected a table of link = radius (m), got {value!r}")
+    radii = {}
+    for name, radius in value.items():
+        if not isinstance(name, str) or not name:
+            raise InvalidScenario(f"constraints.link_radii: a link name must be a non-empty string, got {name!r}")
+        radii[name] = _number(radius, f"link_radii.{name}")
+    return MappingProxyType(radii)
+
+
 @dataclass(frozen=True, eq=False)
 class ConstraintOptions:
     """The constraint set of :func:`~qpredund.constraints.apply_constraints`.
@@ -80,6 +94,8 @@ class ConstraintOptions:
         safety_distance: ``d_s``, m (``0 <= d_s < d_i``): the clearance the damper converges to.
         damper_gain: ``xi``, m/s (> 0): the approach speed the damper allows at ``d = d_i``.
         link_radius: m (>= 0): links are capsules of this radius about their segments.
+        link_radii: segment name -> radius, m (>= 0): that link's capsule radius instead of
+            ``link_radius`` (names are checked against the robot's segments where rows are built).
         position_limits: add the rows of :mod:`.position_limits` (needs the robot's ``q_min``,
             ``q_max``).
         position_gain: ``g`` in (0, 1]: the fraction of the remaining range a joint may cover in
@@ -97,6 +113,7 @@ class ConstraintOptions:
     safety_distance: float = 0.02
     damper_gain: float = 0.5
     link_radius: float = 0.0
+    link_radii: Mapping[str, float] = field(default_factory=dict)
     position_limits: bool = True
     position_gain: float = 0.5
     recovery_fraction: float = 0.5
@@ -126,6 +143,7 @@ class ConstraintOptions:
         set_(self, "damper_gain", gain)
         set_(self, "dt", dt)
         set_(self, "link_radius", _number(self.link_radius, "link_radius"))
+        set_(self, "link_radii", link_radii(self.link_radii))
         set_(self, "position_gain", _number(self.position_gain, "position_gain", positive=True,
                                             maximum=1.0))
         set_(self, "recovery_fraction", _number(self.recovery_fraction, "recovery_fraction",

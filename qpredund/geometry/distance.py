@@ -23,7 +23,7 @@ last axis (``+y`` planar, ``+z`` spatial).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -219,16 +219,28 @@ def check_dimensions(obstacles: Sequence[Obstacle], workspace_dim: int, owner: s
 
 
 def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
-               link_radius: float = 0.0) -> list[Clearance]:
+               link_radius: float = 0.0,
+               link_radii: Mapping[str, float] | None = None) -> list[Clearance]:
     """:class:`Clearance` of every link segment of ``robot`` at ``q`` (rad) to every obstacle.
 
-    Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle.
+    Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle. A segment's
+    capsule radius (m) is ``link_radii[name]`` when given, else ``link_radius``.
 
     Raises:
-        InvalidScenario: an obstacle whose dimension is not the robot's ``workspace_dim``.
+        InvalidScenario: an obstacle whose dimension is not the robot's ``workspace_dim``, or a
+            ``link_radii`` name that is not one of the robot's segments.
     """
     obstacles = tuple(obstacles)
     check_dimensions(obstacles, robot.workspace_dim, f"robot {robot.name!r}")
-    return [Clearance(name, obstacle, segment_proximity(start, end, obstacle, link_radius))
-            for name, start, end in robot.segments(q) for obstacle in obstacles]
+    segments = robot.segments(q)
+    radii = link_radii or {}
+    if radii:
+        unknown = sorted(set(radii) - {name for name, _, _ in segments})
+        if unknown:
+            raise InvalidScenario(
+                f"link_radii.{unknown[0]}: not a link segment of robot {robot.name!r} "
+                f"(segments: {', '.join(name for name, _, _ in segments)})")
+    return [Clearance(name, obstacle,
+                      segment_proximity(start, end, obstacle, radii.get(name, link_radius)))
+            for name, start, end in segments for obstacle in obstacles]
 
