@@ -224,7 +224,9 @@ def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
     """:class:`Clearance` of every link segment of ``robot`` at ``q`` (rad) to every obstacle.
 
     Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle. A segment's
-    capsule radius (m) is ``link_radii[name]`` when given, else ``link_radius``.
+    capsule radius (m) is ``link_radii[name]`` when given, else ``link_radius``. A robot loaded with
+    its collision geometry (``has_collision_geometry``) answers with exact distances of that
+    geometry instead, the radius inflating it (:mod:`qpredund.robots.collision_bodies`).
 
     Raises:
         InvalidScenario: an obstacle whose dimension is not the robot's ``workspace_dim``, or a
@@ -240,6 +242,8 @@ def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
             raise InvalidScenario(
                 f"link_radii.{unknown[0]}: not a link segment of robot {robot.name!r} "
                 f"(segments: {', '.join(name for name, _, _ in segments)})")
+    if getattr(robot, "has_collision_geometry", False):   # exact, from the URDF's geometry
+        return robot.exact_clearances(q, obstacles, link_radius, radii)  # type: ignore[attr-defined]
     return [Clearance(name, obstacle,
                       segment_proximity(start, end, obstacle, radii.get(name, link_radius)))
             for name, start, end in segments for obstacle in obstacles]

@@ -12,7 +12,8 @@ the server configuration)::
 Every URDF kind also takes ``frames`` (a list of ``{name, parent, xyz, rpy}`` tables: frames added to
 the model, usable as ``ee_frame`` or control frames) and ``locked_joints`` (joint name -> position,
 m or rad: those joints are removed from the model); see :mod:`qpredund.robots.model_build`.
-``example-robot-data`` needs the optional extra ``qpredund[robots]``.
+``example-robot-data`` needs the optional extra ``qpredund[robots]``; its ``collision_geometry = true``
+measures clearances from the URDF's collision geometry (coal) instead of capsules about segments.
 
 Limits are in rad and rad/s. A relative URDF ``path`` is resolved against ``base_dir`` (the
 directory of the file the description came from) when given, else the working directory.
@@ -38,7 +39,7 @@ _KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {  # kind -> (required
     "planar": (frozenset({"link_lengths"}), frozenset({"q_min", "q_max", "qdot_max", "name"})),
     "urdf": (frozenset({"path", "ee_frame"}), _MODEL_OPTIONS),
     "panda": (frozenset(), _MODEL_OPTIONS | {"ee_frame"}),
-    "example-robot-data": (frozenset({"model"}), _MODEL_OPTIONS | {"ee_frame"}),
+    "example-robot-data": (frozenset({"model"}), _MODEL_OPTIONS | {"ee_frame", "collision_geometry"}),
 }
 
 
@@ -95,7 +96,13 @@ def _panda(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
 
 
 def _package(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
-    return package_arm(_text(spec, "model"), **_model_options(spec))
+    options = _model_options(spec)
+    if "collision_geometry" in spec:
+        if not isinstance(spec["collision_geometry"], bool):
+            raise InvalidScenario(f"robot.collision_geometry: expected true or false, "
+                                  f"got {spec['collision_geometry']!r}")
+        options["collision_geometry"] = spec["collision_geometry"]
+    return package_arm(_text(spec, "model"), **options)
 
 
 _BUILDERS: dict[str, Callable[[Mapping[str, Any], Path | None], Robot]] = {

@@ -106,10 +106,13 @@ def package_arm(model: str, *, ee_frame: str | None = None,
                 control_frames: Sequence[str] | None = None, ee_task: str = "position",
                 name: str | None = None, frames: Sequence[FrameSpec] = (),
                 locked_joints: Mapping[str, float] | None = None,
+                collision_geometry: bool = False,
                 loaded: LoadedArm | None = None) -> PinocchioArm:
     """Arm ``model`` of example-robot-data with :data:`ARMS` defaults for what is left ``None``.
 
-    ``loaded`` (from :func:`load_package_arm`) saves loading the package's files again.
+    ``collision_geometry``: clearances from the URDF's collision geometry (convex hulls, coal)
+    instead of capsules about the segments. ``loaded`` (from :func:`load_package_arm`) saves
+    loading the package's files again.
     """
     loaded = load_package_arm(model) if loaded is None else loaded
     defaults = ARMS[model]
@@ -118,4 +121,5 @@ def package_arm(model: str, *, ee_frame: str | None = None,
         control_frames=defaults.control_frames if control_frames is None else control_frames,
         ee_task=ee_task, name=model if name is None else name,
         frames=merge_frames(defaults.frames, frames),
-        locked_joints=defaults.locked_joints if locked_joints is None else locked_joints)
+        locked_joints=defaults.locked_joints if locked_joints is None else locked_joints,
+        collision_model=pin.GeometryModel(loaded.collision_model) if collision_geometry else None)

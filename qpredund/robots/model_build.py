@@ -140,15 +140,18 @@ def configuration(model: pin.Model, angles: FloatArray) -> FloatArray:
     return q
 
 
-def lock_joints(model: pin.Model, locked: Mapping[str, float], owner: str) -> pin.Model:
-    """``model`` with the joints of ``locked`` (name -> position, m or rad) removed at those positions.
+def lock_joints(model: pin.Model, locked: Mapping[str, float], owner: str,
+                geometry: pin.GeometryModel | None = None
+                ) -> tuple[pin.Model, pin.GeometryModel | None]:
+    """``model`` (and its collision ``geometry``) with the joints of ``locked`` (name -> position,
+    m or rad) removed at those positions; the geometry on a removed joint moves to the active one.
 
     Raises:
         InvalidScenario: an unknown joint, a non-finite value, a value outside the joint's limits,
             or every joint locked.
     """
     if not locked:
-        return model
+        return model, geometry
     angles = np.zeros(model.nv)
     joint_ids = []
     for name, value in locked.items():
@@ -170,4 +173,8 @@ def lock_joints(model: pin.Model, locked: Mapping[str, float], owner: str) -> pi
         joint_ids.append(joint_id)
     if len(joint_ids) >= model.njoints - 1:
         raise InvalidScenario(f"{owner}.locked_joints: every joint is locked; nothing would move")
-    return pin.buildReducedModel(model, sorted(joint_ids), configuration(model, angles))
+    reference = configuration(model, angles)
+    if geometry is None:
+        return pin.buildReducedModel(model, sorted(joint_ids), reference), None
+    reduced, reduced_geometry = pin.buildReducedModel(model, geometry, sorted(joint_ids), reference)
+    return reduced, reduced_geometry

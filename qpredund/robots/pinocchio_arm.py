@@ -36,7 +36,10 @@ from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem, InvalidScenario
 from ..problem import FloatArray
+from ..geometry.distance import Clearance
+from ..geometry.obstacles import Obstacle
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
+from .collision_bodies import CollisionBodies
 from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
                           merge_frames)
 
@@ -90,12 +93,14 @@ class PinocchioArm:
     def __init__(self, source: str | Path | pin.Model, ee_frame: str,
                  control_frames: Sequence[str] = (), ee_task: str = "position",
                  name: str | None = None, *, frames: Sequence[FrameSpec] = (),
-                 locked_joints: Mapping[str, float] | None = None) -> None:
+                 locked_joints: Mapping[str, float] | None = None,
+                 collision_model: pin.GeometryModel | None = None) -> None:
         model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
         owner = f"robot {self.name!r}"
         check_joints(model, owner)
-        model = lock_joints(add_frames(model, frames, owner), dict(locked_joints or {}), owner)
+        model, collision_model = lock_joints(add_frames(model, frames, owner),
+                                             dict(locked_joints or {}), owner, collision_model)
         self.continuous_joints: tuple[bool, ...] = check_joints(model, owner)
         self.locked_joints: dict[str, float] = {
             key: float(value) for key, value in (locked_joints or {}).items()}
@@ -121,8 +126,12 @@ class PinocchioArm:
             for index, frame in enumerate(control_frames))
         self.control_points: tuple[str, ...] = control_frames + (EE_POINT,)
         self.q_min, self.q_max, self.qdot_max = self._limits(model)
-        self._segments = self._segment_table(model)
+        carriers = (frozenset() if collision_model is None
+                    else frozenset(int(g.parentJoint) for g in collision_model.geometryObjects))
+        self._segments = self._segment_table(model, carriers)
         self._segment_by_name = {segment.name: segment for segment in self._segments}
+        self._collision = None if collision_model is None else CollisionBodies(
+            collision_model, [(s.name, s.start_joint) for s in self._segments], owner)
         self._lock = threading.Lock()
         self._q_loaded = np.full(self.dof, np.nan)
         self._has_continuous = any(self.continuous_joints)
@@ -172,14 +181,18 @@ class PinocchioArm:
                 return str(frame.name)
         return str(model.names[joint_id])
 
-    def _segment_table(self, model: pin.Model) -> tuple[_Segment, ...]:
+    def _segment_table(self, model: pin.Model, carriers: frozenset[int]) -> tuple[_Segment, ...]:
+        """Segments along the chain; a zero-length one is kept when its body carries collision
+        geometry (joint ids in ``carriers``), so that the geometry has a segment."""
         ee_joint = int(model.frames[self._ee_frame_id].parentJoint)
         chain = [int(j) for j in model.supports[ee_joint]]  # universe (0) ... ee_joint
         segments = []
         for start, end in zip(chain[:-1], chain[1:]):
-            if np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH:
+            if (np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH
+                    or start in carriers):
                 segments.append(_Segment(self._body_name(model, start), start, end, None))
-        if np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH:
+        if (np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH
+                or ee_joint in carriers):
             segments.append(_Segment(self._body_name(model, ee_joint), ee_joint, None,
                                      self._ee_frame_id))
         return tuple(segments)
@@ -263,6 +276,23 @@ class PinocchioArm:
                                                        pin.LOCAL_WORLD_ALIGNED), (6, self.dof))
             offset = x - self._data.oMi[segment.start_joint].translation
         return jacobian[:3] - _skew(offset) @ jacobian[3:]
+
+    @property
+    def has_collision_geometry(self) -> bool:
+        """Whether clearances come from the URDF's collision geometry (coal) instead of capsules."""
+        return self._collision is not None
+
+    def exact_clearances(self, q: ArrayLike, obstacles: Sequence[Obstacle], link_radius: float,
+                         link_radii: Mapping[str, float]) -> list[Clearance]:
+        """Clearances of the collision geometry to ``obstacles`` (:mod:`.collision_bodies`),
+        segment by segment then obstacle by obstacle; the radii inflate the geometry (m)."""
+        if self._collision is None:
+            raise InvalidProblem(f"robot {self.name!r} was loaded without collision geometry")
+        segments = self.segments(q)
+        with self._lock:
+            self._load(q)
+            placements = [pin.SE3(placement) for placement in self._data.oMi]
+        return self._collision.clearances(placements, segments, obstacles, link_radius, link_radii)
 
     def _frame_jacobian(self, frame_id: int, rows: int) -> FloatArray:
         """First ``rows`` rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (v; omega), C order."""

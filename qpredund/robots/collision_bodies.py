@@ -1,0 +1,153 @@
+"""Exact clearances of an arm's collision geometry (the URDF's ``<collision>``) to obstacles, via coal.
+
+Each link segment (see :mod:`qpredund.robots.pinocchio_arm`) owns the collision objects fixed to the
+body of the joint it starts at. Meshes are replaced by their convex hulls (coal's ``Qt`` hull;
+primitives stay as they are), because coal's signed distance (GJK, and EPA on penetration) is exact
+for convex shapes only. An obstacle is a coal sphere (``a = b``) or capsule of its core and radius.
+
+For segment ``k`` and obstacle ``o`` the clearance is the smallest signed distance over the
+segment's objects, minus the link's capsule radius if one is given (an inflation margin, m):
+
+    d = min_g dist(g, o) - r_k                                              [m]
+
+with coal's witness points ``p_g`` (on the link) and ``p_o`` (on the obstacle) and the unit normal
+from the obstacle to the link, ``n = -coal_normal`` (coal's normal points from the first shape to the
+second and satisfies ``p_o - p_g = dist * coal_normal`` in and out of contact). ``n^T J(p_g) qd`` is
+then the rate of change of ``d`` to first order, with ``J(p_g)`` the Jacobian of the witness point
+fixed to the segment's body: what the damper and impact rows use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidScenario
+from ..geometry.distance import Clearance, Proximity
+from ..geometry.obstacles import Obstacle
+from ..problem import FloatArray
+
+#: Below this length (m) an obstacle's core is a point and the obstacle a sphere.
+POINT_CORE = 1e-12
+
+
+@dataclass(frozen=True)
+class _Body:
+    """The collision objects of one segment: shapes and their placements in the joint frame."""
+
+    segment: str
+    joint: int
+    shapes: tuple[coal.CollisionGeometry, ...]
+    placements: tuple[pin.SE3, ...]
+
+
+def _convex(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry:
+    if isinstance(geometry, coal.BVHModelBase):
+        geometry.buildConvexHull(True, "Qt")
+        return geometry.convex
+    return geometry
+
+
+def obstacle_shape(obstacle: Obstacle) -> tuple[coal.CollisionGeometry, coal.Transform3s]:
+    """A coal sphere or capsule (z along ``b - a``) of a 3-D obstacle, and its world placement."""
+    if obstacle.dim != 3:
+        raise InvalidScenario(f"obstacle {obstacle.id!r}: exact (coal) clearances need 3-D obstacles")
+    a, b = (np.asarray(x, dtype=np.float64) for x in obstacle.core())
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    centre = 0.5 * (a + b)
+    if length <= POINT_CORE:
+        return coal.Sphere(float(obstacle.radius)), coal.Transform3s(np.eye(3), centre)
+    z = axis / length
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    rotation = np.column_stack([x, np.cross(z, x), z])
+    return coal.Capsule(float(obstacle.radius), length), coal.Transform3s(rotation, centre)
+
+
+class CollisionBodies:
+    """The collision geometry of an arm's segments, for exact clearances (module docstring).
+
+    Args:
+        geometry_model: the arm's collision ``GeometryModel`` (reduced with the kinematic model when
+            joints are locked).
+        segment_joints: segment name -> the joint whose body carries it, in segment order.
+
+    Raises:
+        InvalidScenario: a collision object on a body that carries no segment (off the chain).
+    """
+
+    def __init__(self, geometry_model: pin.GeometryModel,
+                 segment_joints: Sequence[tuple[str, int]], owner: str) -> None:
+        by_joint: dict[int, list[tuple[coal.CollisionGeometry, pin.SE3]]] = {
+            joint: [] for _, joint in segment_joints}
+        for obj in geometry_model.geometryObjects:
+            joint = int(obj.parentJoint)
+            if joint not in by_joint:
+                raise InvalidScenario(
+                    f"{owner}: collision object {obj.name!r} is on joint {joint}, which carries no "
+                    "link segment (exact clearances need a serial chain to the end-effector)")
+            by_joint[joint].append((_convex(obj.geometry), pin.SE3(obj.placement)))
+        self._bodies = tuple(
+            _Body(name, joint, tuple(s for s, _ in by_joint[joint]),
+                  tuple(p for _, p in by_joint[joint]))
+            for name, joint in segment_joints)
+        self._request = coal.DistanceRequest()
+        self._request.enable_signed_distance = True
+
+    @property
+    def object_counts(self) -> dict[str, int]:
+        """Number of collision objects per segment."""
+        return {body.segment: len(body.shapes) for body in self._bodies}
+
+    def clearances(self, joint_placements: Sequence[pin.SE3],
+                   segments: Sequence[tuple[str, FloatArray, FloatArray]],
+                   obstacles: Sequence[Obstacle], link_radius: float,
+                   link_radii: Mapping[str, float]) -> list[Clearance]:
+        """Clearances segment by segment, then obstacle by obstacle (as ``geometry.clearances``).
+
+        ``joint_placements`` are the world placements ``oMi`` at the current ``q``; ``segments`` the
+        arm's ``(name, start, end)`` there (for ``segment_param``). A segment without collision
+        objects falls back to its axis (a capsule of its radius about the segment).
+        """
+        from ..geometry.distance import segment_proximity
+
+        shapes = [obstacle_shape(obstacle) for obstacle in obstacles]
+        found = []
+        for body, (name, start, end) in zip(self._bodies, segments):
+            radius = float(link_radii.get(name, link_radius))
+            world = [joint_placements[body.joint] * placement for placement in body.placements]
+            transforms = [coal.Transform3s(p.rotation, p.translation) for p in world]
+            for obstacle, (shape, placement) in zip(obstacles, shapes):
+                if not body.shapes:
+                    found.append(Clearance(name, obstacle,
+                                           segment_proximity(start, end, obstacle, radius)))
+                    continue
+                found.append(Clearance(name, obstacle, self._nearest(
+                    body, transforms, shape, placement, radius, start, end)))
+        return found
+
+    def _nearest(self, body: _Body, transforms: Sequence[coal.Transform3s],
+                 shape: coal.CollisionGeometry, placement: coal.Transform3s, radius: float,
+                 start: FloatArray, end: FloatArray) -> Proximity:
+        best: tuple[float, FloatArray, FloatArray, FloatArray] | None = None
+        for link_shape, transform in zip(body.shapes, transforms):
+            result = coal.DistanceResult()
+            distance = float(coal.distance(link_shape, transform, shape, placement,
+                                           self._request, result))
+            if best is None or distance < best[0]:
+                best = (distance, np.array(result.getNearestPoint1()),
+                        np.array(result.getNearestPoint2()), -np.array(result.normal))
+        assert best is not None
+        distance, on_link, on_obstacle, normal = best
+        axis = end - start
+        length2 = float(axis @ axis)
+        param = 0.0 if length2 == 0.0 else float(np.clip((on_link - start) @ axis / length2, 0, 1))
+        return Proximity(distance=distance - radius, point_on_link=on_link,
+                         point_on_obstacle=on_obstacle, normal=normal / np.linalg.norm(normal),
+                         segment_param=param)

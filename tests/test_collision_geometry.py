@@ -1,0 +1,132 @@
+"""Exact clearances from the URDF's collision geometry (coal) and the rows built on them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from qpredund.constraints import ConstraintOptions, apply_constraints
+from qpredund.geometry import Capsule, Sphere, clearances
+from qpredund.robots import PinocchioArm, build_problem, load_robot
+
+try:
+    import example_robot_data
+except ImportError:  # the optional extra qpredund[robots] is not installed
+    example_robot_data = None
+needs_package = pytest.mark.skipif(example_robot_data is None,
+                                   reason="needs the extra qpredund[robots] (example-robot-data)")
+
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+#: Two links with primitive collision shapes: a ball of 0.1 m at the end of a 0.5 m arm about z,
+#: and a 0.03 m-radius, 0.4 m cylinder along the first link.
+PRIMITIVES_URDF = """<robot name="stick">
+  <link name="base"/>
+  <link name="arm">
+    <collision><origin xyz="0.25 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.03" length="0.4"/></geometry></collision>
+  </link>
+  <link name="tip">
+    <collision><geometry><sphere radius="0.1"/></geometry></collision>
+  </link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="arm"/><child link="tip"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+</robot>"""
+
+
+@pytest.fixture(scope="module")
+def stick(tmp_path_factory) -> PinocchioArm:
+    path = Path(tmp_path_factory.mktemp("urdf")) / "stick.urdf"
+    path.write_text(PRIMITIVES_URDF)
+    model = pin.buildModelFromUrdf(str(path))
+    geometry = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION)
+    return PinocchioArm(model, ee_frame="tip", collision_model=geometry)
+
+
+def test_primitive_shapes_give_the_analytic_distances(stick: PinocchioArm) -> None:
+    q = np.array([0.4, 0.0])
+    tip = stick.ee_pose(q)
+    ball = Sphere(tip + np.array([0.0, 0.0, 0.35]), 0.05, id="ball")
+    found = {c.segment: c for c in clearances(stick, q, [ball])}
+    assert set(found) == {"arm", "tip"} and stick.has_collision_geometry
+    assert found["tip"].distance == pytest.approx(0.35 - 0.1 - 0.05, abs=1e-6)
+    np.testing.assert_allclose(found["tip"].proximity.normal, [0.0, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(found["tip"].proximity.point_on_link, tip + [0.0, 0.0, 0.1], atol=1e-6)
+    # the cylinder runs 0.05-0.45 m along the arm, radius 0.03; the ball's centre is 0.05 m beyond
+    # its end and 0.35 m above its axis: nearest is the far rim (0.45, 0, 0.03) in the arm frame
+    assert found["arm"].distance == pytest.approx(np.hypot(0.05, 0.32) - 0.05, abs=1e-6)
+    inflated = {c.segment: c for c in clearances(stick, q, [ball], 0.0, {"tip": 0.02})}
+    assert inflated["tip"].distance == pytest.approx(found["tip"].distance - 0.02, abs=1e-12)
+    inside = Sphere(tip + np.array([0.0, 0.0, 0.12]), 0.05, id="inside")
+    (deep,) = [c for c in clearances(stick, q, [inside]) if c.segment == "tip"]
+    assert deep.distance == pytest.approx(0.12 - 0.15, abs=1e-6)    # penetration: negative
+    np.testing.assert_allclose(deep.proximity.normal, [0.0, 0.0, -1.0], atol=1e-6)
+
+
+@needs_package
+def test_panda_geometry_follows_the_locked_fingers_and_keeps_every_body() -> None:
+    spec = {"kind": "example-robot-data", "model": "panda", "collision_geometry": True}
+    wide = load_robot(spec)
+    narrow = load_robot(spec | {"locked_joints": {"panda_finger_joint1": 0.0,
+                                                  "panda_finger_joint2": 0.0}})
+    names = [name for name, _, _ in wide.segments(READY)]
+    assert names == [f"panda_link{k}" for k in range(8)]   # zero-length links 1 and 5 kept
+    assert wide._collision.object_counts["panda_link7"] == 10   # link 7, hand, 2 x 4 finger boxes
+    # a ball just outside the open left finger, on the hand's +y side
+    hand = wide.point_positions(READY)["panda_leftfinger_tip"]
+    ball = Sphere(hand + np.array([0.0, 0.0, 0.0]) + 0.0, 0.005, id="ball")
+    open_d = min(c.distance for c in clearances(wide, READY, [ball]) if c.segment == "panda_link7")
+    closed_d = min(c.distance for c in clearances(narrow, READY, [ball])
+                   if c.segment == "panda_link7")
+    assert open_d < 0.0 < closed_d   # inside the open finger, clear of the closed one
+
+
+@needs_package
+@pytest.mark.parametrize("model", ["panda", "ur5", "kinova"])
+def test_approach_rows_predict_the_clearance_change(model: str) -> None:
+    """For a small joint motion qd dt, the change of every coal clearance is -row . qd dt to first
+    order: the witness point and normal are right and the Jacobian is of that point on that body."""
+    arm = load_robot({"kind": "example-robot-data", "model": model, "collision_geometry": True})
+    rng = np.random.default_rng(3)
+    low = np.where(np.isfinite(arm.q_min), arm.q_min, -np.pi)
+    high = np.where(np.isfinite(arm.q_max), arm.q_max, np.pi)
+    q = 0.5 * (low + high) + 0.2 * (high - low) * rng.uniform(-1, 1, arm.dof)
+    ee = arm.ee_pose(q)[:3]
+    obstacles = [Sphere(ee + [0.12, 0.05, -0.05], 0.03, id="ball"),
+                 Capsule(ee + [-0.3, 0.15, 0.1], ee + [0.3, 0.15, 0.1], 0.02, id="branch")]
+    from qpredund.constraints.collision import approach_row
+
+    base = clearances(arm, q, obstacles)
+    qd = rng.normal(size=arm.dof)
+    step = 1e-6
+    moved = clearances(arm, q + step * qd, obstacles)
+    checked = 0
+    for before, after in zip(base, moved):
+        if arm._collision.object_counts[before.segment] == 0 or before.distance > 0.5:
+            continue
+        predicted = -(approach_row(arm, q, before) @ qd) * step
+        assert after.distance - before.distance == pytest.approx(predicted, abs=2e-9 + 1e-3 * abs(predicted)), (
+            f"{model}: {before.segment}/{before.obstacle.id}")
+        checked += 1
+    assert checked >= 4
+
+
+@needs_package
+def test_damper_rows_use_the_exact_clearance() -> None:
+    arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": True})
+    tcp = arm.ee_pose(READY)
+    ball = Sphere(tcp + np.array([0.0, 0.0, -0.08]), 0.02, id="fruit")
+    options = ConstraintOptions(position_limits=False, influence_distance=0.15)
+    problem = apply_constraints(build_problem(arm, READY, {}, {}, [0.0, 0.0, 0.0]), arm, READY,
+                                [ball], options)
+    row = problem.inequality_labels.index("damper:panda_link7/fruit")
+    (hand,) = [c for c in clearances(arm, READY, [ball]) if c.segment == "panda_link7"]
+    assert hand.distance < 0.15
+    d_i, d_s, xi = options.influence_distance, options.safety_distance, options.damper_gain
+    assert problem.inequality_bound[row] == pytest.approx(xi * (hand.distance - d_s) / (d_i - d_s))
