@@ -57,6 +57,7 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [constraints]                   # optional, opt-in: hard QP rows (qpredund.constraints);
     collision = true                #  damper rows (rigid), impact rows (flexible obstacles)
+    self_collision = false          #  damper rows between the arm's own segments
     influence_distance = 0.15       # m, d_i        (defaults as qpredund.constraints.ConstraintOptions)
     safety_distance = 0.02          # m, d_s
     damper_gain = 0.5               # m/s, xi; xi dt < d_i - d_s
@@ -607,7 +608,8 @@ def _limits(table: Mapping[str, Any], robot: Robot):
 
 
 _CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "damper_gain",
-                    "position_limits", "position_gain", "recovery_fraction", "qddot_max"}
+                    "position_limits", "position_gain", "recovery_fraction", "qddot_max",
+                    "self_collision"}
 
 
 def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
@@ -626,7 +628,7 @@ def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
     """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt`` and the radii."""
     _check_keys(table, "constraints", _CONSTRAINT_KEYS)
     values = dict(table)
-    for key in ("collision", "position_limits"):
+    for key in ("collision", "position_limits", "self_collision"):
         if key in values:
             values[key] = _bool(values[key], f"constraints.{key}")
     for key in ("influence_distance", "safety_distance", "damper_gain", "position_gain",

@@ -280,6 +280,7 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
 def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
     """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
     message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
+                             self_collision=options.self_collision,
                              **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
     if options.qddot_max is not None:
         message.qddot_max[:] = options.qddot_max.tolist()
@@ -319,7 +320,8 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
         values["link_radii"] = radii
     try:
         return ConstraintOptions(collision=message.collision,
-                                 position_limits=message.position_limits, **values)
+                                 position_limits=message.position_limits,
+                                 self_collision=message.self_collision, **values)
     except InvalidScenario as exc:
         raise InvalidRequest(str(exc)) from None
 

@@ -5,6 +5,8 @@
 1. ``damper:<segment>/<obstacle>`` rows for every (link segment, rigid obstacle) pair
    (:mod:`.collision`), and ``impact:<segment>/<obstacle>`` rows for every (link segment, flexible
    obstacle) pair (:mod:`.impact`), in ``robot.segments`` order, obstacle by obstacle;
+   then ``self:<segment>/<segment>`` rows for the checked pairs of the arm's own segments when
+   ``self_collision`` is on (:mod:`.self_collision`);
 2. ``position:<joint>/upper|lower`` rows (:mod:`.position_limits`);
 3. ``acceleration:<joint>/upper|lower`` rows (:mod:`.acceleration`).
 
@@ -39,6 +41,7 @@ from .impact import impact_rows
 from .options import ConstraintOptions
 from .position_limits import position_velocity_interval
 from .rows import InequalityRows, joint_bound_rows
+from .self_collision import self_collision_pairs, self_collision_rows
 
 
 def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
@@ -55,6 +58,9 @@ def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Ite
                                  options))
         parts.append(impact_rows(robot, q_checked, [p for p in indexed if p[1].obstacle.flexible],
                                  options))
+    if options.self_collision:
+        parts.append(self_collision_rows(robot, q_checked, self_collision_pairs(robot, options),
+                                         options))
     velocity_lower, velocity_upper = problem.lower_bounds(), problem.upper_bounds()
     lower, upper = velocity_lower, velocity_upper
     if options.position_limits:

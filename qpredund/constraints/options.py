@@ -96,6 +96,8 @@ class ConstraintOptions:
         link_radius: m (>= 0): links are capsules of this radius about their segments.
         link_radii: segment name -> radius, m (>= 0): that link's capsule radius instead of
             ``link_radius`` (names are checked against the robot's segments where rows are built).
+        self_collision: add the rows of :mod:`.self_collision` (pairs of the arm's own segments,
+            capsules of the radii above, with ``d_i``, ``d_s``, ``xi``).
         position_limits: add the rows of :mod:`.position_limits` (needs the robot's ``q_min``,
             ``q_max``).
         position_gain: ``g`` in (0, 1]: the fraction of the remaining range a joint may cover in
@@ -114,6 +116,7 @@ class ConstraintOptions:
     damper_gain: float = 0.5
     link_radius: float = 0.0
     link_radii: Mapping[str, float] = field(default_factory=dict)
+    self_collision: bool = False
     position_limits: bool = True
     position_gain: float = 0.5
     recovery_fraction: float = 0.5
@@ -125,6 +128,7 @@ class ConstraintOptions:
         set_ = object.__setattr__
         set_(self, "collision", _flag(self.collision, "collision"))
         set_(self, "position_limits", _flag(self.position_limits, "position_limits"))
+        set_(self, "self_collision", _flag(self.self_collision, "self_collision"))
         influence = _number(self.influence_distance, "influence_distance", positive=True)
         safety = _number(self.safety_distance, "safety_distance")
         if not safety < influence:
@@ -157,7 +161,8 @@ class ConstraintOptions:
     @property
     def any_enabled(self) -> bool:
         """Whether applying these options can add a row at all."""
-        return self.collision or self.position_limits or self.qddot_max is not None
+        return (self.collision or self.self_collision or self.position_limits
+                or self.qddot_max is not None)
 
     def with_previous(self, qdot: ArrayLike) -> "ConstraintOptions":
         """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop."""

@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 import pinocchio as pin
 
 from ..errors import InvalidScenario
-from .model_build import FrameSpec, merge_frames
+from .model_build import FrameSpec, merge_frames, srdf_disabled_pairs
 from .pinocchio_arm import PANDA_CONTROL_FRAMES, PANDA_EE_FRAME, PANDA_FINGERTIPS, PinocchioArm
 
 #: pip install line of the optional extra that brings the package.
@@ -122,4 +122,5 @@ def package_arm(model: str, *, ee_frame: str | None = None,
         ee_task=ee_task, name=model if name is None else name,
         frames=merge_frames(defaults.frames, frames),
         locked_joints=defaults.locked_joints if locked_joints is None else locked_joints,
-        collision_model=pin.GeometryModel(loaded.collision_model) if collision_geometry else None)
+        collision_model=pin.GeometryModel(loaded.collision_model) if collision_geometry else None,
+        disabled_link_pairs=() if loaded.srdf_path is None else srdf_disabled_pairs(loaded.srdf_path))

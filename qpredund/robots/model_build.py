@@ -178,3 +178,15 @@ def lock_joints(model: pin.Model, locked: Mapping[str, float], owner: str,
         return pin.buildReducedModel(model, sorted(joint_ids), reference), None
     reduced, reduced_geometry = pin.buildReducedModel(model, geometry, sorted(joint_ids), reference)
     return reduced, reduced_geometry
+
+
+def srdf_disabled_pairs(path: str) -> tuple[tuple[str, str], ...]:
+    """The ``<disable_collisions link1= link2=>`` pairs of an SRDF file (raises InvalidScenario)."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError) as exc:
+        raise InvalidScenario(f"srdf {path!r}: cannot be read ({exc})") from None
+    return tuple((str(e.get("link1")), str(e.get("link2")))
+                 for e in root.iter("disable_collisions") if e.get("link1") and e.get("link2"))

@@ -94,7 +94,8 @@ class PinocchioArm:
                  control_frames: Sequence[str] = (), ee_task: str = "position",
                  name: str | None = None, *, frames: Sequence[FrameSpec] = (),
                  locked_joints: Mapping[str, float] | None = None,
-                 collision_model: pin.GeometryModel | None = None) -> None:
+                 collision_model: pin.GeometryModel | None = None,
+                 disabled_link_pairs: Sequence[tuple[str, str]] = ()) -> None:
         model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
         owner = f"robot {self.name!r}"
@@ -132,6 +133,8 @@ class PinocchioArm:
         self._segment_by_name = {segment.name: segment for segment in self._segments}
         self._collision = None if collision_model is None else CollisionBodies(
             collision_model, [(s.name, s.start_joint) for s in self._segments], owner)
+        self.disabled_collision_pairs: tuple[tuple[str, str], ...] = self._disabled_segment_pairs(
+            model, disabled_link_pairs)
         self._lock = threading.Lock()
         self._q_loaded = np.full(self.dof, np.nan)
         self._has_continuous = any(self.continuous_joints)
@@ -174,6 +177,26 @@ class PinocchioArm:
                 f"robot {self.name!r}: joint {self.joint_names[j]!r} has no velocity limit "
                 f"(got {float(speed[j])!r} rad/s; give <limit velocity=...> in the URDF)")
         return joint_limits(lower, upper, speed, dof=self.dof, owner=f"robot {self.name!r}")
+
+    def _disabled_segment_pairs(self, model: pin.Model, link_pairs: Sequence[tuple[str, str]]
+                                ) -> tuple[tuple[str, str], ...]:
+        """Segment pairs every link pair of which is disabled (an SRDF's ``disable_collisions``).
+
+        A segment's links are the bodies fixed to the joint it starts at (after locking, a locked
+        finger is one of the hand's links), so two segments are skipped for self-collision only
+        when no pair of their links may collide.
+        """
+        disabled = {frozenset(pair) for pair in link_pairs}
+        if not disabled:
+            return ()
+        links = {segment.name: [str(f.name) for f in model.frames
+                                if f.type == pin.FrameType.BODY
+                                and int(f.parentJoint) == segment.start_joint]
+                 for segment in self._segments}
+        names = [segment.name for segment in self._segments]
+        return tuple((a, b) for i, a in enumerate(names) for b in names[i + 1:]
+                     if links[a] and links[b]
+                     and all(frozenset((la, lb)) in disabled for la in links[a] for lb in links[b]))
 
     def _body_name(self, model: pin.Model, joint_id: int) -> str:
         for frame in model.frames:
