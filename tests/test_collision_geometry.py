@@ -130,3 +130,27 @@ def test_damper_rows_use_the_exact_clearance() -> None:
     assert hand.distance < 0.15
     d_i, d_s, xi = options.influence_distance, options.safety_distance, options.damper_gain
     assert problem.inequality_bound[row] == pytest.approx(xi * (hand.distance - d_s) / (d_i - d_s))
+
+
+@needs_package
+def test_the_harvest_scene_runs_on_the_vendor_panda_with_its_geometry() -> None:
+    """The constrained QP run of harvest_panda for 0.3 s with the vendor Panda (fingers locked open)
+    and exact clearances of its collision meshes: traces are per segment, answers are ok."""
+    import tomllib
+    from dataclasses import replace
+    from importlib import resources
+
+    from qpredund import Method, Solver
+    from qpredund.scenario import parse_scenario
+    from qpredund.simulation import simulate
+
+    data = tomllib.loads(resources.files("qpredund.scenarios").joinpath("harvest_panda.toml")
+                         .read_text())
+    data["robot"] = {"kind": "example-robot-data", "model": "panda", "collision_geometry": True}
+    data["link_radius"] = 0.0
+    scenario = replace(parse_scenario(data), duration=0.3)
+    trace = simulate(scenario, Method.QP, Solver.OSQP, progress=False)
+    assert trace.segment_names == tuple(f"panda_link{k}" for k in range(8))
+    assert trace.clearance.shape == (31, 8, len(scenario.obstacles))
+    assert all(status.value in ("ok", "scaled") for status in trace.status)
+    assert np.all(trace.clearance[:, :, :3] > 0.0)   # the rigid trunk and branches are never touched
