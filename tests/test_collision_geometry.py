@@ -71,7 +71,7 @@ def test_primitive_shapes_give_the_analytic_distances(stick: PinocchioArm) -> No
 
 @needs_package
 def test_panda_geometry_follows_the_locked_fingers_and_keeps_every_body() -> None:
-    spec = {"kind": "example-robot-data", "model": "panda", "collision_geometry": True}
+    spec = {"kind": "example-robot-data", "model": "panda", "collision_geometry": "exact"}
     wide = load_robot(spec)
     narrow = load_robot(spec | {"locked_joints": {"panda_finger_joint1": 0.0,
                                                   "panda_finger_joint2": 0.0}})
@@ -92,7 +92,7 @@ def test_panda_geometry_follows_the_locked_fingers_and_keeps_every_body() -> Non
 def test_approach_rows_predict_the_clearance_change(model: str) -> None:
     """For a small joint motion qd dt, the change of every coal clearance is -row . qd dt to first
     order: the witness point and normal are right and the Jacobian is of that point on that body."""
-    arm = load_robot({"kind": "example-robot-data", "model": model, "collision_geometry": True})
+    arm = load_robot({"kind": "example-robot-data", "model": model, "collision_geometry": "exact"})
     rng = np.random.default_rng(3)
     low = np.where(np.isfinite(arm.q_min), arm.q_min, -np.pi)
     high = np.where(np.isfinite(arm.q_max), arm.q_max, np.pi)
@@ -119,7 +119,7 @@ def test_approach_rows_predict_the_clearance_change(model: str) -> None:
 
 @needs_package
 def test_damper_rows_use_the_exact_clearance() -> None:
-    arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": True})
+    arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": "exact"})
     tcp = arm.ee_pose(READY)
     ball = Sphere(tcp + np.array([0.0, 0.0, -0.08]), 0.02, id="fruit")
     options = ConstraintOptions(position_limits=False, influence_distance=0.15)
@@ -146,7 +146,7 @@ def test_the_harvest_scene_runs_on_the_vendor_panda_with_its_geometry() -> None:
 
     data = tomllib.loads(resources.files("qpredund.scenarios").joinpath("harvest_panda.toml")
                          .read_text())
-    data["robot"] = {"kind": "example-robot-data", "model": "panda", "collision_geometry": True}
+    data["robot"] = {"kind": "example-robot-data", "model": "panda", "collision_geometry": "exact"}
     data["link_radius"] = 0.0
     scenario = replace(parse_scenario(data), duration=0.3)
     trace = simulate(scenario, Method.QP, Solver.OSQP, progress=False)
@@ -154,3 +154,60 @@ def test_the_harvest_scene_runs_on_the_vendor_panda_with_its_geometry() -> None:
     assert trace.clearance.shape == (31, 8, len(scenario.obstacles))
     assert all(status.value in ("ok", "scaled") for status in trace.status)
     assert np.all(trace.clearance[:, :, :3] > 0.0)   # the rigid trunk and branches are never touched
+
+
+@needs_package
+@pytest.mark.parametrize("model", ["panda", "ur5", "kinova", "xarm7"])
+def test_fitted_capsules_hold_the_geometry(model: str) -> None:
+    """Capsules fitted to the collision geometry contain it: for balls scattered about the arm, every
+    segment's capsule clearance is at most its exact (coal) clearance; and they are tight: the
+    capsule of a segment is never more than 3 cm closer than the geometry to every ball."""
+    capsules = load_robot({"kind": "example-robot-data", "model": model,
+                           "collision_geometry": "capsules"})
+    exact = load_robot({"kind": "example-robot-data", "model": model, "collision_geometry": "exact"})
+    assert not capsules.has_collision_geometry and capsules.link_radii
+    assert all(0.0 < r < 0.2 for r in capsules.link_radii.values()), capsules.link_radii
+    rng = np.random.default_rng(11)
+    low = np.where(np.isfinite(capsules.q_min), capsules.q_min, -np.pi)
+    high = np.where(np.isfinite(capsules.q_max), capsules.q_max, np.pi)
+    q = rng.uniform(low, high)
+    centres = [p + rng.normal(scale=0.15, size=3) for _, a, b in capsules.segments(q)
+               for p in (a, b)]
+    balls = [Sphere(c, 0.02, id=f"ball{k}") for k, c in enumerate(centres)]
+    fitted = clearances(capsules, q, balls)
+    true = clearances(exact, q, balls)
+    gaps = {}
+    for c, e in zip(fitted, true):
+        assert (c.segment, c.obstacle.id) == (e.segment, e.obstacle.id)
+        assert c.distance <= e.distance + 1e-6, f"{model}: {c.segment}/{c.obstacle.id}"
+        gaps.setdefault(c.segment, []).append(e.distance - c.distance)
+    assert all(min(values) < 0.03 for values in gaps.values()), {k: min(v) for k, v in gaps.items()}
+
+
+@needs_package
+def test_fitted_capsule_segments_move_with_their_bodies() -> None:
+    arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": "capsules"})
+    q = READY + 0.1
+    step = 1e-6
+    for name, start, end in arm.segments(q):
+        x = 0.25 * start + 0.75 * end
+        jacobian = arm.segment_point_jacobian(q, name, x)
+        for j in range(arm.dof):
+            dq = np.zeros(arm.dof)
+            dq[j] = step
+            moved = {n: (a, b) for n, a, b in arm.segments(q + dq)}[name]
+            numeric = (0.25 * moved[0] + 0.75 * moved[1] - x) / step
+            np.testing.assert_allclose(jacobian[:, j], numeric, atol=1e-5, err_msg=f"{name}, q{j}")
+
+
+@needs_package
+def test_robot_info_carries_the_fitted_radii() -> None:
+    from qpredund.service.config import parse_config
+    from qpredund.service.handlers import ServedRobot
+
+    config = parse_config({"robots": [{"name": "ur5", "kind": "example-robot-data", "model": "ur5",
+                                       "collision_geometry": "capsules"}]})
+    served = ServedRobot.load(config.robots[0])
+    info = served.info()
+    assert {r.link: r.radius for r in info.link_radii} == served.robot.link_radii
+    assert [r.link for r in info.link_radii] == list(info.segments)

@@ -27,16 +27,13 @@ from typing import Mapping
 
 import numpy as np
 
-from ..geometry.distance import DEGENERATE_DISTANCE, closest_points_between_segments
+from ..geometry.distance import (DEGENERATE_DISTANCE, closest_points_between_segments,
+                                 segment_radius)
 from ..problem import FloatArray
 from ..robots.base import Robot
 from .collision import MIN_ROW_NORM
 from .options import ConstraintOptions
 from .rows import InequalityRows
-
-
-def _radius(name: str, options: ConstraintOptions) -> float:
-    return float(options.link_radii.get(name, options.link_radius))
 
 
 def pair_clearance(robot: Robot, q: FloatArray, a: tuple[str, FloatArray, FloatArray],
@@ -49,7 +46,9 @@ def pair_clearance(robot: Robot, q: FloatArray, a: tuple[str, FloatArray, FloatA
     y = start_b + t * (end_b - start_b)
     gap = float(np.linalg.norm(x - y))
     normal = (x - y) / gap if gap > DEGENERATE_DISTANCE else None
-    return gap - _radius(name_a, options) - _radius(name_b, options), x, y, normal
+    radii = [segment_radius(robot, name, options.link_radius, options.link_radii)
+             for name in (name_a, name_b)]
+    return gap - radii[0] - radii[1], x, y, normal
 
 
 def self_collision_pairs(robot: Robot, options: ConstraintOptions) -> tuple[tuple[int, int], ...]:

@@ -218,13 +218,22 @@ def check_dimensions(obstacles: Sequence[Obstacle], workspace_dim: int, owner: s
                 f"in {workspace_dim}-D")
 
 
+def segment_radius(robot: Robot, name: str, link_radius: float,
+                   link_radii: Mapping[str, float] | None) -> float:
+    """The capsule radius (m) of segment ``name``: ``link_radii[name]``, else the robot's own radius
+    for it (``robot.link_radii``, fitted to its collision geometry), else ``link_radius``."""
+    if link_radii and name in link_radii:
+        return float(link_radii[name])
+    return float(getattr(robot, "link_radii", {}).get(name, link_radius))
+
+
 def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
                link_radius: float = 0.0,
                link_radii: Mapping[str, float] | None = None) -> list[Clearance]:
     """:class:`Clearance` of every link segment of ``robot`` at ``q`` (rad) to every obstacle.
 
     Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle. A segment's
-    capsule radius (m) is ``link_radii[name]`` when given, else ``link_radius``. A robot loaded with
+    capsule radius (m) is :func:`segment_radius`. A robot loaded with
     its collision geometry (``has_collision_geometry``) answers with exact distances of that
     geometry instead, the radius inflating it (:mod:`qpredund.robots.collision_bodies`).
 
@@ -244,7 +253,7 @@ def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
                 f"(segments: {', '.join(name for name, _, _ in segments)})")
     if getattr(robot, "has_collision_geometry", False):   # exact, from the URDF's geometry
         return robot.exact_clearances(q, obstacles, link_radius, radii)  # type: ignore[attr-defined]
-    return [Clearance(name, obstacle,
-                      segment_proximity(start, end, obstacle, radii.get(name, link_radius)))
+    return [Clearance(name, obstacle, segment_proximity(
+                start, end, obstacle, segment_radius(robot, name, link_radius, radii)))
             for name, start, end in segments for obstacle in obstacles]
 

@@ -12,8 +12,9 @@ the server configuration)::
 Every URDF kind also takes ``frames`` (a list of ``{name, parent, xyz, rpy}`` tables: frames added to
 the model, usable as ``ee_frame`` or control frames) and ``locked_joints`` (joint name -> position,
 m or rad: those joints are removed from the model); see :mod:`qpredund.robots.model_build`.
-``example-robot-data`` needs the optional extra ``qpredund[robots]``; its ``collision_geometry = true``
-measures clearances from the URDF's collision geometry (coal) instead of capsules about segments.
+``example-robot-data`` needs the optional extra ``qpredund[robots]``; its ``collision_geometry =
+"exact"`` measures clearances from the URDF's collision geometry (coal) instead of capsules about the
+segments, ``"capsules"`` keeps capsules but fits their radii to that geometry.
 
 Limits are in rad and rad/s. A relative URDF ``path`` is resolved against ``base_dir`` (the
 directory of the file the description came from) when given, else the working directory.
@@ -98,10 +99,7 @@ def _panda(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
 def _package(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
     options = _model_options(spec)
     if "collision_geometry" in spec:
-        if not isinstance(spec["collision_geometry"], bool):
-            raise InvalidScenario(f"robot.collision_geometry: expected true or false, "
-                                  f"got {spec['collision_geometry']!r}")
-        options["collision_geometry"] = spec["collision_geometry"]
+        options["collision_geometry"] = _text(spec, "collision_geometry")
     return package_arm(_text(spec, "model"), **options)
 
 

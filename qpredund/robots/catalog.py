@@ -106,12 +106,13 @@ def package_arm(model: str, *, ee_frame: str | None = None,
                 control_frames: Sequence[str] | None = None, ee_task: str = "position",
                 name: str | None = None, frames: Sequence[FrameSpec] = (),
                 locked_joints: Mapping[str, float] | None = None,
-                collision_geometry: bool = False,
+                collision_geometry: str | None = None,
                 loaded: LoadedArm | None = None) -> PinocchioArm:
     """Arm ``model`` of example-robot-data with :data:`ARMS` defaults for what is left ``None``.
 
-    ``collision_geometry``: clearances from the URDF's collision geometry (convex hulls, coal)
-    instead of capsules about the segments. ``loaded`` (from :func:`load_package_arm`) saves
+    ``collision_geometry``: ``"exact"``: clearances from the URDF's collision geometry (convex
+    hulls, coal) instead of capsules about the segments; ``"capsules"``: capsules about the
+    segments with radii fitted to that geometry (``PinocchioArm.link_radii``); ``None``: neither. ``loaded`` (from :func:`load_package_arm`) saves
     loading the package's files again.
     """
     loaded = load_package_arm(model) if loaded is None else loaded
@@ -122,5 +123,7 @@ def package_arm(model: str, *, ee_frame: str | None = None,
         ee_task=ee_task, name=model if name is None else name,
         frames=merge_frames(defaults.frames, frames),
         locked_joints=defaults.locked_joints if locked_joints is None else locked_joints,
-        collision_model=pin.GeometryModel(loaded.collision_model) if collision_geometry else None,
+        collision_model=(None if collision_geometry is None
+                         else pin.GeometryModel(loaded.collision_model)),
+        collision_mode=collision_geometry or "exact",
         disabled_link_pairs=() if loaded.srdf_path is None else srdf_disabled_pairs(loaded.srdf_path))

@@ -33,6 +33,32 @@ from ..problem import FloatArray
 
 #: Below this length (m) an obstacle's core is a point and the obstacle a sphere.
 POINT_CORE = 1e-12
+#: Points per rim when a cylinder is bounded by a circumscribed polygon (capsule fitting).
+RIM_POINTS = 64
+
+
+def _support_points(shape: coal.CollisionGeometry) -> tuple[FloatArray, float]:
+    """Points (k, 3) in the shape's frame and a margin (m): the shape lies within ``margin`` of
+    their convex hull (used to bound it by a capsule)."""
+    if isinstance(shape, coal.ConvexBase):
+        return np.array(shape.points(), dtype=np.float64), 0.0
+    if isinstance(shape, coal.Box):
+        half = np.array(shape.halfSide, dtype=np.float64)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        return corners * half, 0.0
+    if isinstance(shape, coal.Sphere):
+        return np.zeros((1, 3)), float(shape.radius)
+    if isinstance(shape, coal.Capsule):
+        return np.array([[0.0, 0.0, -shape.halfLength], [0.0, 0.0, shape.halfLength]]), float(
+            shape.radius)
+    if isinstance(shape, coal.Cylinder):
+        angles = np.linspace(0.0, 2.0 * np.pi, RIM_POINTS, endpoint=False)
+        radius = float(shape.radius) / np.cos(np.pi / RIM_POINTS)   # circumscribed polygon
+        rim = np.column_stack([radius * np.cos(angles), radius * np.sin(angles)])
+        return np.vstack([np.column_stack([rim, np.full(RIM_POINTS, z)])
+                          for z in (-shape.halfLength, shape.halfLength)]), 0.0
+    # any other shape: the sphere about its local bounding box
+    return np.array([shape.aabb_center], dtype=np.float64), float(shape.aabb_radius)
 
 
 @dataclass(frozen=True)
@@ -99,6 +125,36 @@ class CollisionBodies:
             for name, joint in segment_joints)
         self._request = coal.DistanceRequest()
         self._request.enable_signed_distance = True
+
+    def fitted_capsules(self) -> dict[str, tuple[FloatArray, FloatArray, float]]:
+        """Per segment with collision objects, a capsule ``(a, b, r)`` holding all of them, in the
+        body's joint frame (m): the axis along the points' principal direction through their
+        centroid, ``r`` their largest distance from that line, and the ends as close together as
+        the points allow (a point at axial position ``t`` and distance ``rho`` from the axis needs
+        the axis to reach ``t -/+ sqrt(r^2 - rho^2)``)."""
+        capsules = {}
+        for body in self._bodies:
+            if not body.shapes:
+                continue
+            clouds, margins = [], []
+            for shape, placement in zip(body.shapes, body.placements):
+                points, margin = _support_points(shape)
+                clouds.append(points @ placement.rotation.T + placement.translation)
+                margins.append(np.full(len(points), margin))
+            points, margin = np.vstack(clouds), np.concatenate(margins)
+            centre = points.mean(axis=0)
+            spread = points - centre
+            axis = np.linalg.svd(spread, full_matrices=False)[2][0] if len(points) > 1 else (
+                np.array([0.0, 0.0, 1.0]))
+            t = spread @ axis
+            rho = np.linalg.norm(spread - np.outer(t, axis), axis=1)
+            radius = float(np.max(rho + margin))
+            reach = np.sqrt(np.maximum((radius - margin) ** 2 - rho ** 2, 0.0))
+            low, high = float(np.min(t + reach)), float(np.max(t - reach))
+            if low > high:
+                low = high = 0.5 * (low + high)
+            capsules[body.segment] = (centre + low * axis, centre + high * axis, radius)
+        return capsules
 
     @property
     def object_counts(self) -> dict[str, int]:

@@ -26,7 +26,7 @@ Pinocchio ``Data`` safe to use from several threads.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -47,6 +47,8 @@ from .model_build import (FrameSpec, add_frames, check_joints, configuration, fr
 EE_TASK_ROWS = {"position": 3, "pose": 6}
 #: A URDF limit beyond this magnitude (Pinocchio's "no limit" sentinel) is treated as infinite.
 UNLIMITED = 1e30
+#: How a loaded collision geometry is used: exact distances (coal) or capsules fitted to it.
+COLLISION_MODES = ("exact", "capsules")
 #: A segment shorter than this (m) joins coincident joint origins and is left out.
 MIN_SEGMENT_LENGTH = 1e-9
 
@@ -59,6 +61,7 @@ class _Segment:
     start_joint: int
     end_joint: int | None
     end_frame: int | None
+    local: tuple[FloatArray, FloatArray] | None = None   # fitted capsule axis, joint frame, m
 
 
 def _skew(vector: FloatArray) -> FloatArray:
@@ -95,6 +98,7 @@ class PinocchioArm:
                  name: str | None = None, *, frames: Sequence[FrameSpec] = (),
                  locked_joints: Mapping[str, float] | None = None,
                  collision_model: pin.GeometryModel | None = None,
+                 collision_mode: str = "exact",
                  disabled_link_pairs: Sequence[tuple[str, str]] = ()) -> None:
         model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
@@ -131,8 +135,22 @@ class PinocchioArm:
                     else frozenset(int(g.parentJoint) for g in collision_model.geometryObjects))
         self._segments = self._segment_table(model, carriers)
         self._segment_by_name = {segment.name: segment for segment in self._segments}
-        self._collision = None if collision_model is None else CollisionBodies(
+        if collision_mode not in COLLISION_MODES:
+            raise InvalidScenario(f"{owner}.collision_geometry: unknown mode {collision_mode!r} "
+                                  f"(known: {', '.join(COLLISION_MODES)})")
+        bodies = None if collision_model is None else CollisionBodies(
             collision_model, [(s.name, s.start_joint) for s in self._segments], owner)
+        #: Per-segment capsule radii fitted to the collision geometry ("capsules" mode), m: the
+        #: default radius of those links (an explicit link_radii entry still wins).
+        self.link_radii: dict[str, float] = {}
+        if bodies is not None and collision_mode == "capsules":
+            fitted = bodies.fitted_capsules()
+            self._segments = tuple(
+                replace(s, local=fitted[s.name][:2]) if s.name in fitted else s
+                for s in self._segments)
+            self._segment_by_name = {segment.name: segment for segment in self._segments}
+            self.link_radii = {name: radius for name, (_, _, radius) in fitted.items()}
+        self._collision = bodies if collision_mode == "exact" else None
         self.disabled_collision_pairs: tuple[tuple[str, str], ...] = self._disabled_segment_pairs(
             model, disabled_link_pairs)
         self._lock = threading.Lock()
@@ -276,10 +294,18 @@ class PinocchioArm:
             self._load(q)
             joints = self._data.oMi
             frames = self._data.oMf
-            return [(segment.name, np.array(joints[segment.start_joint].translation),
-                     np.array(joints[segment.end_joint].translation if segment.end_frame is None
-                              else frames[segment.end_frame].translation))
+            return [(segment.name, *self._segment_ends(segment, joints, frames))
                     for segment in self._segments]
+
+    @staticmethod
+    def _segment_ends(segment: _Segment, joints, frames) -> tuple[FloatArray, FloatArray]:
+        """World ends of a segment: its joint origins (or frame), or its fitted capsule axis."""
+        if segment.local is not None:
+            placement = joints[segment.start_joint]
+            return placement.act(segment.local[0]), placement.act(segment.local[1])
+        return (np.array(joints[segment.start_joint].translation),
+                np.array(joints[segment.end_joint].translation if segment.end_frame is None
+                         else frames[segment.end_frame].translation))
 
     def segment_point_jacobian(self, q: ArrayLike, segment_name: str,
                                point: ArrayLike) -> FloatArray:

@@ -76,7 +76,9 @@ class ServedRobot:
             continuous=list(continuous_joints(robot)),
             locked_joints=[pb.LockedJoint(name=name, position=position)
                            for name, position in locked_joints(robot).items()],
-            segments=list(segment_names(robot)))
+            segments=list(segment_names(robot)),
+            link_radii=[pb.LinkRadius(link=link, radius=radius)
+                        for link, radius in getattr(robot, "link_radii", {}).items()])
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
