@@ -17,6 +17,11 @@ joint origins) are left out. The Jacobian of a world point ``x`` attached to joi
 
 with ``(J_v,j; J_w,j)`` joint ``j``'s Jacobian in ``LOCAL_WORLD_ALIGNED`` and ``o_j`` its origin.
 
+With a collision geometry (``collision_model``), a zero-length segment is kept when its body carries
+geometry; ``collision_mode = "exact"`` measures clearances from that geometry with coal
+(:mod:`.collision_bodies`), ``"capsules"`` replaces each such segment by the axis of a capsule fitted
+to the body's shapes and sets ``link_radii`` to the fitted radii.
+
 Everything structural (model, data, frame ids, segment table) is built once in ``__init__``. A call
 at a new ``q`` runs ``computeJointJacobians`` (which includes the forward kinematics) and
 ``updateFramePlacements`` once; further calls at the same ``q`` reuse them. A lock makes the shared
