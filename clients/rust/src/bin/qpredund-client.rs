@@ -356,7 +356,17 @@ mod tests {
             control_points: vec!["link2".into(), "ee".into()],
             ee_task_size: 2,
             ee_point: "ee".into(),
+            ..Default::default()
         }
+    }
+
+    #[test]
+    fn continuous_joints_start_bent_without_limits() {
+        let mut continuous = info();
+        continuous.continuous = vec![true, false, true];
+        continuous.q_min = vec![f64::NEG_INFINITY, -2.0, f64::NEG_INFINITY];
+        continuous.q_max = vec![f64::INFINITY, 2.0, f64::INFINITY];
+        assert_eq!(start_q(&continuous), vec![0.4, -0.4, 0.4]);
     }
 
     #[test]
