@@ -106,3 +106,29 @@ def _harvest_data() -> dict:
 
     text = resources.files("qpredund.scenarios").joinpath("harvest_panda.toml").read_text()
     return tomllib.loads(text)
+
+
+def test_a_served_robot_carries_its_own_radii() -> None:
+    """[[robots]] link_radii: the robot's radii, in RobotInfo and used by model-mode rows, a
+    request's link_radii still winning for the links it names."""
+    from qpredund.service.config import parse_config
+    from qpredund.service.handlers import ServedRobot
+
+    config = parse_config({"robots": [{"name": "panda", "kind": "panda",
+                                       "link_radii": {"panda_link7": 0.1}}]})
+    served = ServedRobot.load(config.robots[0])
+    assert [(r.link, r.radius) for r in served.info().link_radii] == [("panda_link7", 0.1)]
+    panda = served.robot
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    ball = [Sphere(panda.segments(q)[-1][2] + [0.0, 0.0, -0.2], 0.01, id="twig")]
+    own = {c.segment: c.distance for c in clearances(panda, q, ball, 0.02)}
+    plain = {c.segment: c.distance for c in clearances(load_robot({"kind": "panda"}), q, ball, 0.02)}
+    assert own["panda_link7"] == pytest.approx(plain["panda_link7"] - 0.08, abs=1e-12)
+    assert own["panda_link4"] == plain["panda_link4"]
+    asked = {c.segment: c.distance
+             for c in clearances(panda, q, ball, 0.02, {"panda_link7": 0.0})}
+    assert asked["panda_link7"] == pytest.approx(plain["panda_link7"] + 0.02, abs=1e-12)
+    with pytest.raises(InvalidScenario, match="link_radii.panda_hand: not a link segment"):
+        load_robot({"kind": "panda", "link_radii": {"panda_hand": 0.1}})
+    with pytest.raises(InvalidScenario, match="must be a finite number >= 0"):
+        load_robot({"kind": "panda", "link_radii": {"panda_link7": -1}})

@@ -10,8 +10,9 @@ the server configuration)::
     {"kind": "example-robot-data", "model": "ur5"}              # + the keys of "panda"; see catalog.ARMS
 
 Every URDF kind also takes ``frames`` (a list of ``{name, parent, xyz, rpy}`` tables: frames added to
-the model, usable as ``ee_frame`` or control frames) and ``locked_joints`` (joint name -> position,
-m or rad: those joints are removed from the model); see :mod:`qpredund.robots.model_build`.
+the model, usable as ``ee_frame`` or control frames), ``locked_joints`` (joint name -> position,
+m or rad: those joints are removed from the model; see :mod:`qpredund.robots.model_build`) and
+``link_radii`` (segment name -> capsule radius, m: the robot's own radii).
 ``example-robot-data`` needs the optional extra ``qpredund[robots]``; its ``collision_geometry =
 "exact"`` measures clearances from the URDF's collision geometry (coal) instead of capsules about the
 segments, ``"capsules"`` keeps capsules but fits their radii to that geometry.
@@ -35,7 +36,8 @@ from .planar import PlanarArm
 __all__ = ["ARMS", "EE_POINT", "FrameSpec", "PANDA_URDF", "PinocchioArm", "PlanarArm", "Robot",
            "build_problem", "load_robot", "package_arm", "panda_arm"]
 
-_MODEL_OPTIONS = frozenset({"control_frames", "ee_task", "name", "frames", "locked_joints"})
+_MODEL_OPTIONS = frozenset({"control_frames", "ee_task", "name", "frames", "locked_joints",
+                            "link_radii"})
 _KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {  # kind -> (required, optional)
     "planar": (frozenset({"link_lengths"}), frozenset({"q_min", "q_max", "qdot_max", "name"})),
     "urdf": (frozenset({"path", "ee_frame"}), _MODEL_OPTIONS),
@@ -76,6 +78,11 @@ def _model_options(spec: Mapping[str, Any]) -> dict[str, Any]:
         options["frames"] = frame_specs(spec["frames"], "robot.frames")
     if "locked_joints" in spec:
         options["locked_joints"] = _locked(spec)
+    if "link_radii" in spec:
+        if not isinstance(spec["link_radii"], Mapping):
+            raise InvalidScenario(f"robot.link_radii: expected a table of link = radius (m), "
+                                  f"got {spec['link_radii']!r}")
+        options["link_radii"] = dict(spec["link_radii"])
     return options
 
 

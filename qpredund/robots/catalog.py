@@ -107,6 +107,7 @@ def package_arm(model: str, *, ee_frame: str | None = None,
                 name: str | None = None, frames: Sequence[FrameSpec] = (),
                 locked_joints: Mapping[str, float] | None = None,
                 collision_geometry: str | None = None,
+                link_radii: Mapping[str, float] | None = None,
                 loaded: LoadedArm | None = None) -> PinocchioArm:
     """Arm ``model`` of example-robot-data with :data:`ARMS` defaults for what is left ``None``.
 
@@ -126,4 +127,5 @@ def package_arm(model: str, *, ee_frame: str | None = None,
         collision_model=(None if collision_geometry is None
                          else pin.GeometryModel(loaded.collision_model)),
         collision_mode=collision_geometry or "exact",
-        disabled_link_pairs=() if loaded.srdf_path is None else srdf_disabled_pairs(loaded.srdf_path))
+        disabled_link_pairs=() if loaded.srdf_path is None else srdf_disabled_pairs(loaded.srdf_path),
+        link_radii=link_radii)

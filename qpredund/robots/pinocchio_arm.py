@@ -86,6 +86,11 @@ class PinocchioArm:
         name: the robot's name; default the model's name.
         frames: frames to add to the model (:class:`~qpredund.robots.model_build.FrameSpec`).
         locked_joints: joint name -> fixed position (m or rad): those joints are removed.
+        collision_model, collision_mode: the URDF's collision geometry and how it is used
+            (``"exact"``: coal clearances; ``"capsules"``: capsules fitted to it).
+        disabled_link_pairs: link pairs never checked for self-collision (an SRDF's).
+        link_radii: segment name -> capsule radius (m): the robot's own radii (``link_radii``,
+            over fitted ones), used unless a request's or scenario's ``link_radii`` names the link.
 
     ``q`` holds one value per velocity DoF: the angle (rad) of a continuous joint, mapped to
     Pinocchio's ``(cos, sin)`` inside. ``continuous_joints`` flags those joints; their position
@@ -104,7 +109,8 @@ class PinocchioArm:
                  locked_joints: Mapping[str, float] | None = None,
                  collision_model: pin.GeometryModel | None = None,
                  collision_mode: str = "exact",
-                 disabled_link_pairs: Sequence[tuple[str, str]] = ()) -> None:
+                 disabled_link_pairs: Sequence[tuple[str, str]] = (),
+                 link_radii: Mapping[str, float] | None = None) -> None:
         model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
         owner = f"robot {self.name!r}"
@@ -155,6 +161,7 @@ class PinocchioArm:
                 for s in self._segments)
             self._segment_by_name = {segment.name: segment for segment in self._segments}
             self.link_radii = {name: radius for name, (_, _, radius) in fitted.items()}
+        self.link_radii.update(self._checked_radii(link_radii or {}))
         self._collision = bodies if collision_mode == "exact" else None
         self.disabled_collision_pairs: tuple[tuple[str, str], ...] = self._disabled_segment_pairs(
             model, disabled_link_pairs)
@@ -200,6 +207,19 @@ class PinocchioArm:
                 f"robot {self.name!r}: joint {self.joint_names[j]!r} has no velocity limit "
                 f"(got {float(speed[j])!r} rad/s; give <limit velocity=...> in the URDF)")
         return joint_limits(lower, upper, speed, dof=self.dof, owner=f"robot {self.name!r}")
+
+    def _checked_radii(self, radii: Mapping[str, float]) -> dict[str, float]:
+        names = [segment.name for segment in self._segments]
+        checked = {}
+        for link, radius in radii.items():
+            where = f"robot {self.name!r}.link_radii.{link}"
+            if link not in names:
+                raise InvalidScenario(f"{where}: not a link segment (segments: {', '.join(names)})")
+            if (isinstance(radius, bool) or not isinstance(radius, (int, float))
+                    or not np.isfinite(radius) or radius < 0.0):
+                raise InvalidScenario(f"{where}: must be a finite number >= 0 m, got {radius!r}")
+            checked[link] = float(radius)
+        return checked
 
     def _disabled_segment_pairs(self, model: pin.Model, link_pairs: Sequence[tuple[str, str]]
                                 ) -> tuple[tuple[str, str], ...]:
@@ -377,11 +397,12 @@ PANDA_CONTROL_FRAMES = ("panda_link3", "panda_link4", "panda_link5", "panda_link
 def panda_arm(ee_task: str = "position", control_frames: Sequence[str] = PANDA_CONTROL_FRAMES,
               ee_frame: str = PANDA_EE_FRAME, name: str = "panda",
               frames: Sequence[FrameSpec] = (),
-              locked_joints: Mapping[str, float] | None = None) -> PinocchioArm:
+              locked_joints: Mapping[str, float] | None = None,
+              link_radii: Mapping[str, float] | None = None) -> PinocchioArm:
     """The bundled 7-DoF Franka Panda (position task by default: 4 redundant DoF; pose: 1).
 
     ``frames`` are added to :data:`PANDA_FINGERTIPS` (one with a fingertip's name replaces it).
     """
     return PinocchioArm(PANDA_URDF, ee_frame=ee_frame, control_frames=control_frames,
                         ee_task=ee_task, name=name, frames=merge_frames(PANDA_FINGERTIPS, frames),
-                        locked_joints=locked_joints)
+                        locked_joints=locked_joints, link_radii=link_radii)
