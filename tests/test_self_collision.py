@@ -113,3 +113,30 @@ def test_the_flag_round_trips_on_the_wire_and_in_scenarios() -> None:
                          .read_text())
     data["constraints"]["self_collision"] = True
     assert parse_scenario(data).constraints.self_collision
+
+
+@needs_package
+def test_exact_self_collision_rows_predict_the_geometry_clearance_change() -> None:
+    """Exact mode: pair clearances between the Panda's collision meshes (coal), filtered by its SRDF
+    and at q = 0; each active row predicts the change of its pair's coal clearance."""
+    arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": "exact"})
+    options = ConstraintOptions(self_collision=True, influence_distance=1.0, safety_distance=0.01)
+    q = np.array([0.3, 1.2, 0.2, -2.9, 0.4, 0.6, 0.1])
+    pairs = self_collision_pairs(arm, options)
+    assert pairs
+    rows = self_collision_rows(arm, q, pairs, options)
+    qd = np.random.default_rng(7).normal(size=arm.dof)
+    step = 1e-6
+    before, after = arm.segments(q), arm.segments(q + step * qd)
+    checked = 0
+    for row, (i, j) in enumerate(pairs):
+        if not np.isfinite(rows.bound[row]):
+            continue
+        d0 = pair_clearance(arm, q, before[i], before[j], options, (i, j))[0]
+        d1 = pair_clearance(arm, q + step * qd, after[i], after[j], options, (i, j))[0]
+        predicted = -(rows.matrix[row] @ qd) * step
+        assert d1 - d0 == pytest.approx(predicted, abs=2e-9 + 1e-3 * abs(predicted)), rows.labels[row]
+        capsule = pair_clearance(arm, q, before[i], before[j], options)[0]   # no indices: axes
+        assert d0 != capsule
+        checked += 1
+    assert checked >= 2

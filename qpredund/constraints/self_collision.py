@@ -10,8 +10,9 @@ Within the influence distance ``d_i`` the damper of :mod:`.collision` bounds the
 
 with the same ``d_i``, ``d_s``, ``xi`` as the obstacle rows. One row per checked pair, always
 (``h = +inf`` when inactive), labelled ``"self:<A>/<B>"``. Where the two axes meet (``x = y``,
-already in collision) there is no normal and the row is inactive at that step. The capsules are
-used even for an arm loaded with its collision geometry (exact self-distances are not done).
+already in collision) there is no normal and the row is inactive at that step. For an arm loaded
+with its collision geometry in exact mode, ``d``, ``x``, ``y`` and ``n`` are coal's, between the two
+segments' collision objects (the radii inflating them), where both segments carry geometry.
 
 Which pairs are checked (:func:`self_collision_pairs`), as an SRDF's disabled pairs would filter
 them: not two consecutive segments (they share a joint, so their capsules always touch), not a pair
@@ -37,17 +38,27 @@ from .rows import InequalityRows
 
 
 def pair_clearance(robot: Robot, q: FloatArray, a: tuple[str, FloatArray, FloatArray],
-                   b: tuple[str, FloatArray, FloatArray], options: ConstraintOptions
+                   b: tuple[str, FloatArray, FloatArray], options: ConstraintOptions,
+                   indices: tuple[int, int] | None = None
                    ) -> tuple[float, FloatArray, FloatArray, FloatArray | None]:
-    """``(d, x, y, n)`` of segments ``a`` and ``b`` (``n`` None where ``x = y``: no direction)."""
+    """``(d, x, y, n)`` of segments ``a`` and ``b`` (``n`` None where ``x = y``: no direction).
+
+    For a robot with collision geometry in exact mode, and ``indices`` (the two segments' indices),
+    the distance is between their geometry (coal), the radii inflating it.
+    """
     (name_a, start_a, end_a), (name_b, start_b, end_b) = a, b
+    radii = [segment_radius(robot, name, options.link_radius, options.link_radii)
+             for name in (name_a, name_b)]
+    exact = getattr(robot, "exact_pair", None)
+    found = None if exact is None or indices is None else exact(q, *indices)
+    if found is not None:
+        distance, x, y, normal = found
+        return distance - radii[0] - radii[1], x, y, normal
     s, t = closest_points_between_segments(start_a, end_a, start_b, end_b)
     x = start_a + s * (end_a - start_a)
     y = start_b + t * (end_b - start_b)
     gap = float(np.linalg.norm(x - y))
     normal = (x - y) / gap if gap > DEGENERATE_DISTANCE else None
-    radii = [segment_radius(robot, name, options.link_radius, options.link_radii)
-             for name in (name_a, name_b)]
     return gap - radii[0] - radii[1], x, y, normal
 
 
@@ -61,7 +72,8 @@ def self_collision_pairs(robot: Robot, options: ConstraintOptions) -> tuple[tupl
         for j in range(i + 2, len(segments)):
             if frozenset((segments[i][0], segments[j][0])) in disabled:
                 continue
-            distance, _, _, _ = pair_clearance(robot, reference, segments[i], segments[j], options)
+            distance, _, _, _ = pair_clearance(robot, reference, segments[i], segments[j], options,
+                                               (i, j))
             if distance > options.safety_distance:
                 pairs.append((i, j))
     return tuple(pairs)
@@ -80,7 +92,7 @@ def self_collision_rows(robot: Robot, q: FloatArray, pairs: tuple[tuple[int, int
     for row, (i, j) in enumerate(pairs):
         a, b = segments[i], segments[j]
         labels.append(f"self:{a[0]}/{b[0]}")
-        distance, x, y, normal = pair_clearance(robot, q, a, b, options)
+        distance, x, y, normal = pair_clearance(robot, q, a, b, options, (i, j))
         if distance >= d_i or normal is None:
             continue
         relative = (robot.segment_point_jacobian(q, a[0], x)
@@ -97,5 +109,5 @@ def self_clearances(robot: Robot, q: FloatArray, options: ConstraintOptions) -> 
     """``"<A>/<B>"`` -> clearance (m) of every checked pair at ``q`` (for traces and tests)."""
     segments = robot.segments(q)
     return {f"{segments[i][0]}/{segments[j][0]}":
-            pair_clearance(robot, q, segments[i], segments[j], options)[0]
+            pair_clearance(robot, q, segments[i], segments[j], options, (i, j))[0]
             for i, j in self_collision_pairs(robot, options)}

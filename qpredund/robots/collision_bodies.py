@@ -188,6 +188,30 @@ class CollisionBodies:
                     body, transforms, shape, placement, radius, start, end)))
         return found
 
+    def pair(self, joint_placements: Sequence[pin.SE3], index_a: int, index_b: int
+             ) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
+        """``(d, x, y, n)`` between the geometry of segments ``index_a`` and ``index_b`` (min over
+        their object pairs): ``x`` on A, ``y`` on B, ``n`` the unit normal from B to A; ``None``
+        when either segment has no collision object."""
+        a, b = self._bodies[index_a], self._bodies[index_b]
+        if not a.shapes or not b.shapes:
+            return None
+        best = None
+        for shape_a, local_a in zip(a.shapes, a.placements):
+            world_a = joint_placements[a.joint] * local_a
+            transform_a = coal.Transform3s(world_a.rotation, world_a.translation)
+            for shape_b, local_b in zip(b.shapes, b.placements):
+                world_b = joint_placements[b.joint] * local_b
+                result = coal.DistanceResult()
+                distance = float(coal.distance(
+                    shape_a, transform_a, shape_b,
+                    coal.Transform3s(world_b.rotation, world_b.translation), self._request, result))
+                if best is None or distance < best[0]:
+                    normal = -np.array(result.normal)
+                    best = (distance, np.array(result.getNearestPoint1()),
+                            np.array(result.getNearestPoint2()), normal / np.linalg.norm(normal))
+        return best
+
     def _nearest(self, body: _Body, transforms: Sequence[coal.Transform3s],
                  shape: coal.CollisionGeometry, placement: coal.Transform3s, radius: float,
                  start: FloatArray, end: FloatArray) -> Proximity:

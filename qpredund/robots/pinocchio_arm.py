@@ -368,6 +368,17 @@ class PinocchioArm:
             placements = [pin.SE3(placement) for placement in self._data.oMi]
         return self._collision.clearances(placements, segments, obstacles, link_radius, link_radii)
 
+    def exact_pair(self, q: ArrayLike, index_a: int, index_b: int
+                   ) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
+        """Exact ``(d, x, y, n)`` between the collision geometry of segments ``index_a`` and
+        ``index_b`` (``n`` from B to A), or ``None`` without geometry on both."""
+        if self._collision is None:
+            return None
+        with self._lock:
+            self._load(q)
+            placements = [pin.SE3(placement) for placement in self._data.oMi]
+        return self._collision.pair(placements, index_a, index_b)
+
     def _frame_jacobian(self, frame_id: int, rows: int) -> FloatArray:
         """First ``rows`` rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (v; omega), C order."""
         jacobian = pin.getFrameJacobian(self._model, self._data, frame_id, pin.LOCAL_WORLD_ALIGNED)
