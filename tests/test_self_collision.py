@@ -59,20 +59,28 @@ def test_rows_predict_the_pair_clearance_change(robot_spec, q) -> None:
     robot = load_robot(robot_spec)
     options = ConstraintOptions(self_collision=True, link_radius=0.03, influence_distance=2.0,
                                 safety_distance=0.01)
+    assert len(checked_pairs(robot, q, options, step=1e-7, tolerance=(1e-12, 0.0), seed=5)) >= 2
+
+
+def checked_pairs(robot, q: np.ndarray, options: ConstraintOptions, *, step: float,
+                  tolerance: tuple[float, float], seed: int) -> list[tuple[int, int]]:
+    """Assert that each active self-collision row predicts its pair's clearance change over a
+    small random step (to ``abs + rel * |predicted|``); return the pairs checked."""
     pairs = self_collision_pairs(robot, options)
     rows = self_collision_rows(robot, q, pairs, options)
-    qd = np.random.default_rng(5).normal(size=robot.dof)
-    step = 1e-7
+    qd = np.random.default_rng(seed).normal(size=robot.dof)
     before, after = robot.segments(q), robot.segments(q + step * qd)
-    checked = 0
+    checked = []
     for row, (i, j) in enumerate(pairs):
-        d0 = pair_clearance(robot, q, before[i], before[j], options)[0]
-        d1 = pair_clearance(robot, q, after[i], after[j], options)[0]
         if not np.isfinite(rows.bound[row]):
             continue
-        assert d1 - d0 == pytest.approx(-(rows.matrix[row] @ qd) * step, abs=1e-12), rows.labels[row]
-        checked += 1
-    assert checked >= 2
+        d0 = pair_clearance(robot, q, before[i], before[j], options, (i, j))[0]
+        d1 = pair_clearance(robot, q + step * qd, after[i], after[j], options, (i, j))[0]
+        predicted = -(rows.matrix[row] @ qd) * step
+        assert d1 - d0 == pytest.approx(predicted, abs=tolerance[0] + tolerance[1] * abs(predicted)), (
+            rows.labels[row])
+        checked.append((i, j))
+    return checked
 
 
 def test_a_folding_planar_arm_is_held_off_itself() -> None:
@@ -122,21 +130,9 @@ def test_exact_self_collision_rows_predict_the_geometry_clearance_change() -> No
     arm = load_robot({"kind": "example-robot-data", "model": "panda", "collision_geometry": "exact"})
     options = ConstraintOptions(self_collision=True, influence_distance=1.0, safety_distance=0.01)
     q = np.array([0.3, 1.2, 0.2, -2.9, 0.4, 0.6, 0.1])
-    pairs = self_collision_pairs(arm, options)
-    assert pairs
-    rows = self_collision_rows(arm, q, pairs, options)
-    qd = np.random.default_rng(7).normal(size=arm.dof)
-    step = 1e-6
-    before, after = arm.segments(q), arm.segments(q + step * qd)
-    checked = 0
-    for row, (i, j) in enumerate(pairs):
-        if not np.isfinite(rows.bound[row]):
-            continue
-        d0 = pair_clearance(arm, q, before[i], before[j], options, (i, j))[0]
-        d1 = pair_clearance(arm, q + step * qd, after[i], after[j], options, (i, j))[0]
-        predicted = -(rows.matrix[row] @ qd) * step
-        assert d1 - d0 == pytest.approx(predicted, abs=2e-9 + 1e-3 * abs(predicted)), rows.labels[row]
-        capsule = pair_clearance(arm, q, before[i], before[j], options)[0]   # no indices: axes
-        assert d0 != capsule
-        checked += 1
-    assert checked >= 2
+    checked = checked_pairs(arm, q, options, step=1e-6, tolerance=(2e-9, 1e-3), seed=7)
+    assert len(checked) >= 2
+    segments = arm.segments(q)
+    for i, j in checked:   # the geometry's clearance, not the axes'
+        exact = pair_clearance(arm, q, segments[i], segments[j], options, (i, j))[0]
+        assert exact != pair_clearance(arm, q, segments[i], segments[j], options)[0]
