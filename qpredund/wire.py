@@ -24,7 +24,7 @@ from google.protobuf.message import DecodeError
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .errors import InvalidRequest, InvalidScenario
-from .geometry.obstacles import Capsule, Circle, Obstacle, Sphere
+from .geometry.obstacles import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS, Problem, Term
 from .result import Method, Result, Solver, Status
 
@@ -247,8 +247,13 @@ def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...
                 obstacle = Capsule(_points(message.capsule.a, f"{key}.capsule.a", (2, 3)),
                                    _points(message.capsule.b, f"{key}.capsule.b", (2, 3)),
                                    message.capsule.radius, **common)
+            elif kind == "point_cloud":
+                cloud = message.point_cloud
+                obstacle = PointCloud.from_flat(cloud.points, cloud.dim or 3, cloud.radius,
+                                                label=message.label, **common)
             else:
-                raise InvalidRequest(f"{key}: no geometry (set one of sphere, capsule, circle)")
+                raise InvalidRequest(f"{key}: no geometry (set one of sphere, capsule, circle, "
+                                     "point_cloud)")
         except InvalidScenario as exc:
             raise InvalidRequest(f"{key}: {exc}") from None
         obstacles.append(obstacle)
@@ -264,7 +269,12 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     """The ``Obstacle`` message of ``obstacle`` (the inverse of :func:`obstacles_from_proto`)."""
     message = pb.Obstacle(id=obstacle.id, flexible=obstacle.flexible,
                           max_impact_speed=obstacle.max_impact_speed)
-    if isinstance(obstacle, Capsule):
+    if isinstance(obstacle, PointCloud):
+        message.point_cloud.points[:] = obstacle.points.ravel().tolist()
+        message.point_cloud.radius = obstacle.radius
+        message.point_cloud.dim = obstacle.dim
+        message.label = obstacle.label
+    elif isinstance(obstacle, Capsule):
         message.capsule.a[:] = obstacle.a.tolist()
         message.capsule.b[:] = obstacle.b.tolist()
         message.capsule.radius = obstacle.radius
@@ -326,12 +336,15 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
         raise InvalidRequest(str(exc)) from None
 
 
-def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem) -> Problem:
+def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem,
+                              obstacles: Sequence[Obstacle] | None = None) -> Problem:
     """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
 
     First the request's own ``inequality_matrix`` rows, then, when ``constraints`` is set, the rows
     of :func:`qpredund.constraints.apply_constraints` for ``request.obstacles`` at ``request.q``.
     Obstacles without ``constraints`` are an error (they would be silently ignored otherwise).
+    ``obstacles``: the request's scene as already parsed (its obstacles and its world's,
+    :func:`qpredund.service.scene.request_scene`, which checks that something uses them).
 
     Raises:
         InvalidRequest: naming the field (rows, obstacles, options, sizes against the robot).
@@ -347,11 +360,12 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
             problem = replace(problem, inequality_matrix=matrix, inequality_bound=bound,
                               inequality_labels=labels)
         if not request.HasField("constraints"):
-            if request.obstacles:
+            if request.obstacles and obstacles is None:
                 raise InvalidRequest("obstacles: given without constraints (set "
                                      "constraints.collision = true to keep the links from them)")
             return problem
-        obstacles = obstacles_from_proto(request.obstacles)
+        if obstacles is None:
+            obstacles = obstacles_from_proto(request.obstacles)
         options = constraint_options_from_proto(request.constraints)
         if options.link_radii:
             from .robots.base import segment_names
