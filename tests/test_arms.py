@@ -345,3 +345,14 @@ def test_served_arms_send_continuous_and_locked_joints_and_solve_like_local(tmp_
                 response = client.solve(model_request(served, q, [0.02, 0.0, -0.01], refs))
                 expected = Controller().solve(build_problem(robot, q, refs, {}, [0.02, 0.0, -0.01]))
                 np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)
+
+
+def test_a_served_scenario_config_keeps_its_robot_frames() -> None:
+    """serve_config_text writes the scenario's [[robot.frames]] as inline tables that parse back."""
+    from qpredund.scenario import load_scenario
+    from qpredund.service.remote import serve_config_text
+
+    harvest = load_scenario("harvest_panda")
+    table = tomllib.loads(serve_config_text({"panda": harvest}))["robots"][0]
+    assert table["frames"] == harvest.robot_spec["frames"]
+    assert table["kind"] == "panda" and table["control_frames"][-1] == "panda_rightfinger_tip"

@@ -180,8 +180,18 @@ def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scena
             lines.append(f"frame = {json.dumps(worlds.frame)}")
     for table in tables:
         lines.append("\n[[robots]]")
-        lines.extend(f"{key} = {json.dumps(value)}" for key, value in table.items())
+        lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items())
     return "\n".join(lines) + "\n"
+
+
+def toml_value(value: Any) -> str:
+    """``value`` as a TOML value: tables inline (``[[robot.frames]]`` become a list of them),
+    strings as JSON-quoted basic strings, booleans lower case."""
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return json.dumps(value)
 
 
 def compare_table(traces: list[Trace]) -> str:
