@@ -211,3 +211,19 @@ def test_robot_info_carries_the_fitted_radii() -> None:
     info = served.info()
     assert {r.link: r.radius for r in info.link_radii} == served.robot.link_radii
     assert [r.link for r in info.link_radii] == list(info.segments)
+
+
+def test_a_user_urdf_brings_its_collision_geometry_and_srdf(tmp_path: Path) -> None:
+    urdf = tmp_path / "stick.urdf"
+    urdf.write_text(PRIMITIVES_URDF)
+    srdf = tmp_path / "stick.srdf"
+    srdf.write_text('<robot name="stick"><disable_collisions link1="arm" link2="tip" '
+                    'reason="Adjacent"/></robot>')
+    spec = {"kind": "urdf", "path": "stick.urdf", "ee_frame": "tip", "srdf": "stick.srdf"}
+    exact = load_robot(spec | {"collision_geometry": "exact"}, base_dir=tmp_path)
+    fitted = load_robot(spec | {"collision_geometry": "capsules"}, base_dir=tmp_path)
+    assert exact.has_collision_geometry and exact.disabled_collision_pairs == (("arm", "tip"),)
+    assert fitted.link_radii["tip"] == pytest.approx(0.1)
+    assert fitted.link_radii["arm"] == pytest.approx(0.03 / np.cos(np.pi / 64))
+    with pytest.raises(Exception, match="package_dirs: only used with collision_geometry"):
+        load_robot(spec | {"package_dirs": ["meshes"]}, base_dir=tmp_path)

@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping
 from ..errors import InvalidScenario
 from .base import EE_POINT, Robot, build_problem
 from .catalog import ARMS, package_arm
-from .model_build import FrameSpec, frame_specs
+from .model_build import FrameSpec, frame_specs, srdf_disabled_pairs, urdf_collision_model
 from .pinocchio_arm import PANDA_URDF, PinocchioArm, panda_arm
 from .planar import PlanarArm
 
@@ -40,7 +40,8 @@ _MODEL_OPTIONS = frozenset({"control_frames", "ee_task", "name", "frames", "lock
                             "link_radii"})
 _KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {  # kind -> (required, optional)
     "planar": (frozenset({"link_lengths"}), frozenset({"q_min", "q_max", "qdot_max", "name"})),
-    "urdf": (frozenset({"path", "ee_frame"}), _MODEL_OPTIONS),
+    "urdf": (frozenset({"path", "ee_frame"}),
+             _MODEL_OPTIONS | {"collision_geometry", "package_dirs", "srdf"}),
     "panda": (frozenset(), _MODEL_OPTIONS | {"ee_frame"}),
     "example-robot-data": (frozenset({"model"}), _MODEL_OPTIONS | {"ee_frame", "collision_geometry"}),
 }
@@ -92,11 +93,30 @@ def _planar(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
                      name=_text(spec, "name") if "name" in spec else "planar")
 
 
+def _path(spec: Mapping[str, Any], key: str, base_dir: Path | None, value: Any = None) -> Path:
+    """A path of the spec (``value`` if given), relative ones against ``base_dir``."""
+    text = _text(spec, key) if value is None else value
+    if not isinstance(text, str) or not text:
+        raise InvalidScenario(f"robot.{key}: expected a non-empty path string, got {text!r}")
+    path = Path(text).expanduser()
+    return path if path.is_absolute() or base_dir is None else Path(base_dir) / path
+
+
 def _urdf(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:
-    path = Path(_text(spec, "path")).expanduser()
-    if not path.is_absolute() and base_dir is not None:
-        path = Path(base_dir) / path
-    return PinocchioArm(path, **_model_options(spec))
+    path = _path(spec, "path", base_dir)
+    options = _model_options(spec)
+    if "srdf" in spec:
+        options["disabled_link_pairs"] = srdf_disabled_pairs(str(_path(spec, "srdf", base_dir)))
+    if "collision_geometry" in spec:
+        options["collision_mode"] = _text(spec, "collision_geometry")
+        dirs = spec.get("package_dirs", [])
+        if isinstance(dirs, str) or not isinstance(dirs, list):
+            raise InvalidScenario(f"robot.package_dirs: expected a list of folders, got {dirs!r}")
+        options["collision_model"] = urdf_collision_model(
+            path, [str(_path(spec, "package_dirs", base_dir, d)) for d in dirs])
+    elif "package_dirs" in spec:
+        raise InvalidScenario("robot.package_dirs: only used with collision_geometry")
+    return PinocchioArm(path, **options)
 
 
 def _panda(spec: Mapping[str, Any], base_dir: Path | None) -> Robot:

@@ -190,3 +190,14 @@ def srdf_disabled_pairs(path: str) -> tuple[tuple[str, str], ...]:
         raise InvalidScenario(f"srdf {path!r}: cannot be read ({exc})") from None
     return tuple((str(e.get("link1")), str(e.get("link2")))
                  for e in root.iter("disable_collisions") if e.get("link1") and e.get("link2"))
+
+
+def urdf_collision_model(path, package_dirs: Sequence[str]) -> pin.GeometryModel:
+    """The ``<collision>`` geometry of a URDF (meshes found through ``package_dirs``)."""
+    model = pin.buildModelFromUrdf(str(path))
+    try:
+        return pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION,
+                                     package_dirs=list(package_dirs))
+    except (RuntimeError, ValueError) as exc:
+        raise InvalidScenario(f"urdf path {str(path)!r}: collision geometry cannot be read "
+                              f"({exc}; give the mesh folders as package_dirs)") from None
