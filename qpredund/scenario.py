@@ -33,7 +33,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [[obstacles]]                   # any number
     id = "branch"
-    kind = "circle"                 # circle (center), sphere (center), capsule (a, b)
+    kind = "circle"                 # circle (center), sphere (center), capsule (a, b),
+                                    #  point_cloud (points = [[x, y, z], ...]; label optional)
     center = [0.35, 1.1]
     radius = 0.1
     flexible = false                # true: may be brushed at <= max_impact_speed (m/s)
@@ -92,7 +93,7 @@ from numpy.typing import ArrayLike
 from .constraints import ConstraintOptions
 from .constraints.options import link_radii as constraint_link_radii
 from .errors import InvalidScenario
-from .geometry import Capsule, Circle, Obstacle, Sphere
+from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
@@ -113,6 +114,7 @@ _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "sphere": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+    "point_cloud": ({"points", "radius"}, {"id", "kind", "flexible", "max_impact_speed", "label"}),
 }
 _LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits"}
 
@@ -473,6 +475,9 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
                 obstacle: Obstacle = Circle(_vector(entry["center"], f"{key}.center", 2), **common)
             elif kind == "sphere":
                 obstacle = Sphere(_vector(entry["center"], f"{key}.center", 3), **common)
+            elif kind == "point_cloud":
+                obstacle = PointCloud(entry["points"], label=_text(entry.get("label", ""),
+                                                                   f"{key}.label"), **common)
             else:
                 obstacle = Capsule(_vector(entry["a"], f"{key}.a", dim),
                                    _vector(entry["b"], f"{key}.b", dim), **common)
@@ -483,6 +488,41 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
                 f"{key}.kind: a {kind} is {obstacle.dim}-D but robot {robot.name!r} works in {dim}-D")
         obstacles.append(obstacle)
     return tuple(obstacles)
+
+
+def parse_obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
+    """The obstacles of an ``[[obstacles]]`` array (the file format above) for ``robot``."""
+    return _obstacles(value, robot)
+
+
+def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
+    """One ``[[obstacles]]`` entry of the file format for ``obstacle``: the inverse of
+    :func:`parse_obstacles` (lists of floats, JSON- and TOML-ready)."""
+    table: dict[str, Any] = {"id": obstacle.id, "radius": float(obstacle.radius),
+                             "flexible": bool(obstacle.flexible),
+                             "max_impact_speed": float(obstacle.max_impact_speed)}
+    if isinstance(obstacle, Capsule):
+        table.update(kind="capsule", a=obstacle.a.tolist(), b=obstacle.b.tolist())
+    elif isinstance(obstacle, PointCloud):
+        table.update(kind="point_cloud", points=obstacle.points.tolist(), label=obstacle.label)
+    else:
+        table.update(kind="circle" if isinstance(obstacle, Circle) else "sphere",
+                     center=obstacle.center.tolist())
+    return table
+
+
+def scene_table(scenario: Scenario) -> dict[str, Any]:
+    """What a viewer needs to redraw a run of ``scenario`` without its file: ``robot`` (the
+    ``[robot]`` table, a relative URDF ``path`` made absolute), ``link_radius`` (m), ``obstacles``
+    (``[[obstacles]]`` entries) and the end-effector ``path`` waypoints (m)."""
+    robot = dict(scenario.robot_spec)
+    if "path" in robot and scenario.source_path is not None:
+        path = Path(str(robot["path"])).expanduser()
+        if not path.is_absolute():
+            robot["path"] = str((scenario.source_path.parent / path).resolve())
+    return {"robot": robot, "link_radius": scenario.link_radius,
+            "obstacles": [obstacle_table(o) for o in scenario.obstacles],
+            "waypoints": np.asarray(scenario.path.waypoints, dtype=np.float64).tolist()}
 
 
 def _references(table: Mapping[str, Any], robot: Robot):
