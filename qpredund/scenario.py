@@ -513,13 +513,20 @@ def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
 
 def scene_table(scenario: Scenario) -> dict[str, Any]:
     """What a viewer needs to redraw a run of ``scenario`` without its file: ``robot`` (the
-    ``[robot]`` table, a relative URDF ``path`` made absolute), ``link_radius`` (m), ``obstacles``
-    (``[[obstacles]]`` entries) and the end-effector ``path`` waypoints (m)."""
+    ``[robot]`` table, relative file paths, ``path``, ``srdf`` and ``package_dirs``, made
+    absolute), ``link_radius`` (m), ``obstacles`` (``[[obstacles]]`` entries) and the end-effector
+    ``path`` waypoints (m)."""
     robot = dict(scenario.robot_spec)
-    if "path" in robot and scenario.source_path is not None:
-        path = Path(str(robot["path"])).expanduser()
-        if not path.is_absolute():
-            robot["path"] = str((scenario.source_path.parent / path).resolve())
+    if scenario.source_path is not None:
+        def absolute(value: Any) -> str:
+            path = Path(str(value)).expanduser()
+            return str(path if path.is_absolute() else (scenario.source_path.parent / path).resolve())
+
+        for key in ("path", "srdf"):
+            if key in robot:
+                robot[key] = absolute(robot[key])
+        if isinstance(robot.get("package_dirs"), list):
+            robot["package_dirs"] = [absolute(folder) for folder in robot["package_dirs"]]
     return {"robot": robot, "link_radius": scenario.link_radius,
             "obstacles": [obstacle_table(o) for o in scenario.obstacles],
             "waypoints": np.asarray(scenario.path.waypoints, dtype=np.float64).tolist()}

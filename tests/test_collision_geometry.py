@@ -227,3 +227,24 @@ def test_a_user_urdf_brings_its_collision_geometry_and_srdf(tmp_path: Path) -> N
     assert fitted.link_radii["arm"] == pytest.approx(0.03 / np.cos(np.pi / 64))
     with pytest.raises(Exception, match="package_dirs: only used with collision_geometry"):
         load_robot(spec | {"package_dirs": ["meshes"]}, base_dir=tmp_path)
+
+
+def test_a_recorded_scene_finds_the_urdf_files_from_anywhere(tmp_path: Path) -> None:
+    """scene_table makes the robot's relative path, srdf and package_dirs absolute."""
+    from qpredund.scenario import parse_scenario, scene_table
+
+    (tmp_path / "stick.urdf").write_text(PRIMITIVES_URDF)
+    (tmp_path / "stick.srdf").write_text('<robot name="stick"/>')
+    (tmp_path / "meshes").mkdir()
+    data = {"duration": 1.0, "dt": 0.01, "tracking_gain": 1.0,
+            "robot": {"kind": "urdf", "path": "stick.urdf", "ee_frame": "tip", "srdf": "stick.srdf",
+                      "collision_geometry": "capsules", "package_dirs": ["meshes"]},
+            "initial": {"q0": [0.1, 0.2]},
+            "path": {"waypoints": [[0.0, 0.0, 0.0]], "times": [0.0]}}
+    source = tmp_path / "scene.toml"
+    scenario = parse_scenario(data, base_dir=tmp_path, source_path=source)
+    robot = scene_table(scenario)["robot"]
+    assert robot["path"] == str(tmp_path / "stick.urdf")
+    assert robot["srdf"] == str(tmp_path / "stick.srdf")
+    assert robot["package_dirs"] == [str(tmp_path / "meshes")]
+    assert load_robot(robot).link_radii == scenario.robot.link_radii

@@ -97,7 +97,9 @@ def test_frame_has_every_segment_and_a_reference_arrow_per_referenced_point():
 def test_trace_records_the_scene_and_the_references(harvest_trace):
     data = json.loads(harvest_trace.read_text())
     scene = data["scene"]
-    assert Path(scene["robot"]["path"]).is_absolute()
+    assert scene["robot"]["kind"] == "panda"   # the bundled arm plus its [[robot.frames]]
+    assert [f["name"] for f in scene["robot"]["frames"]] == ["panda_leftfinger_tip",
+                                                             "panda_rightfinger_tip"]
     assert {o["id"]: o["flexible"] for o in scene["obstacles"]}["leaf_front"] is True
     assert len(data["references"]) == len(data["status"]) == 30
     assert set(data["references"][0]) == set(load_scenario("harvest_panda").law_points)
