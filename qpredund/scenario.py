@@ -16,6 +16,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     dt = 0.01                       # s, control period (also the integration step)
     tracking_gain = 20.0            # K, 1/s: Xd_n = xdot_d + K (x_d - x)
     link_radius = 0.0               # m, links as capsules of this radius (0: thin rods)
+    link_radii = {panda_link7 = 0.1} # m, per link segment (names: Robot.segments), instead of
+                                    #  link_radius for those links (optional)
 
     [robot]                         # passed to qpredund.robots.load_robot (relative URDF paths
     kind = "planar"                 #  are resolved against the scenario file's directory)
@@ -56,6 +58,7 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [constraints]                   # optional, opt-in: hard QP rows (qpredund.constraints);
     collision = true                #  damper rows (rigid), impact rows (flexible obstacles)
+    self_collision = false          #  damper rows between the arm's own segments
     influence_distance = 0.15       # m, d_i        (defaults as qpredund.constraints.ConstraintOptions)
     safety_distance = 0.02          # m, d_s
     damper_gain = 0.5               # m/s, xi; xi dt < d_i - d_s
@@ -88,11 +91,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
+from .constraints.options import link_radii as constraint_link_radii
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
+from .robots.base import segment_names
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
@@ -100,7 +105,8 @@ REFERENCE_SOURCES = ("explicit", "obstacles", "none")
 #: Largest number of simulation steps a scenario may ask for (duration / dt).
 MAX_STEPS = 1_000_000
 
-_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
+_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "link_radii",
+             "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
               "constraints"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
@@ -190,6 +196,7 @@ class Scenario:
         duration, dt: simulated time and control period, s.
         tracking_gain: ``K``, 1/s.
         link_radius: m.
+        link_radii: segment name -> capsule radius, m, instead of ``link_radius`` (may be empty).
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
@@ -214,6 +221,7 @@ class Scenario:
     dt: float
     tracking_gain: float
     link_radius: float = 0.0
+    link_radii: Mapping[str, float] = field(default_factory=dict)
     obstacles: tuple[Obstacle, ...] = ()
     reference_source: str = "none"
     explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
@@ -288,11 +296,12 @@ class Scenario:
     def with_constraints(self, options: ConstraintOptions | None) -> "Scenario":
         """The same scenario with ``options`` as its ``[constraints]`` (``None``: none).
 
-        ``dt`` and ``link_radius`` of ``options`` are replaced by the scenario's.
+        ``dt``, ``link_radius`` and ``link_radii`` of ``options`` are replaced by the scenario's.
         """
         if options is None:
             return replace(self, constraints=None)
-        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius))
+        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius,
+                                                 link_radii=self.link_radii))
 
     def sweep(self) -> list[tuple[str, float, "Scenario"]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
@@ -373,6 +382,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
 
     robot_spec = dict(_table(data["robot"], "robot"))
     robot = load_robot(robot_spec, base_dir=base_dir)
+    link_radii = _link_radii(data.get("link_radii", {}), robot)
     q0 = _initial(_table(data["initial"], "initial"), robot)
     path = _path(_table(data["path"], "path"), robot, duration)
     obstacles = _obstacles(data.get("obstacles", []), robot)
@@ -384,12 +394,13 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     magnitudes, labels = _sweep(data.get("sweep"), source)
     constraints = None
     if "constraints" in data:
-        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius)
+        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius,
+                                   link_radii)
         constraints.per_joint("qddot_max", robot.dof)  # one value or one per joint
 
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
-                    link_radius=link_radius, obstacles=obstacles, reference_source=source,
+                    link_radius=link_radius, link_radii=link_radii, obstacles=obstacles, reference_source=source,
                     explicit=explicit, law=law, law_points=law_points, weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
@@ -502,13 +513,20 @@ def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
 
 def scene_table(scenario: Scenario) -> dict[str, Any]:
     """What a viewer needs to redraw a run of ``scenario`` without its file: ``robot`` (the
-    ``[robot]`` table, a relative URDF ``path`` made absolute), ``link_radius`` (m), ``obstacles``
-    (``[[obstacles]]`` entries) and the end-effector ``path`` waypoints (m)."""
+    ``[robot]`` table, relative file paths, ``path``, ``srdf`` and ``package_dirs``, made
+    absolute), ``link_radius`` (m), ``obstacles`` (``[[obstacles]]`` entries) and the end-effector
+    ``path`` waypoints (m)."""
     robot = dict(scenario.robot_spec)
-    if "path" in robot and scenario.source_path is not None:
-        path = Path(str(robot["path"])).expanduser()
-        if not path.is_absolute():
-            robot["path"] = str((scenario.source_path.parent / path).resolve())
+    if scenario.source_path is not None:
+        def absolute(value: Any) -> str:
+            path = Path(str(value)).expanduser()
+            return str(path if path.is_absolute() else (scenario.source_path.parent / path).resolve())
+
+        for key in ("path", "srdf"):
+            if key in robot:
+                robot[key] = absolute(robot[key])
+        if isinstance(robot.get("package_dirs"), list):
+            robot["package_dirs"] = [absolute(folder) for folder in robot["package_dirs"]]
     return {"robot": robot, "link_radius": scenario.link_radius,
             "obstacles": [obstacle_table(o) for o in scenario.obstacles],
             "waypoints": np.asarray(scenario.path.waypoints, dtype=np.float64).tolist()}
@@ -637,14 +655,27 @@ def _limits(table: Mapping[str, Any], robot: Robot):
 
 
 _CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "damper_gain",
-                    "position_limits", "position_gain", "recovery_fraction", "qddot_max"}
+                    "position_limits", "position_gain", "recovery_fraction", "qddot_max",
+                    "self_collision"}
 
 
-def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> ConstraintOptions:
-    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt``, ``link_radius``."""
+def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
+    """``link_radii``: segment name -> radius (m, >= 0), every name one of the robot's segments."""
+    radii = constraint_link_radii(_table(value, "link_radii"))
+    known = segment_names(robot)
+    for name in radii:
+        if name not in known:
+            raise InvalidScenario(f"link_radii.{name}: not a link segment of robot {robot.name!r} "
+                                  f"(segments: {', '.join(known)})")
+    return radii
+
+
+def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
+                 link_radii: Mapping[str, float]) -> ConstraintOptions:
+    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt`` and the radii."""
     _check_keys(table, "constraints", _CONSTRAINT_KEYS)
     values = dict(table)
-    for key in ("collision", "position_limits"):
+    for key in ("collision", "position_limits", "self_collision"):
         if key in values:
             values[key] = _bool(values[key], f"constraints.{key}")
     for key in ("influence_distance", "safety_distance", "damper_gain", "position_gain",
@@ -656,7 +687,7 @@ def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> Con
         values["qddot_max"] = (_number(value, "constraints.qddot_max")
                                if isinstance(value, (int, float)) and not isinstance(value, bool)
                                else _vector(value, "constraints.qddot_max"))
-    return ConstraintOptions(dt=dt, link_radius=link_radius, **values)
+    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **values)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:
