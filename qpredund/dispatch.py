@@ -1,8 +1,18 @@
-"""Request -> validation -> problem -> controller -> reply, shared by the CLI and the service.
+"""The one request path: ``SolveRequest`` -> problem -> controller -> ``SolveResponse``.
 
-:class:`ControllerPool` keeps one warm :class:`~qpredund.Controller` per (method, solver);
-:func:`solve_request` turns one ``SolveRequest`` into one ``SolveResponse`` and never raises for
-anything the request contains: invalid input becomes ``STATUS_INVALID_REQUEST`` naming the field.
+Shared by ``qpredund solve`` (one :class:`ControllerPool`), the service
+(:class:`~qpredund.service.handlers.RequestHandler`: sessions and per-size pools) and, through
+:func:`~qpredund.wire.problem_from_request`, the same :class:`~qpredund.Problem` validation the
+Python API runs. :func:`solve_request` never raises for anything the request contains: invalid
+input becomes ``STATUS_INVALID_REQUEST`` naming the field.
+
+The steps, each in one place:
+
+1. the problem: :func:`~qpredund.wire.problem_from_request` (raw mode) or a model-mode builder
+   (the served robot's kinematics at ``q``; see ``service/handlers.py``);
+2. the method and solver: :func:`choose` (an unspecified one gets the caller's default);
+3. the solve: a :data:`Run` that picks the warm Controller (a pool, or a client's session);
+4. the reply: :func:`~qpredund.wire.response_from_result`.
 """
 
 from __future__ import annotations
@@ -11,13 +21,34 @@ from typing import Callable
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .controller import Controller
-from .errors import InvalidProblem
+from .errors import InvalidProblem, InvalidRequest
 from .problem import Problem
-from .result import Method, Solver
+from .result import Method, Result, Solver
 from .wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, invalid_response, problem_from_request,
                    response_from_result)
 
 ProblemBuilder = Callable[[pb.SolveRequest], Problem]
+#: Solves a validated problem with the chosen method and solver: ``(request, problem, method,
+#: solver) -> Result`` (the request gives ``strict``, ``cross_check`` and ``client_id``).
+Run = Callable[[pb.SolveRequest, Problem, Method, Solver], Result]
+
+
+def choose(request: pb.SolveRequest, method: Method = Method.QP,
+           solver: Solver = Solver.OSQP) -> tuple[Method, Solver]:
+    """The request's method and solver; ``*_UNSPECIFIED`` gets ``method`` / ``solver``.
+
+    Raises:
+        InvalidRequest: an enum value this server does not know.
+    """
+    chosen_method = (method if request.method == pb.METHOD_UNSPECIFIED
+                     else METHOD_FROM_PROTO.get(request.method))
+    chosen_solver = (solver if request.solver == pb.SOLVER_UNSPECIFIED
+                     else SOLVER_FROM_PROTO.get(request.solver))
+    if chosen_method is None:
+        raise InvalidRequest(f"method: unknown value {request.method}")
+    if chosen_solver is None:
+        raise InvalidRequest(f"solver: unknown value {request.solver}")
+    return chosen_method, chosen_solver
 
 
 class ControllerPool:
@@ -33,18 +64,26 @@ class ControllerPool:
             controller = self._controllers[key] = Controller(method, solver)
         return controller
 
+    def run(self, request: pb.SolveRequest, problem: Problem, method: Method,
+            solver: Solver) -> Result:
+        """A :data:`Run`: this pool's warm Controller (its warm start kept)."""
+        return self.get(method, solver).solve(problem, strict=request.strict,
+                                              cross_check=request.cross_check)
 
-def solve_request(request: pb.SolveRequest, pool: ControllerPool,
-                  build_problem: ProblemBuilder = problem_from_request) -> pb.SolveResponse:
-    """Solve one request (raw mode by default; pass a model-mode ``build_problem``)."""
+
+def solve_request(request: pb.SolveRequest, run: Run | ControllerPool,
+                  build_problem: ProblemBuilder = problem_from_request, *,
+                  method: Method = Method.QP, solver: Solver = Solver.OSQP
+                  ) -> tuple[pb.SolveResponse, bool]:
+    """``(SolveResponse, ok)`` for one request; ``ok`` is False for an invalid request.
+
+    ``build_problem`` is raw mode by default; ``method`` / ``solver`` are what an unspecified
+    choice gets.
+    """
     try:
         problem = build_problem(request)
-        method = METHOD_FROM_PROTO[request.method]
-        solver = SOLVER_FROM_PROTO[request.solver]
+        chosen = choose(request, method, solver)
     except InvalidProblem as exc:
-        return invalid_response(str(exc), request.seq)
-    except KeyError as exc:
-        return invalid_response(f"method/solver: unknown value {exc}", request.seq)
-    result = pool.get(method, solver).solve(problem, strict=request.strict,
-                                            cross_check=request.cross_check)
-    return response_from_result(result, request.seq)
+        return invalid_response(str(exc), request.seq), False
+    result = (run.run if isinstance(run, ControllerPool) else run)(request, problem, *chosen)
+    return response_from_result(result, request.seq), True

@@ -18,7 +18,9 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -44,6 +46,28 @@ FloatArray = NDArray[np.float64]
 def _frozen(array: FloatArray) -> FloatArray:
     array.setflags(write=False)
     return array
+
+
+#: ``MAX_MAGNITUDE ** 2`` and ``MAX_BOUND ** 2``: the bounds of the one-pass test of :func:`_certified`.
+_MAGNITUDE_SQUARED = MAX_MAGNITUDE * MAX_MAGNITUDE
+_BOUND_SQUARED = MAX_BOUND * MAX_BOUND
+
+
+def _certified(*arrays: FloatArray, limit_squared: float = _MAGNITUDE_SQUARED) -> bool:
+    """True when every value of the float64 ``arrays`` is finite and below :data:`MAX_MAGNITUDE`.
+
+    One vectorised pass per array (a BLAS dot product, no temporaries): ``sum x_i^2 < L^2`` implies
+    ``x_i^2 < L^2`` for every ``i`` (a floating-point sum of non-negative terms never falls below
+    one of them: rounding is monotone), and a NaN or an infinity makes the sum NaN or infinite.
+    False does not mean invalid (many values just below ``L`` can sum past ``L^2``): the caller
+    then runs the per-field checks, which name the field and the value or accept the input. The
+    inputs must be C-contiguous (``ravel`` is then a view).
+    """
+    total = 0.0
+    for array in arrays:
+        flat = array.ravel()
+        total += float(np.dot(flat, flat))
+    return total < limit_squared
 
 
 def _preview(values: ArrayLike, limit: int = 6) -> str:
@@ -149,6 +173,29 @@ class Term:
     point: str = ""
 
     def __post_init__(self) -> None:
+        # The common case, in a few vectorised operations; anything it does not certify goes
+        # through the per-field checks, the one source of the error messages.
+        try:
+            jacobian = np.array(self.jacobian, dtype=np.float64)
+            velocity = np.array(self.velocity, dtype=np.float64)
+            weight = float(self.weight)
+        except (TypeError, ValueError):
+            jacobian = None
+        if (jacobian is not None and jacobian.ndim == 2 and velocity.ndim == 1
+                and 0 < jacobian.shape[0] <= MAX_TASK_ROWS and 0 < jacobian.shape[1] <= MAX_DOF
+                and velocity.shape[0] == jacobian.shape[0] and 0.0 <= weight <= MAX_MAGNITUDE
+                and _certified(jacobian, velocity)):
+            jacobian.setflags(write=False)
+            velocity.setflags(write=False)
+            object.__setattr__(self, "jacobian", jacobian)
+            object.__setattr__(self, "velocity", velocity)
+            object.__setattr__(self, "weight", weight)
+            object.__setattr__(self, "point", str(self.point))
+            return
+        self._check_fields()
+
+    def _check_fields(self) -> None:
+        """Validate field by field; raise :class:`InvalidProblem` naming the first bad one."""
         label = f"term {self.point!r}" if self.point else "term"
         jacobian = as_matrix(self.jacobian, f"{label}.jacobian")
         velocity = as_vector(self.velocity, f"{label}.velocity", size=jacobian.shape[0])
@@ -195,6 +242,82 @@ class Problem:
     reference_weight: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not self._certify():
+            self._check_fields()
+
+    def _certify(self) -> bool:
+        """Accept the common case in a few vectorised passes; False leaves every field as given.
+
+        Bounds: all finite within :data:`MAX_BOUND` (an infinite one goes the long way);
+        extra rows: finite within :data:`MAX_MAGNITUDE`, bounds finite within ``MAX_BOUND``.
+        """
+        terms = self.terms
+        terms = (terms,) if isinstance(terms, Term) else tuple(terms)
+        object.__setattr__(self, "terms", terms)  # an iterator is read once, here
+        object.__setattr__(self, "inequality_labels", tuple(self.inequality_labels))
+        try:
+            ee_jacobian = np.array(self.ee_jacobian, dtype=np.float64)
+            ee_velocity = np.array(self.ee_velocity, dtype=np.float64)
+            ee_weight = float(self.ee_weight)
+        except (TypeError, ValueError):
+            return False
+        if ee_jacobian.ndim != 2 or ee_velocity.ndim != 1 or len(terms) > MAX_TERMS:
+            return False
+        rows, dof = ee_jacobian.shape
+        if not (0 < rows <= MAX_TASK_ROWS and 0 < dof <= MAX_DOF and ee_velocity.shape[0] == rows
+                and 0.0 <= ee_weight <= MAX_MAGNITUDE):
+            return False
+        for term in terms:
+            if type(term) is not Term or term.jacobian.shape[1] != dof:
+                return False
+        if not _certified(ee_jacobian, ee_velocity):
+            return False
+        lower = upper = None
+        if self.qdot_min is not None or self.qdot_max is not None:
+            bounds = [np.array(b, dtype=np.float64) for b in (self.qdot_min, self.qdot_max)
+                      if b is not None]
+            if any(b.shape != (dof,) for b in bounds):
+                return False
+            if not _certified(*bounds, limit_squared=_BOUND_SQUARED):
+                return False
+            lower = bounds[0] if self.qdot_min is not None else None
+            upper = bounds[-1] if self.qdot_max is not None else None
+            # a few finite values: Python compares them faster than a ufunc and a reduction
+            if (lower is not None and upper is not None
+                    and not all(map(operator.le, lower.tolist(), upper.tolist()))):
+                return False
+        matrix = bound = None
+        labels: tuple[str, ...] = ()
+        if self.inequality_matrix is not None or self.inequality_bound is not None:
+            if self.inequality_matrix is None or self.inequality_bound is None:
+                return False
+            matrix = np.array(self.inequality_matrix, dtype=np.float64)
+            bound = np.array(self.inequality_bound, dtype=np.float64)
+            labels = tuple(map(str, self.inequality_labels))
+            if (matrix.ndim != 2 or not 0 < matrix.shape[0] <= MAX_INEQUALITIES
+                    or matrix.shape[1] != dof or bound.shape != matrix.shape[:1]
+                    or (labels and len(labels) != matrix.shape[0]) or not _certified(matrix)
+                    or not _certified(bound, limit_squared=_BOUND_SQUARED)):
+                return False
+        elif self.inequality_labels:
+            return False
+        for array in (ee_jacobian, ee_velocity, lower, upper, matrix, bound):
+            if array is not None:
+                array.setflags(write=False)
+        set_field = object.__setattr__
+        set_field(self, "ee_jacobian", ee_jacobian)
+        set_field(self, "ee_velocity", ee_velocity)
+        set_field(self, "ee_weight", ee_weight)
+        set_field(self, "qdot_min", lower)
+        set_field(self, "qdot_max", upper)
+        set_field(self, "inequality_matrix", matrix)
+        set_field(self, "inequality_bound", bound)
+        set_field(self, "inequality_labels", labels)
+        self._stack_terms(dof)
+        return True
+
+    def _check_fields(self) -> None:
+        """Validate field by field; raise :class:`InvalidProblem` naming the first bad one."""
         ee_jacobian = as_matrix(self.ee_jacobian, "ee_jacobian")
         dof = int(ee_jacobian.shape[1])
         object.__setattr__(self, "ee_jacobian", ee_jacobian)
@@ -227,7 +350,10 @@ class Problem:
         else:
             jacobian = np.concatenate([t.jacobian for t in terms])
             velocity = np.concatenate([t.velocity for t in terms])
-            weight = np.repeat([t.weight for t in terms], [t.jacobian.shape[0] for t in terms])
+            weights: list[float] = []
+            for t in terms:  # a list, then one array: cheaper than np.repeat for a few terms
+                weights += [t.weight] * t.jacobian.shape[0]
+            weight = np.array(weights)
         object.__setattr__(self, "reference_jacobian", _frozen(jacobian))
         object.__setattr__(self, "reference_velocity", _frozen(velocity))
         object.__setattr__(self, "reference_weight", _frozen(weight))

@@ -16,7 +16,7 @@ impact, position- and acceleration-limit rows (:func:`apply_request_constraints`
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 from google.protobuf import json_format
@@ -88,15 +88,25 @@ def parse_json_request(line: str) -> pb.SolveRequest:
     return request
 
 
-def matrix_from_proto(message: pb.Matrix, field_name: str) -> np.ndarray:
-    """A row-major ``Matrix`` as a 2-D array; ``rows * cols`` must equal ``len(data)``."""
-    rows, cols, count = int(message.rows), int(message.cols), len(message.data)
-    if rows * cols != count:
-        raise InvalidRequest(
-            f"{field_name}: rows * cols = {rows} * {cols} = {rows * cols} != len(data) = {count}")
-    if count > MAX_MATRIX_VALUES:
-        raise InvalidRequest(f"{field_name}: {count} values exceed the limit of {MAX_MATRIX_VALUES}")
-    return np.asarray(message.data, dtype=np.float64).reshape(rows, cols)
+def floats_from_proto(values: Sequence[float]) -> np.ndarray:
+    """A repeated ``double`` field as a 1-D float64 array (one pass over the field)."""
+    return np.fromiter(values, np.float64, len(values))
+
+
+def matrix_from_proto(message: pb.Matrix, field_name: str | Callable[[], str]) -> np.ndarray:
+    """A row-major ``Matrix`` as a 2-D array; ``rows * cols`` must equal ``len(data)``.
+
+    ``field_name`` (or a function returning it, called only on an error) names the field.
+    """
+    rows, cols, data = message.rows, message.cols, message.data
+    count = len(data)
+    if rows * cols != count or count > MAX_MATRIX_VALUES:
+        name = field_name if isinstance(field_name, str) else field_name()
+        if rows * cols != count:
+            raise InvalidRequest(
+                f"{name}: rows * cols = {rows} * {cols} = {rows * cols} != len(data) = {count}")
+        raise InvalidRequest(f"{name}: {count} values exceed the limit of {MAX_MATRIX_VALUES}")
+    return np.fromiter(data, np.float64, count).reshape(rows, cols)
 
 
 def matrix_to_proto(matrix: np.ndarray, out: pb.Matrix | None = None) -> pb.Matrix:
@@ -129,11 +139,11 @@ def _check_counts(request: pb.SolveRequest) -> None:
                              f"the limit of {MAX_INEQUALITIES} rows")
 
 
-def bounds_from_request(request: pb.SolveRequest) -> tuple[list[float] | None, list[float] | None]:
+def bounds_from_request(request: pb.SolveRequest) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(qdot_min, qdot_max)``; both empty = no bounds, one empty = that side unbounded."""
-    lower = request.qdot_min if len(request.qdot_min) else None
-    upper = request.qdot_max if len(request.qdot_max) else None
-    return lower, upper
+    lower, upper = request.qdot_min, request.qdot_max
+    return (floats_from_proto(lower) if len(lower) else None,
+            floats_from_proto(upper) if len(upper) else None)
 
 
 def ee_weight_from_request(request: pb.SolveRequest) -> float:
@@ -151,9 +161,11 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
         raise InvalidRequest("ee_jacobian: missing (raw mode needs the end-effector Jacobian)")
     terms = []
     for index, term in enumerate(request.terms):
-        label = f"terms[{index}]" + (f" ({term.point!r})" if term.point else "")
-        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, f"{label}.jacobian"),
-                          velocity=term.velocity, weight=term.weight, point=term.point))
+        point = term.point
+        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)
+                                                     + ".jacobian"),
+                          velocity=floats_from_proto(term.velocity), weight=term.weight,
+                          point=point))
     if request.obstacles:
         raise InvalidRequest("obstacles: model mode only (the server needs the robot's geometry; "
                              "raw mode carries its rows in inequality_matrix)")
@@ -164,9 +176,13 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     ee_jacobian = matrix_from_proto(request.ee_jacobian, "ee_jacobian")
     matrix, bound, labels = inequalities_from_request(request, int(ee_jacobian.shape[1]))
     return Problem(terms=tuple(terms), ee_jacobian=ee_jacobian,
-                   ee_velocity=request.ee_velocity, qdot_min=lower, qdot_max=upper,
+                   ee_velocity=floats_from_proto(request.ee_velocity), qdot_min=lower, qdot_max=upper,
                    ee_weight=ee_weight_from_request(request), inequality_matrix=matrix,
                    inequality_bound=bound, inequality_labels=labels)
+
+
+def _term_label(index: int, point: str) -> str:
+    return f"terms[{index}]" + (f" ({point!r})" if point else "")
 
 
 def inequalities_from_request(request: pb.SolveRequest, dof: int

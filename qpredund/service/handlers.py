@@ -29,15 +29,14 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..dispatch import ControllerPool
+from ..dispatch import ControllerPool, solve_request
 from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
-from ..result import Method, Solver
+from ..result import Method, Result, Solver
 from ..robots import load_robot
 from ..robots.base import Robot, build_problem
-from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
-                    apply_request_constraints, bounds_from_request, ee_weight_from_request,
-                    invalid_response, parse_request, problem_from_request, response_from_result)
+from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
+                    ee_weight_from_request, invalid_response, parse_request, problem_from_request)
 from .config import Defaults, RobotEntry
 
 #: Longest accepted ``client_id`` (characters).
@@ -132,6 +131,10 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
     return apply_request_constraints(request, robot, problem)
 
 
+class SessionBusy(Exception):
+    """A non-blocking solve found its client's session in use by another thread."""
+
+
 class _Session:
     __slots__ = ("lock", "pool")
 
@@ -209,17 +212,6 @@ class RequestHandler:
         self.defaults = defaults
         self.sessions = SessionCache(max_sessions)
 
-    def _choice(self, request: pb.SolveRequest, defaults: Defaults) -> tuple[Method, Solver]:
-        method = (defaults.method if request.method == pb.METHOD_UNSPECIFIED
-                  else METHOD_FROM_PROTO.get(request.method))
-        solver = (defaults.solver if request.solver == pb.SOLVER_UNSPECIFIED
-                  else SOLVER_FROM_PROTO.get(request.solver))
-        if method is None:
-            raise InvalidRequest(f"method: unknown value {request.method}")
-        if solver is None:
-            raise InvalidRequest(f"solver: unknown value {request.solver}")
-        return method, solver
-
     def handle(self, payload: bytes, served: ServedRobot | None,
                pools: PoolCache | ControllerPool) -> tuple[bool, bytes]:
         """``(ok, SolveResponse bytes)`` for one query payload; ``served`` None = raw mode.
@@ -243,34 +235,43 @@ class RequestHandler:
             pool.get(served.defaults.method, served.defaults.solver).solve(problem)
 
     def solve(self, payload: bytes, served: ServedRobot | None,
-              pools: PoolCache | ControllerPool) -> tuple[pb.SolveResponse, bool]:
-        """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode."""
+              pools: PoolCache | ControllerPool, *, block: bool = True
+              ) -> tuple[pb.SolveResponse, bool]:
+        """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode.
+
+        The request goes down the one request path (:func:`qpredund.dispatch.solve_request`).
+        ``block=False`` (the queryable's own thread): raise :class:`SessionBusy` instead of
+        waiting for a session another thread is solving in.
+        """
         try:
             request = parse_request(payload)
         except InvalidProblem as exc:
             return invalid_response(str(exc)), False
-        seq = request.seq
-        try:
-            if len(request.client_id) > MAX_CLIENT_ID:
-                raise InvalidRequest(f"client_id: {len(request.client_id)} characters exceed the "
-                                     f"limit of {MAX_CLIENT_ID}")
-            if served is None:
-                problem = problem_from_request(request)
-                method, solver = self._choice(request, self.defaults)
-            else:
-                problem = model_problem(request, served)
-                method, solver = self._choice(request, served.defaults)
-        except InvalidProblem as exc:
-            return invalid_response(str(exc), seq), False
-        options: dict[str, Any] = dict(strict=request.strict, cross_check=request.cross_check)
-        if request.client_id:
-            session = self.sessions.get(served.name if served else "", request.client_id)
-            with session.lock:
-                result = session.pool.get(method, solver).solve(problem, **options)
-        else:
-            pool = (pools.get((served.name if served else "", *_size(problem)))
-                    if isinstance(pools, PoolCache) else pools)
+        if len(request.client_id) > MAX_CLIENT_ID:
+            return invalid_response(f"client_id: {len(request.client_id)} characters exceed the "
+                                    f"limit of {MAX_CLIENT_ID}", request.seq), False
+        robot = served.name if served is not None else ""
+
+        def run(request: pb.SolveRequest, problem: Problem, method: Method,
+                solver: Solver) -> Result:
+            if request.client_id:  # the client's own warm Controllers, one solve at a time
+                session = self.sessions.get(robot, request.client_id)
+                if not session.lock.acquire(blocking=block):
+                    raise SessionBusy(request.client_id)
+                try:
+                    return session.pool.run(request, problem, method, solver)
+                finally:
+                    session.lock.release()
+            pool = (pools.get((robot, *_size(problem))) if isinstance(pools, PoolCache)
+                    else pools)
             controller = pool.get(method, solver)
-            controller.clear_warm_start()
-            result = controller.solve(problem, **options)
-        return response_from_result(result, seq), True
+            controller.clear_warm_start()  # the answer depends on this request only
+            return controller.solve(problem, strict=request.strict,
+                                    cross_check=request.cross_check)
+
+        if served is None:
+            return solve_request(request, run, problem_from_request,
+                                 method=self.defaults.method, solver=self.defaults.solver)
+        defaults = served.defaults
+        return solve_request(request, run, lambda r: model_problem(r, served),
+                             method=defaults.method, solver=defaults.solver)
