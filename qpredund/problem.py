@@ -60,13 +60,17 @@ def _certified(*arrays: FloatArray, limit_squared: float = _MAGNITUDE_SQUARED) -
     ``x_i^2 < L^2`` for every ``i`` (a floating-point sum of non-negative terms never falls below
     one of them: rounding is monotone), and a NaN or an infinity makes the sum NaN or infinite.
     False does not mean invalid (many values just below ``L`` can sum past ``L^2``): the caller
-    then runs the per-field checks, which name the field and the value or accept the input. The
-    inputs must be C-contiguous (``ravel`` is then a view).
+    then runs the per-field checks, which name the field and the value or accept the input. A
+    value beyond ``1e154`` overflows the sum (numpy's RuntimeWarning, once per process), and is
+    rejected by those checks. C-contiguous inputs are read in place.
     """
     total = 0.0
-    for array in arrays:
-        flat = array.ravel()
-        total += float(np.dot(flat, flat))
+    try:
+        for array in arrays:
+            flat = array.ravel()
+            total += float(np.dot(flat, flat))
+    except RuntimeWarning:  # an overflow (|x| > 1e154) where warnings are errors: not certified
+        return False
     return total < limit_squared
 
 

@@ -1,10 +1,23 @@
 """The Zenoh server: queryables, worker threads, the liveliness token, clean shutdown.
 
-Threads: Zenoh runs each queryable's callback on its own thread. The solve callbacks only put the
-query on one shared queue (a bounded number may wait: beyond ``max_pending`` a query is refused at
-once with an error reply); ``workers`` threads take queries from it, each with its own Controllers,
-so one slow request holds one worker and no other request. ``info`` replies and the answers about
-unknown robots are constant-time and sent from the callback itself.
+Threads:
+
+* Zenoh's own threads (Rust) receive queries and send replies; zenoh-python runs each queryable's
+  Python callback on a thread of its own, fed by a channel, one query at a time.
+* A solve queryable's thread solves a cheap request itself, with Controllers of its own, and
+  replies (:mod:`.routing`: the expected handler time of the request's key and size class is at
+  most ``INLINE_BUDGET_S``). An expensive one (or one whose ``client_id`` session another thread
+  is solving in) it puts on one shared queue (a bounded number may wait: beyond ``max_pending``
+  a query is refused at once with a "server busy" error reply).
+* ``workers`` threads take queries from that queue, each with its own Controllers, so one slow
+  request holds one worker and neither another worker nor the queryable threads: a fast client
+  on the same key keeps being answered while it runs.
+* ``info`` replies and the answers about unknown robots are constant-time and sent from the
+  callback itself.
+
+While serving, the interpreter's switch interval is ``SWITCH_INTERVAL_S`` (restored on close),
+so that a queryable thread waiting for the GIL behind a worker gets it within a fraction of a
+millisecond.
 
 Queryables (``complete=True``, so that with several replicas on a key one of them answers):
 
@@ -22,6 +35,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -29,7 +43,8 @@ from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from .config import ServeConfig, server_zenoh_config
-from .handlers import PoolCache, RequestHandler, ServedRobot
+from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy
+from .routing import SWITCH_INTERVAL_S, CostModel
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
 
@@ -63,6 +78,8 @@ class Server:
         self.stats = ServerStats()
         self.server_id: str | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.costs = CostModel()
+        self._switch_interval: float | None = None
         self._workers: list[threading.Thread] = []
         self._declared: list = []
         self._session = None
@@ -87,6 +104,8 @@ class Server:
                  ",".join(_endpoints(zconfig, "listen")) or "-",
                  ",".join(_endpoints(zconfig, "connect")) or "-", config.prefix,
                  ",".join(self.robots), config.workers)
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         for index in range(config.workers):
             pools = PoolCache()
             self.handler.warm_up(pools)
@@ -144,6 +163,8 @@ class Server:
             thread.join(max(0.0, deadline - time.monotonic()))
         if self._session is not None:
             _quietly(self._session.close)
+        if self._switch_interval is not None:
+            sys.setswitchinterval(self._switch_interval)
         stats = self.stats
         log.info("stopped (%s): %d solved, %d invalid, %d refused, %d internal errors, up %.1f s",
                  reason, stats.solved, stats.invalid, stats.refused, stats.internal_errors,
@@ -155,18 +176,27 @@ class Server:
     def __exit__(self, *exc_info) -> None:
         self.close()
 
-    # -- callbacks (Zenoh threads: hand over, never block) ------------------------------------
+    # -- callbacks (each queryable's thread: solve what is cheap, hand over the rest) -------
 
     def _enqueuer(self, key: str, served: ServedRobot | None) -> Callable:
+        """The solve callback of ``key``: cheap requests answered here, the rest queued."""
         put, size, limit = self._queue.put, self._queue.qsize, self.config.max_pending
         key_expr = self._zenoh.KeyExpr(key)  # parsed once, not per reply
+        inline, answer = self.costs.inline, self._answer
+        pools = PoolCache()  # this queryable thread's own Controllers
+        self.handler.warm_up(pools)
 
-        def enqueue(query) -> None:
+        def serve(query) -> None:
+            payload = query.payload
+            data = b"" if payload is None else payload.to_bytes()
+            if inline(key, len(data)) and answer(key_expr, key, served, query, data, pools,
+                                                 block=False):
+                return
             if size() >= limit:
                 self._refuse(query)
             else:
-                put((key_expr, served, query))
-        return enqueue
+                put((key_expr, key, served, query, data))
+        return serve
 
     def _refuse(self, query) -> None:
         self.stats.refused += 1
@@ -214,37 +244,46 @@ class Server:
     # -- workers ------------------------------------------------------------------------------
 
     def _work(self, pools: PoolCache) -> None:
-        get, handle, stats = self._queue.get, self.handler.solve, self.stats
-        encoding = self._response_encoding
+        get, answer = self._queue.get, self._answer
         while True:
             item = get()
             if item is None:
                 return
-            key, served, query = item
-            try:
-                with query:
-                    try:
-                        payload = query.payload
-                        data = b"" if payload is None else payload.to_bytes()
-                        response, ok = handle(data, served, pools)
-                    except Exception as exc:  # noqa: BLE001 - a bug must not kill the worker
-                        stats.internal_errors += 1
-                        log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
-                                  exc_info=log.isEnabledFor(logging.DEBUG))
-                        response, ok = pb.SolveResponse(
-                            status=pb.STATUS_SOLVER_FAILED,
-                            message=f"internal error: {type(exc).__name__}: {exc}"), False
-                    body = response.SerializeToString()
-                    if ok:
-                        stats.solved += 1
-                        query.reply(key, body, encoding=encoding)
-                    else:
-                        stats.invalid += 1
-                        if log.isEnabledFor(logging.DEBUG):
-                            log.debug("invalid request on %s: %s", key, response.message)
-                        query.reply_err(body, encoding=encoding)
-            except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
-                log.debug("reply on %s failed: %s", key, exc)
+            key_expr, key, served, query, data = item
+            answer(key_expr, key, served, query, data, pools, block=True)
+
+    def _answer(self, key_expr, key: str, served: ServedRobot | None, query, data: bytes,
+                pools: PoolCache, *, block: bool) -> bool:
+        """Solve ``data`` and reply to ``query``; False (nothing sent) when ``block`` is False
+        and the request's session is in use on another thread."""
+        stats = self.stats
+        started = time.perf_counter()
+        try:
+            response, ok = self.handler.solve(data, served, pools, block=block)
+        except SessionBusy:
+            return False
+        except Exception as exc:  # noqa: BLE001 - a bug must not kill the thread
+            stats.internal_errors += 1
+            log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
+                      exc_info=log.isEnabledFor(logging.DEBUG))
+            response, ok = pb.SolveResponse(
+                status=pb.STATUS_SOLVER_FAILED,
+                message=f"internal error: {type(exc).__name__}: {exc}"), False
+        self.costs.record(key, len(data), time.perf_counter() - started)
+        body = response.SerializeToString()
+        try:
+            with query:
+                if ok:
+                    stats.solved += 1
+                    query.reply(key_expr, body, encoding=self._response_encoding)
+                else:
+                    stats.invalid += 1
+                    if log.isEnabledFor(logging.DEBUG):
+                        log.debug("invalid request on %s: %s", key, response.message)
+                    query.reply_err(body, encoding=self._response_encoding)
+        except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
+            log.debug("reply on %s failed: %s", key, exc)
+        return True
 
 
 def _quietly(action: Callable[[], object]) -> None:

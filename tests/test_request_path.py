@@ -1,0 +1,200 @@
+"""The lean request path: the certified fast path of Problem validation agrees with the per-field
+checks, the service routes cheap requests inline and expensive ones to workers, and a slow request
+on a key does not hold up a fast client on the same key (ordering and counts, never times)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from qpredund import InvalidProblem, Problem, Term
+from qpredund.client import Client
+from qpredund.problem import MAX_BOUND, MAX_MAGNITUDE
+from qpredund.service.routing import CostModel
+from qpredund.wire import pb, request_from_problem
+
+from service_fixtures import start_server
+
+# -- Problem: the certified path accepts exactly what the per-field checks accept -------------
+
+EDGE = st.sampled_from([0.0, -0.0, 1.0, -1e-300, MAX_MAGNITUDE, -MAX_MAGNITUDE,
+                        np.nextafter(MAX_MAGNITUDE, np.inf), 3e5, 1e154, 1e200, np.inf, -np.inf,
+                        np.nan])
+VALUE = st.one_of(st.floats(-2.0, 2.0), EDGE)
+BOUND = st.one_of(st.floats(-3.0, 3.0), st.sampled_from(
+    [MAX_BOUND, -MAX_BOUND, np.nextafter(MAX_BOUND, np.inf), np.inf, -np.inf, np.nan, 1e12]))
+
+
+def _outcome(make):
+    try:
+        return make()
+    except InvalidProblem as exc:
+        return str(exc)
+
+
+def _slow(cls, **fields):
+    """The object as the per-field checks alone build it (the reference)."""
+    obj = object.__new__(cls)
+    for name, value in fields.items():
+        object.__setattr__(obj, name, value)
+    if cls is Problem:
+        object.__setattr__(obj, "terms", tuple(obj.terms))
+        object.__setattr__(obj, "inequality_labels", tuple(obj.inequality_labels))
+    obj._check_fields()
+    return obj
+
+
+def _same(a, b) -> None:
+    if isinstance(a, str) or isinstance(b, str):
+        assert a == b
+        return
+    for name in ("ee_jacobian", "ee_velocity", "qdot_min", "qdot_max", "inequality_matrix",
+                 "inequality_bound", "reference_jacobian", "reference_velocity",
+                 "reference_weight"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+            assert x.dtype == np.float64 and not x.flags.writeable, name
+    assert a.ee_weight == b.ee_weight and a.inequality_labels == b.inequality_labels
+    assert len(a.terms) == len(b.terms)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.data(), dof=st.integers(1, 4), rows=st.integers(1, 3), terms=st.integers(0, 3),
+       bounds=st.sampled_from(["none", "lower", "upper", "both"]), rows_in=st.integers(0, 2))
+def test_certified_problem_equals_the_field_by_field_checks(data, dof, rows, terms, bounds,
+                                                            rows_in):
+    draw = data.draw
+    matrix = lambda r: np.array(draw(st.lists(VALUE, min_size=r * dof, max_size=r * dof))
+                                ).reshape(r, dof)
+    vector = lambda n, elements=VALUE: draw(st.lists(elements, min_size=n, max_size=n))
+    term_list = []
+    for _ in range(terms):
+        fields = dict(jacobian=matrix(rows), velocity=vector(rows), weight=draw(VALUE), point="p")
+        fast = _outcome(lambda: Term(**fields))
+        _same_term = _outcome(lambda: _slow(Term, **fields))
+        if isinstance(fast, str) or isinstance(_same_term, str):
+            assert fast == _same_term
+            return
+        np.testing.assert_array_equal(fast.jacobian, _same_term.jacobian)
+        np.testing.assert_array_equal(fast.velocity, _same_term.velocity)
+        assert fast.weight == _same_term.weight
+        term_list.append(fast)
+    fields = dict(terms=tuple(term_list), ee_jacobian=matrix(rows), ee_velocity=vector(rows),
+                  qdot_min=vector(dof, BOUND) if bounds in ("lower", "both") else None,
+                  qdot_max=vector(dof, BOUND) if bounds in ("upper", "both") else None,
+                  ee_weight=draw(VALUE), inequality_matrix=matrix(rows_in) if rows_in else None,
+                  inequality_bound=vector(rows_in, BOUND) if rows_in else None,
+                  inequality_labels=tuple(f"r{i}" for i in range(rows_in)))
+    _same(_outcome(lambda: Problem(**fields)), _outcome(lambda: _slow(Problem, **fields)))
+
+
+def test_problem_reads_an_iterator_of_terms_once() -> None:
+    term = Term(np.eye(2), [0.1, 0.2])
+    problem = Problem(iter([term, term]), np.eye(2), [0.0, 0.0])
+    assert len(problem.terms) == 2 and problem.reference_jacobian.shape == (4, 2)
+
+
+# -- routing -----------------------------------------------------------------------------------
+
+def test_cost_model_learns_per_key_and_size_class() -> None:
+    costs = CostModel(budget_s=1e-3, max_inline_bytes=1000)
+    assert costs.inline("k", 900) and not costs.inline("k", 5000)  # unseen: by size
+    costs.record("k", 900, 5e-3)                                     # measured slow
+    assert not costs.inline("k", 900) and costs.inline("other", 900)
+    for _ in range(20):
+        costs.record("k", 900, 1e-4)                                 # ... then cheap again
+    assert costs.inline("k", 900)
+    costs.record("k", 5000, 1e-4)
+    assert costs.inline("k", 5000)                                   # measured cheap
+
+
+# -- a slow request beside a fast one on the same key ------------------------------------------
+
+def _fast_problem() -> Problem:
+    jacobian = np.array([[1.0, 0.5, 0.2], [0.0, 1.0, 0.4]])
+    return Problem([Term(np.array([[1.0, 0.0, 0.0]]), [0.05], 0.5)], jacobian, [0.1, 0.0],
+                   qdot_min=-np.ones(3), qdot_max=np.ones(3))
+
+
+def _slow_payload(dof: int = 120, rows: int = 1200) -> bytes:
+    """A raw request far above the inline size: hundreds of joints and inequality rows."""
+    rng = np.random.default_rng(7)
+    jacobian = rng.normal(size=(6, dof))
+    problem = Problem([Term(rng.normal(size=(64, dof)), rng.normal(size=64) * 0.1, 0.3)],
+                      jacobian, rng.normal(size=6) * 0.01, qdot_min=-np.ones(dof),
+                      qdot_max=np.ones(dof), inequality_matrix=rng.normal(size=(rows, dof)),
+                      inequality_bound=np.full(rows, 5.0))
+    return request_from_problem(problem, client_id="slow").SerializeToString()
+
+
+@pytest.mark.timeout(240)
+def test_a_fast_client_keeps_being_answered_while_a_slow_request_runs_on_the_same_key():
+    """One worker. The slow client sends large raw requests (to the workers) in a loop; the fast
+    client sends 3-DoF requests on the same key. With every request behind one queue (the
+    previous design) a fast request waits for the slow one ahead of it: at most one fast reply
+    per slow request. Here the fast ones are solved on the queryable's thread and keep coming."""
+    slow_payload = _slow_payload()
+    assert len(slow_payload) > 32 * 1024
+    events: list[str] = []
+    lock = threading.Lock()
+    done = threading.Event()
+    errors: list[BaseException] = []
+    server = start_server("--workers", "1")
+    try:
+        with Client(connect=[server.endpoint], timeout=60.0, client_id="fast") as fast, \
+                Client(connect=[server.endpoint], timeout=60.0) as slow:
+            assert fast.solve(_fast_problem()).status == pb.STATUS_OK
+            slow.solve_bytes("qpredund/solve", slow_payload)  # the workspace set up once
+
+            def slow_loop() -> None:
+                try:
+                    for _ in range(4):
+                        with lock:
+                            events.append("slow-sent")
+                        response = slow.solve_bytes("qpredund/solve", slow_payload)
+                        assert response.status in (pb.STATUS_OK, pb.STATUS_SCALED,
+                                                   pb.STATUS_INFEASIBLE), response.message
+                        with lock:
+                            events.append("slow-done")
+                except BaseException as exc:  # noqa: BLE001 - reported by the main thread
+                    errors.append(exc)
+                finally:
+                    done.set()
+
+            def fast_loop() -> None:
+                try:
+                    for _ in range(100_000):
+                        if done.is_set():
+                            return
+                        assert fast.solve(_fast_problem()).status == pb.STATUS_OK
+                        with lock:
+                            events.append("fast")
+                except BaseException as exc:  # noqa: BLE001
+                    errors.append(exc)
+
+            threads = [threading.Thread(target=slow_loop), threading.Thread(target=fast_loop)]
+            for thread in threads:
+                thread.start()
+            for thread in threads:
+                thread.join(200)
+            assert not errors, errors
+    finally:
+        server.stop()
+    # fast replies while a slow request was in flight, per slow request
+    during, inside, count = [], False, 0
+    for event in events:
+        if event == "slow-sent":
+            inside, count = True, 0
+        elif event == "slow-done":
+            during.append(count)
+            inside = False
+        elif inside:
+            count += 1
+    assert len(during) == 4, events
+    assert sum(during) >= 3 * len(during) and max(during) >= 5, during
