@@ -197,4 +197,4 @@ def test_a_fast_client_keeps_being_answered_while_a_slow_request_runs_on_the_sam
         elif inside:
             count += 1
     assert len(during) == 4, events
-    assert sum(during) >= 3 * len(during) and max(during) >= 5, during
+    assert min(during) >= 3, during

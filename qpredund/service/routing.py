@@ -10,7 +10,9 @@ is bounded by :data:`INLINE_BUDGET_S` per inline request ahead in the channel.
 
 What is cheap is learned per key and payload size class (the bit length of the payload size:
 sizes within a factor of two share a class): :class:`CostModel` keeps a moving average of the
-handler time of each class, measured on whichever thread solved it. A class not seen yet is
+handler time of each class, measured on whichever thread solved it as that thread's CPU time (a
+wall-clock time would count the waits for the GIL while a worker solves a large request, and
+send cheap requests to the workers exactly when they should stay inline). A class not seen yet is
 cheap when its payload is at most :data:`INLINE_MAX_BYTES`.
 """
 

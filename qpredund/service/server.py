@@ -257,7 +257,7 @@ class Server:
         """Solve ``data`` and reply to ``query``; False (nothing sent) when ``block`` is False
         and the request's session is in use on another thread."""
         stats = self.stats
-        started = time.perf_counter()
+        started = time.thread_time()  # this thread's CPU time: waits for the GIL do not count
         try:
             response, ok = self.handler.solve(data, served, pools, block=block)
         except SessionBusy:
@@ -269,7 +269,7 @@ class Server:
             response, ok = pb.SolveResponse(
                 status=pb.STATUS_SOLVER_FAILED,
                 message=f"internal error: {type(exc).__name__}: {exc}"), False
-        self.costs.record(key, len(data), time.perf_counter() - started)
+        self.costs.record(key, len(data), time.thread_time() - started)
         body = response.SerializeToString()
         try:
             with query:
