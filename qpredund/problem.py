@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import operator
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -213,6 +214,35 @@ class Term:
         return int(self.jacobian.shape[1])
 
 
+def _stacked_terms(jacobian: FloatArray, velocity: FloatArray, rows: list[int],
+                   weights: list[float], points: list[str]) -> tuple[Term, ...] | None:
+    """The :class:`Term` views of a stacked ``jacobian`` / ``velocity`` when every value is
+    certified (:func:`_certified`) and every shape and weight fits; ``None`` otherwise."""
+    count = len(rows)
+    if (jacobian.ndim != 2 or velocity.ndim != 1 or count > MAX_TERMS
+            or len(weights) != count or len(points) != count
+            or velocity.shape[0] != jacobian.shape[0] or sum(rows) != jacobian.shape[0]
+            or not 0 < jacobian.shape[1] <= MAX_DOF
+            or not all(0 < r <= MAX_TASK_ROWS for r in rows)
+            or not all(0.0 <= w <= MAX_MAGNITUDE for w in weights)  # False for NaN too
+            or not _certified(jacobian, velocity)):
+        return None
+    jacobian.setflags(write=False)
+    velocity.setflags(write=False)
+    terms = []
+    start = 0
+    new, set_field = Term.__new__, object.__setattr__
+    for r, weight, point in zip(rows, weights, points):
+        term = new(Term)
+        set_field(term, "jacobian", jacobian[start:start + r])
+        set_field(term, "velocity", velocity[start:start + r])
+        set_field(term, "weight", float(weight))
+        set_field(term, "point", point)
+        terms.append(term)
+        start += r
+    return tuple(terms)
+
+
 @dataclass(frozen=True)
 class Problem:
     """Minimise cost (3) subject to ``J_n qd = Xd_n``, joint-velocity bounds and extra inequalities.
@@ -249,11 +279,79 @@ class Problem:
         if not self._certify():
             self._check_fields()
 
-    def _certify(self) -> bool:
+    @classmethod
+    def from_stacked(cls, jacobian: ArrayLike, velocity: ArrayLike, rows: Sequence[int],
+                     weights: Sequence[float], points: Sequence[str], ee_jacobian: ArrayLike,
+                     ee_velocity: ArrayLike, qdot_min: ArrayLike | None = None,
+                     qdot_max: ArrayLike | None = None, ee_weight: float = 1.0,
+                     inequality_matrix: ArrayLike | None = None,
+                     inequality_bound: ArrayLike | None = None,
+                     inequality_labels: Sequence[str] = ()) -> "Problem":
+        """The problem whose terms are consecutive row blocks of one stacked ``jacobian``.
+
+        Term ``i`` is rows ``sum(rows[:i]) .. sum(rows[:i+1])`` of ``jacobian`` (``sum(rows) x
+        dof``, m/rad) and ``velocity`` (m/s), with weight ``weights[i]`` and name ``points[i]``;
+        the other arguments are those of :class:`Problem`. Equal to ``Problem(terms=(Term(...),
+        ...), ...)`` built term by term, and validated the same way, but the stacked values are
+        checked in one pass and become ``reference_jacobian`` / ``reference_velocity`` as they
+        are (the terms are read-only views of them): the cheap way in for many terms.
+
+        Raises:
+            InvalidProblem: as the term-by-term construction does (then it is what runs).
+        """
+        rows, weights, points = list(rows), list(weights), [str(point) for point in points]
+        try:
+            stacked_jacobian = np.array(jacobian, dtype=np.float64)
+            stacked_velocity = np.array(velocity, dtype=np.float64)
+            numbers = [float(weight) for weight in weights]
+        except (TypeError, ValueError):
+            stacked_jacobian = stacked_velocity = None
+        if stacked_jacobian is not None:
+            terms = _stacked_terms(stacked_jacobian, stacked_velocity, rows, numbers, points)
+            if terms is not None:
+                row_weights: list[float] = []
+                for count, weight in zip(rows, numbers):
+                    row_weights += [weight] * count
+                problem = cls.__new__(cls)
+                fields = dict(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                              qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
+                              inequality_matrix=inequality_matrix,
+                              inequality_bound=inequality_bound,
+                              inequality_labels=inequality_labels)
+                for name, value in fields.items():
+                    object.__setattr__(problem, name, value)
+                if problem._certify((stacked_jacobian, stacked_velocity,
+                                     np.array(row_weights, dtype=np.float64))):
+                    return problem
+        # the long way: term by term, raising what the first invalid field is
+        if not len(weights) == len(points) == len(rows):
+            raise InvalidProblem(f"rows, weights, points: {len(rows)}, {len(weights)} and "
+                                 f"{len(points)} values, expected one per term each")
+        if any(not isinstance(r, (int, np.integer)) or r < 1 for r in rows):
+            raise InvalidProblem(f"rows: expected positive integers, got {_preview(rows)}")
+        total = sum(rows)
+        stacked_rows = {"jacobian": jacobian, "velocity": velocity}
+        for name, value in stacked_rows.items():
+            try:
+                length = len(value)
+            except TypeError:
+                raise InvalidProblem(f"{name}: not a stacked matrix or vector") from None
+            if length != total:
+                raise InvalidProblem(f"{name}: has {length} rows, expected sum(rows) = {total}")
+        starts = np.cumsum([0, *rows]).tolist()
+        terms = tuple(Term(jacobian=jacobian[a:b], velocity=velocity[a:b], weight=w, point=p)
+                      for a, b, w, p in zip(starts, starts[1:], weights, points))
+        return cls(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                   qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
+                   inequality_matrix=inequality_matrix, inequality_bound=inequality_bound,
+                   inequality_labels=inequality_labels)
+
+    def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
         """Accept the common case in a few vectorised passes; False leaves every field as given.
 
         Bounds: all finite within :data:`MAX_BOUND` (an infinite one goes the long way);
         extra rows: finite within :data:`MAX_MAGNITUDE`, bounds finite within ``MAX_BOUND``.
+        ``stacked``: the terms' rows already stacked (:meth:`from_stacked`), certified there.
         """
         terms = self.terms
         terms = (terms,) if isinstance(terms, Term) else tuple(terms)
@@ -317,7 +415,13 @@ class Problem:
         set_field(self, "inequality_matrix", matrix)
         set_field(self, "inequality_bound", bound)
         set_field(self, "inequality_labels", labels)
-        self._stack_terms(dof)
+        if stacked is None:
+            self._stack_terms(dof)
+        else:
+            for name, array in zip(("reference_jacobian", "reference_velocity",
+                                    "reference_weight"), stacked):
+                array.setflags(write=False)
+                set_field(self, name, array)
         return True
 
     def _check_fields(self) -> None:

@@ -151,7 +151,62 @@ def ee_weight_from_request(request: pb.SolveRequest) -> float:
 
 
 def problem_from_request(request: pb.SolveRequest) -> Problem:
-    """The :class:`Problem` of a raw-mode request (Jacobians in the message)."""
+    """The :class:`Problem` of a raw-mode request (Jacobians in the message).
+
+    The common case reads every term's numbers into one list in one pass over the message and
+    hands them to :meth:`Problem.from_stacked` (one stacked matrix, checked in one pass);
+    anything else (a shape that does not fit, obstacles) goes field by field, which raises
+    :class:`InvalidRequest` / :class:`~qpredund.errors.InvalidProblem` naming the first bad
+    field. Both read the parsed message, so the byte layout (field order, packed or not,
+    repeated or merged sub-messages) does not matter.
+    """
+    _check_raw_mode(request)
+    ee_matrix = request.ee_jacobian
+    dof = ee_matrix.cols
+    gathered = (_gather_terms(request.terms, dof) if 0 < dof and not request.obstacles
+                and not request.HasField("constraints")
+                and ee_matrix.rows * dof == len(ee_matrix.data) <= MAX_MATRIX_VALUES else None)
+    if gathered is not None:
+        try:
+            matrix, bound, labels = inequalities_from_request(request, dof)
+        except InvalidRequest:
+            gathered = None  # raised below, in the order of the field-by-field checks
+    if gathered is None:
+        return _problem_field_by_field(request)  # (the checks above run again: cheap, rare)
+    values, velocities, rows, weights, points = gathered
+    lower, upper = bounds_from_request(request)
+    return Problem.from_stacked(
+        np.array(values, dtype=np.float64).reshape(len(velocities), dof),
+        np.array(velocities, dtype=np.float64), rows, weights, points,
+        matrix_from_proto(ee_matrix, "ee_jacobian"), floats_from_proto(request.ee_velocity),
+        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight_from_request(request),
+        inequality_matrix=matrix, inequality_bound=bound, inequality_labels=labels)
+
+
+def _gather_terms(terms: Sequence[pb.Term], dof: int
+                  ) -> tuple[list[float], list[float], list[int], list[float], list[str]] | None:
+    """Every term's Jacobian values and velocities, each in one list, with the row counts,
+    weights and points; ``None`` when a term's shape does not fit (checked field by field)."""
+    values: list[float] = []
+    velocities: list[float] = []
+    rows: list[int] = []
+    weights: list[float] = []
+    points: list[str] = []
+    for term in terms:
+        matrix = term.jacobian
+        count, data, velocity = matrix.rows, matrix.data, term.velocity
+        if (matrix.cols != dof or not 0 < count <= MAX_TASK_ROWS or count * dof != len(data)
+                or len(velocity) != count):
+            return None
+        values += data
+        velocities += velocity
+        rows.append(count)
+        weights.append(term.weight)
+        points.append(term.point)
+    return values, velocities, rows, weights, points
+
+
+def _check_raw_mode(request: pb.SolveRequest) -> None:
     _check_counts(request)
     if request.robot:
         raise InvalidRequest(f"robot: {request.robot!r} given on the raw-mode key (use robots/<name>/solve)")
@@ -159,6 +214,11 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
         raise InvalidRequest("q: joint positions belong to model mode; raw mode carries Jacobians")
     if not request.HasField("ee_jacobian"):
         raise InvalidRequest("ee_jacobian: missing (raw mode needs the end-effector Jacobian)")
+
+
+def _problem_field_by_field(request: pb.SolveRequest) -> Problem:
+    """:func:`problem_from_request` checking one field after the other (raises naming it)."""
+    _check_raw_mode(request)
     terms = []
     for index, term in enumerate(request.terms):
         point = term.point

@@ -198,3 +198,63 @@ def test_a_fast_client_keeps_being_answered_while_a_slow_request_runs_on_the_sam
             count += 1
     assert len(during) == 4, events
     assert min(during) >= 3, during
+
+
+# -- the wire: the gathered path equals the field-by-field one, for any message --------------
+
+def _wire_outcome(build, request):
+    from qpredund.errors import InvalidProblem as Invalid
+
+    try:
+        return build(request)
+    except Invalid as exc:
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _assert_same_wire(payload: bytes) -> None:
+    from qpredund.wire import _problem_field_by_field, parse_request, problem_from_request
+
+    try:
+        request = parse_request(payload)
+    except InvalidProblem:
+        return
+    _same(_wire_outcome(problem_from_request, request),
+          _wire_outcome(_problem_field_by_field, request))
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning",
+                            "ignore:invalid value encountered:RuntimeWarning")
+@settings(max_examples=400, deadline=None)
+@given(case=st.one_of(__import__("test_reliability").wrong_requests(),
+                      __import__("test_reliability").mutated_bytes()))
+def test_gathered_request_path_equals_the_field_by_field_one(case):
+    _mode, payload = case
+    _assert_same_wire(payload)
+
+
+def test_gathered_request_path_on_the_shared_vectors():
+    from pathlib import Path
+
+    payloads = sorted((Path(__file__).parent / "vectors").glob("solve_request_*.bin"))
+    assert payloads
+    for path in payloads:
+        _assert_same_wire(path.read_bytes())
+
+
+def test_from_stacked_equals_term_by_term_and_raises_the_same() -> None:
+    rng = np.random.default_rng(3)
+    jacobian, velocity = rng.normal(size=(5, 4)), rng.normal(size=5)
+    ee, xd = rng.normal(size=(2, 4)), rng.normal(size=2)
+    by_terms = Problem((Term(jacobian[:3], velocity[:3], 0.5, "a"),
+                        Term(jacobian[3:], velocity[3:], 2.0, "b")), ee, xd,
+                       qdot_min=-np.ones(4), qdot_max=np.ones(4))
+    stacked = Problem.from_stacked(jacobian, velocity, [3, 2], [0.5, 2.0], ["a", "b"], ee, xd,
+                                   qdot_min=-np.ones(4), qdot_max=np.ones(4))
+    _same(stacked, by_terms)
+    assert [t.point for t in stacked.terms] == ["a", "b"] and stacked.terms[1].weight == 2.0
+    np.testing.assert_array_equal(stacked.terms[1].jacobian, jacobian[3:])
+    jacobian[4, 1] = np.nan
+    with pytest.raises(InvalidProblem, match=r"term 'b'.jacobian: non-finite value nan at \(1, 1\)"):
+        Problem.from_stacked(jacobian, velocity, [3, 2], [0.5, 2.0], ["a", "b"], ee, xd)
+    with pytest.raises(InvalidProblem, match="expected sum"):
+        Problem.from_stacked(jacobian, velocity, [3, 3], [0.5, 2.0], ["a", "b"], ee, xd)
