@@ -59,7 +59,7 @@ def test_quick_writes_every_section(quick_run) -> None:
         _finite_stats(stats)
     for name, value in steps["ratios"].items():
         assert math.isfinite(value) and value > 0.0, name
-    assert len(steps["targets"]) == 3
+    assert len(steps["targets"]) == 6  # each target without and with Problem construction
     assert all(set(t) == {"what", "ratio", "limit", "met"} for t in steps["targets"])
     assert set(steps["failed_steps"]) == STEP_METHODS
     assert steps["max_relative_difference"]["controller/closed-form vs numpy/eq21"] < 1e-9
@@ -85,9 +85,22 @@ def test_quick_writes_every_section(quick_run) -> None:
     assert all(math.isfinite(v) and v > 0 for v in rt["ratios"].values())
     assert rt["server"]["exit_code"] == 0 and rt["echo"]["exit_code"] == 0
     for row in rt["throughput"]["rows"]:
-        for side in ("serve", "echo"):
+        for side in ("serve", "serve-workers", "echo"):
             assert row[side]["requests"] > 0 and math.isfinite(row[side]["requests_per_s"])
             assert row[side]["errors"] == 0
+
+    assert rt["server_workers_only"]["exit_code"] == 0
+    handler = rt["handler_in_process"]
+    assert set(handler["stats"]) == {"handler", "parse", "problem", "solve", "response",
+                                     "qpsolvers/osqp"}
+    for stats in handler["stats"].values():
+        _finite_stats(stats)
+    for side in ("serve", "serve-workers"):
+        hol = rt["head_of_line"][side]
+        _finite_stats(hol["fast_alone_us"])
+        _finite_stats(hol["fast_beside_slow_us"])
+        assert hol["slow"]["count"] >= 1 and hol["slow"]["errors"] == 0
+    assert any(t["what"].startswith("handler p50") for t in rt["targets"])
 
     memory = results["memory"]
     if "skipped" not in memory:

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from qpredund import InvalidProblem, Problem, Term
+from qpredund.bench import headofline
 from qpredund.client import Client
 from qpredund.problem import MAX_BOUND, MAX_MAGNITUDE
 from qpredund.service.routing import CostModel
@@ -122,24 +123,13 @@ def _fast_problem() -> Problem:
                    qdot_min=-np.ones(3), qdot_max=np.ones(3))
 
 
-def _slow_payload(dof: int = 120, rows: int = 1200) -> bytes:
-    """A raw request far above the inline size: hundreds of joints and inequality rows."""
-    rng = np.random.default_rng(7)
-    jacobian = rng.normal(size=(6, dof))
-    problem = Problem([Term(rng.normal(size=(64, dof)), rng.normal(size=64) * 0.1, 0.3)],
-                      jacobian, rng.normal(size=6) * 0.01, qdot_min=-np.ones(dof),
-                      qdot_max=np.ones(dof), inequality_matrix=rng.normal(size=(rows, dof)),
-                      inequality_bound=np.full(rows, 5.0))
-    return request_from_problem(problem, client_id="slow").SerializeToString()
-
-
 @pytest.mark.timeout(240)
 def test_a_fast_client_keeps_being_answered_while_a_slow_request_runs_on_the_same_key():
     """One worker. The slow client sends large raw requests (to the workers) in a loop; the fast
     client sends 3-DoF requests on the same key. With every request behind one queue (the
     previous design) a fast request waits for the slow one ahead of it: at most one fast reply
     per slow request. Here the fast ones are solved on the queryable's thread and keep coming."""
-    slow_payload = _slow_payload()
+    slow_payload = headofline.slow_payload()
     assert len(slow_payload) > 32 * 1024
     events: list[str] = []
     lock = threading.Lock()

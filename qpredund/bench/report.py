@@ -118,15 +118,43 @@ def markdown(results: dict[str, Any]) -> str:
             parts.append(_table(("path", "p50", "p99", "max", "p50 / echo p50"), rows))
             parts.append(_table(("target", "ratio", "status"),
                                 ((r["what"], _x(r["ratio"]), _met(r)) for r in rt["targets"])))
-            if rt.get("server_solve_time_us") and rt.get("handler_in_process_us"):
+            handler = rt.get("handler_in_process")
+            if rt.get("server_solve_time_us"):
                 parts.append(f"Server side: Controller.solve (reported in the replies) median "
-                             f"{_us(rt['server_solve_time_us']['median_us'])}; the request handler "
-                             f"alone in process (parse, Problem, solve, reply bytes) median "
-                             f"{_us(rt['handler_in_process_us']['median_us'])}.")
+                             f"{_us(rt['server_solve_time_us']['median_us'])}.")
+            if handler:
+                parts.append("The request handler in process (7-DoF raw request, no Zenoh), "
+                             "whole and stage by stage:")
+                parts.append(_table(("stage", "p50", "p99"), (
+                    (name, _us(v["median_us"]), _us(v["p99_us"]))
+                    for name, v in handler["stats"].items())))
+            through = rt["throughput"]
             rows = [(row["clients"], f"{row['serve']['requests_per_s']:.0f}",
-                     f"{row['echo']['requests_per_s']:.0f}", row["serve"]["errors"])
-                    for row in rt["throughput"]["rows"]]
-            parts.append(_table(("clients", "serve req/s", "echo req/s", "serve errors"), rows))
+                     f"{row['serve-workers']['requests_per_s']:.0f}",
+                     f"{row['echo']['requests_per_s']:.0f}",
+                     row["serve"]["errors"] + row["serve-workers"]["errors"])
+                    for row in through["rows"]]
+            parts.append(_table(("clients", "serve req/s", "serve-workers req/s", "echo req/s",
+                                 "errors"), rows))
+            hol = rt.get("head_of_line")
+            if hol:
+                parts.append("A 7-DoF client beside a slow request looping on the same key:")
+                parts.append(_table(
+                    ("server", "fast alone p50", "p99", "beside slow p50", "p99",
+                     "fast replies per slow request", "slow p50"),
+                    ((name, _us(h["fast_alone_us"]["median_us"]), _us(h["fast_alone_us"]["p99_us"]),
+                      _us(h["fast_beside_slow_us"]["median_us"]),
+                      _us(h["fast_beside_slow_us"]["p99_us"]), f"{h['fast_per_slow_request']:.1f}",
+                      _us(h["slow"]["p50_us"])) for name, h in hol.items())))
+            loops = rt.get("rust", {}).get("control_loop")
+            if loops:
+                parts.append("The Rust client's model-mode control loop on the Panda "
+                             f"({loops['serve'][0].get('steps', '-')} steps):")
+                parts.append(_table(("server", "rate", "late", "p50", "p99"), (
+                    (name, f"{r['rate_hz']:g} Hz", r.get("late", r.get("error", "-")),
+                     _us(r["p50_us"]) if "p50_us" in r else "-",
+                     _us(r["p99_us"]) if "p99_us" in r else "-")
+                    for name, records in loops.items() for r in records)))
     memory = results.get("memory")
     if memory and "error" not in memory:
         parts.append("## 5. Memory of a server with warm client sessions")

@@ -19,14 +19,21 @@ from the call to the decoded reply:
   p99 here are the medians over the runs and its max the largest). Its ratio is against the echo
   measured from Python (no Rust echo client exists).
 
-Target: ``python-client/serve`` p50 <= 1.5x ``zenoh-get/echo`` p50.
+* ``zenoh-get/serve-workers``: the same querier to ``qpredund serve --inline-budget-ms 0``, which
+  hands every request to the workers' queue (the design before cheap requests were solved on the
+  queryable's thread): the baseline of the serving changes, in the same run.
 
-Also timed, in process: the server's request handler alone
-(:meth:`~qpredund.service.handlers.RequestHandler.handle` on the same payloads: parse, Problem,
-solve, reply bytes), so that ``serve - echo ~ handler + hand-over`` can be read off.
+Targets: ``python-client/serve`` p50 <= 1.5x and p99 <= 2x ``zenoh-get/echo`` (p50, p99).
+
+Also timed, in process (:mod:`.handler`): the server's request handler alone and stage by stage,
+so that ``serve - echo ~ handler + hand-over`` can be read off; target p50 <= 80 us.
 
 Throughput: 1, 2 and 4 client processes (:mod:`qpredund.bench.load`), each a closed loop with its own
-``client_id``, started together, for a fixed time, against the server and against the echo.
+``client_id``, started together, for a fixed time, against the server, the workers-only server
+and the echo. Target: the server's 4-client throughput >= 3x the workers-only server's.
+
+Head-of-line (:mod:`.headofline`): a 7-DoF client's round trips alone and beside a slow request
+looping on the same key, against both servers.
 """
 
 from __future__ import annotations
@@ -44,11 +51,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import handler, headofline
 from .common import Progress, Stats, ratio, say, target, time_call
 from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
 
 LIMIT = 1.5
+P99_LIMIT = 2.0
+THROUGHPUT_LIMIT = 3.0
 CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
 ROOT = Path(__file__).resolve().parents[2]
@@ -139,6 +149,30 @@ def _rust_batch(binary: str, endpoint: str, requests: int, seed: int) -> dict[st
             "max_us": float(match.group(3))}
 
 
+_LATE_LINE = re.compile(r"(\d+) steps: (\d+) ok \((\d+) scaled\), (\d+) late")
+#: Rates of the Rust model-mode control loop against the bundled Panda, Hz, and its steps.
+CONTROL_RATES = (100.0, 500.0, 1000.0)
+CONTROL_STEPS = 2000
+
+
+def control_loop(binary: str, endpoint: str, rate: float, steps: int = CONTROL_STEPS
+                 ) -> dict[str, Any]:
+    """The Rust client's model-mode control loop (``--robot panda --rate HZ``): late steps."""
+    done = subprocess.run([binary, "--connect", endpoint, "--robot", "panda", "--rate", f"{rate:g}",
+                           "--requests", str(steps)], capture_output=True, text=True,
+                          timeout=steps / rate + 120, check=False, env=child_env())
+    late, rtt = _LATE_LINE.search(done.stdout), _RUST_LINE.search(done.stdout)
+    if late is None:
+        return {"rate_hz": rate, "error": f"exit {done.returncode}: "
+                                          f"{(done.stdout + done.stderr)[-400:]}"}
+    record: dict[str, Any] = {"rate_hz": rate, "steps": int(late.group(1)),
+                              "ok": int(late.group(2)), "late": int(late.group(4)),
+                              "exit_code": done.returncode}
+    if rtt is not None:
+        record.update(p50_us=float(rtt.group(1)), p99_us=float(rtt.group(2)))
+    return record
+
+
 def throughput(endpoint: str, key: str, payload_file: str, clients: int, duration: float,
                check: bool) -> dict[str, Any]:
     """``clients`` closed-loop processes started together for ``duration`` s: requests per second."""
@@ -178,23 +212,6 @@ def throughput(endpoint: str, key: str, payload_file: str, clients: int, duratio
             "per_client": outputs}
 
 
-def _handler_stats(payloads: list[bytes], count: int, warmup: int) -> dict[str, float]:
-    """The server's request handler alone, in this process, on the same payloads."""
-    from ..dispatch import ControllerPool
-    from ..service import ServeConfig
-    from ..service.handlers import RequestHandler, ServedRobot
-
-    config = ServeConfig()
-    handler = RequestHandler({e.name: ServedRobot.load(e) for e in config.robots}, config.defaults,
-                             config.max_sessions)
-    pool = ControllerPool()
-    for i in range(warmup):
-        handler.handle(payloads[i % len(payloads)], None, pool)
-    samples = [time_call(lambda: handler.handle(payloads[i % len(payloads)], None, pool))[0]
-               for i in range(count)]
-    return Stats.of(samples).as_dict()
-
-
 def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, rust_runs: bool,
         rust_binary: str | None, rust_reason: str, clients: Sequence[int], duration: float
         ) -> dict[str, Any]:
@@ -207,12 +224,16 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
     problems, payloads = payloads_of(sequence, 200)
     say("round trip: starting qpredund serve and the echo")
     server = start_server()
+    workers_only = start_server("--inline-budget-ms", "0")
     echo = start_echo(key)
     echo_thread = start_echo(key, via_thread=True)
     section: dict[str, Any] = {"payload_bytes": {"min": min(map(len, payloads)),
                                                  "max": max(map(len, payloads))},
                                "server": {"command": " ".join(server.command[1:]),
                                           "endpoint": server.endpoint},
+                               "server_workers_only": {
+                                   "command": " ".join(workers_only.command[1:]),
+                                   "endpoint": workers_only.endpoint},
                                "echo": {"command": " ".join(echo.command[1:]),
                                         "endpoint": echo.endpoint},
                                "echo_via_thread": {"command": " ".join(echo_thread.command[1:]),
@@ -220,6 +241,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
     try:
         client = Client(connect=[server.endpoint], client_id=CLIENT_ID + "-client", timeout=5.0)
         to_server = _Querier(server.endpoint, key)
+        to_workers = _Querier(workers_only.endpoint, key)
         to_echo = _Querier(echo.endpoint, key)
         to_echo_thread = _Querier(echo_thread.endpoint, key)
         n = len(problems)
@@ -234,6 +256,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
 
         paths = {"python-client/serve": python_client,
                  "zenoh-get/serve": lambda i: to_server(payloads[i % n]),
+                 "zenoh-get/serve-workers": lambda i: to_workers(payloads[i % n]),
                  "zenoh-get/echo": lambda i: to_echo(payloads[i % n]),
                  "zenoh-get/echo-via-thread": lambda i: to_echo_thread(payloads[i % n])}
         for function in paths.values():
@@ -260,13 +283,18 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                     bar.update()
         client.close()
         to_server.close()
+        to_workers.close()
         to_echo.close()
         to_echo_thread.close()
         stats = {name: Stats.of(values).as_dict() for name, values in samples.items()}
         echo_p50 = stats["zenoh-get/echo"]["median_us"]
+        echo_p99 = stats["zenoh-get/echo"]["p99_us"]
         ratios = {f"{name} p50 / echo p50": ratio(stats[name]["median_us"], echo_p50)
                   for name in stats if name != "zenoh-get/echo"}
+        ratios.update({f"{name} p99 / echo p99": ratio(stats[name]["p99_us"], echo_p99)
+                       for name in stats if name != "zenoh-get/echo"})
         rust: dict[str, Any]
+        targets_extra: list[dict[str, Any]] = []
         if not use_rust:
             rust = {"skipped": rust_reason or "disabled (--quick or --no-rust)"}
         else:
@@ -279,17 +307,37 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                              "max_us": float(max(b["max_us"] for b in good))})
                 ratios["rust-client/serve p50 / echo p50"] = ratio(rust["p50_us"], echo_p50)
         targets = [target(ratios["python-client/serve p50 / echo p50"], LIMIT,
-                          f"python-client/serve p50 <= {LIMIT}x zenoh-get/echo p50")]
+                          f"python-client/serve p50 <= {LIMIT}x zenoh-get/echo p50"),
+                   target(ratios["python-client/serve p99 / echo p99"], P99_LIMIT,
+                          f"python-client/serve p99 <= {P99_LIMIT}x zenoh-get/echo p99")]
+        if use_rust:
+            say("round trip: the Rust model-mode control loop (Panda)")
+            loops = {name: [control_loop(rust_binary, endpoint, rate) for rate in CONTROL_RATES]
+                     for name, endpoint in (("serve", server.endpoint),
+                                            ("serve-workers", workers_only.endpoint))}
+            rust["control_loop"] = loops
+            for record in loops["serve"]:
+                if "late" in record and record["rate_hz"] in (500.0, 1000.0):
+                    allowed = 0 if record["rate_hz"] == 500.0 else 0.01 * record["steps"]
+                    targets_extra.append({
+                        "what": f"Rust Panda control loop at {record['rate_hz']:g} Hz: late "
+                                f"steps <= {allowed:g} of {record['steps']}",
+                        "ratio": record["late"] / max(allowed, 1.0), "limit": 1.0,
+                        "met": bool(record["late"] <= allowed), "late": record["late"]})
         if "rust-client/serve p50 / echo p50" in ratios:
             targets.append(target(ratios["rust-client/serve p50 / echo p50"], LIMIT,
                                   f"rust-client/serve p50 <= {LIMIT}x zenoh-get/echo p50 "
                                   "(echo timed from Python)"))
         section.update({
             "rounds": rounds, "requests_per_round": per_round, "warmup": warmup,
-            "stats": stats, "rust": rust, "ratios": ratios, "targets": targets,
+            "stats": stats, "rust": rust, "ratios": ratios, "targets": targets + targets_extra,
             "server_solve_time_us": Stats.of(server_times).as_dict() if server_times else None,
-            "handler_in_process_us": _handler_stats(payloads, rounds * per_round, warmup),
         })
+        say("round trip: the handler in process, stage by stage")
+        section["handler_in_process"] = handler.run(sequence, payloads,
+                                                    count=max(1000, rounds * per_round),
+                                                    warmup=max(100, warmup))
+        section["targets"] += section["handler_in_process"]["targets"]
         # Throughput.
         with tempfile.TemporaryDirectory(prefix="qpredund-bench-") as folder:
             payload_file = os.path.join(folder, "payloads.pickle")
@@ -301,12 +349,29 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                 rows.append({"clients": count,
                              "serve": throughput(server.endpoint, key, payload_file, count,
                                                  duration, check=True),
+                             "serve-workers": throughput(workers_only.endpoint, key,
+                                                         payload_file, count, duration,
+                                                         check=True),
                              "echo": throughput(echo.endpoint, key, payload_file, count, duration,
                                                 check=False)})
         section["throughput"] = {"duration_s": duration, "rows": rows,
                                  "server_workers": os.cpu_count()}
+        last = rows[-1]
+        gain = ratio(last["serve"]["requests_per_s"], last["serve-workers"]["requests_per_s"])
+        section["throughput"]["serve / serve-workers"] = gain
+        section["targets"].append(
+            {"what": f"throughput with {last['clients']} clients >= {THROUGHPUT_LIMIT:g}x the "
+                     "workers-only server's", "ratio": gain, "limit": THROUGHPUT_LIMIT,
+             "met": bool(gain >= THROUGHPUT_LIMIT), "higher_is_better": True})
+        say("round trip: a slow request beside a fast one")
+        section["head_of_line"] = {
+            name: headofline.run(endpoint, problems, count=max(50, per_round),
+                                 duration=max(2.0, duration))
+            for name, endpoint in (("serve", server.endpoint),
+                                   ("serve-workers", workers_only.endpoint))}
     finally:
         section["server"]["exit_code"] = server.stop()
+        section["server_workers_only"]["exit_code"] = workers_only.stop()
         section["echo"]["exit_code"] = echo.stop()
         section["echo_via_thread"]["exit_code"] = echo_thread.stop()
     return section

@@ -125,6 +125,9 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
     ratios.update({f"p99 {m}/{b}": ratio(stats[m].p99_us, stats[b].p99_us) for m, b, _ in TARGETS})
     targets = [target(ratios[f"{m}/{b}"], limit, f"{m} <= {limit}x {b} (median)")
                for m, b, limit in TARGETS]
+    # the Python API as a user calls it: the Problem built from the arrays, then solved
+    targets += [target(ratios[f"{m}+problem/{b}"], limit, f"{m}+problem <= {limit}x {b} (median)")
+                for m, b, limit in TARGETS]
     failures = {name: sum(1 for x in answers[name][warmup:] if x is None) for name in answers}
     agreement = {
         "controller/osqp vs qpsolvers/osqp": max_difference(answers["controller/osqp"],

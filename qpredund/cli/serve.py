@@ -32,6 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--prefix", help="key-expression prefix (default qpredund)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="solver threads (default: the number of cores)")
+    parser.add_argument("--inline-budget-ms", type=float, metavar="MS",
+                        help="solve a request on its queryable's thread when its expected "
+                             "handler time is at most MS (default 2; 0 sends every request to "
+                             "the workers)")
     parser.add_argument("--scout", action="store_true", default=None,
                         help="turn multicast scouting and gossip on (default off)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"),
@@ -54,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config) if args.config else ServeConfig()
         config = config.with_overrides(listen=args.listen, connect=args.connect, mode=args.mode,
                                        zenoh_config=args.zenoh_config, prefix=args.prefix,
-                                       workers=args.workers, scout=args.scout)
+                                       workers=args.workers, scout=args.scout,
+                                       inline_budget_ms=args.inline_budget_ms)
         server = Server(config)
     except (QpredundError, ValueError, OSError) as exc:
         log.error("%s", exc)

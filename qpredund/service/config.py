@@ -12,6 +12,8 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     workers = 2                # solver threads (default: the number of cores)
     max_sessions = 256         # client_id sessions kept warm (least recently used evicted)
     max_pending = 4096         # queued requests beyond which new ones are refused
+    inline_budget_ms = 2.0     # solve on the queryable's thread when expected to take <= this
+                               # (0: every request goes to the workers)
     id = "arm-controller-1"    # liveliness token id (default: the Zenoh session id)
 
     [zenoh]
@@ -50,6 +52,8 @@ from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
 MODES = ("peer", "client", "router")
 DEFAULT_MAX_SESSIONS = 256
 DEFAULT_MAX_PENDING = 4096
+#: Default ``inline_budget_ms`` (see :mod:`qpredund.service.routing`).
+DEFAULT_INLINE_BUDGET_MS = 2.0
 #: Keys of a [[robots]] table that the service reads; the others describe the robot itself.
 _SERVICE_ROBOT_KEYS = frozenset({"method", "solver", "use_velocity_limits", "velocity_scale"})
 
@@ -91,6 +95,7 @@ class ServeConfig:
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     max_sessions: int = DEFAULT_MAX_SESSIONS
     max_pending: int = DEFAULT_MAX_PENDING
+    inline_budget_ms: float = DEFAULT_INLINE_BUDGET_MS
     server_id: str | None = None
     defaults: Defaults = Defaults()
     robots: tuple[RobotEntry, ...] = field(default_factory=lambda: default_robots())
@@ -105,6 +110,10 @@ class ServeConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ConfigError(f"{name}: must be an integer >= 1, got {value!r}")
+        budget = self.inline_budget_ms
+        if (not isinstance(budget, (int, float)) or isinstance(budget, bool)
+                or not 0.0 <= budget <= 1000.0):
+            raise ConfigError(f"inline_budget_ms: must be a number in [0, 1000], got {budget!r}")
         if self.server_id is not None and not valid_chunk(self.server_id):
             raise ConfigError(f"id: {self.server_id!r} is not one key chunk "
                               "(letters, digits, '_', '-', '.')")
@@ -187,11 +196,11 @@ def parse_config(data: Mapping[str, Any], base_dir: Path | None = None,
 
 def _parse(data: Mapping[str, Any], base_dir: Path | None) -> ServeConfig:
     _check_keys(data, "config", {"prefix", "workers", "max_sessions", "max_pending", "id",
-                                 "zenoh", "defaults", "robots"})
+                                 "inline_budget_ms", "zenoh", "defaults", "robots"})
     values: dict[str, Any] = {}
     if "prefix" in data:
         values["prefix"] = str(data["prefix"])
-    for key in ("workers", "max_sessions", "max_pending"):
+    for key in ("workers", "max_sessions", "max_pending", "inline_budget_ms"):
         if key in data:
             values[key] = data[key]
     if "id" in data:

@@ -18,7 +18,8 @@ cheap when its payload is at most :data:`INLINE_MAX_BYTES`.
 
 from __future__ import annotations
 
-#: Requests expected to take at most this long in the handler are solved inline, s.
+#: Requests expected to take at most this long in the handler are solved inline, s (the
+#: default of ``ServeConfig.inline_budget_ms``).
 INLINE_BUDGET_S = 2e-3
 #: Until measured, a payload up to this size is expected to be cheap, bytes (a 7-DoF raw request
 #: with five terms is ~2 KiB; a 60-DoF one ~20 KiB).
@@ -40,12 +41,15 @@ class CostModel:
 
     def __init__(self, budget_s: float = INLINE_BUDGET_S,
                  max_inline_bytes: int = INLINE_MAX_BYTES) -> None:
+        """``budget_s`` 0: nothing is solved inline."""
         self.budget_s = budget_s
         self.max_inline_bytes = max_inline_bytes
         self._average: dict[tuple[str, int], float] = {}
 
     def inline(self, key: str, size: int) -> bool:
         """True when a payload of ``size`` bytes on ``key`` is expected to be cheap."""
+        if self.budget_s <= 0.0:
+            return False
         expected = self._average.get((key, size.bit_length()))
         if expected is None:
             return size <= self.max_inline_bytes

@@ -78,7 +78,7 @@ class Server:
         self.stats = ServerStats()
         self.server_id: str | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self.costs = CostModel()
+        self.costs = CostModel(budget_s=config.inline_budget_ms * 1e-3)
         self._switch_interval: float | None = None
         self._workers: list[threading.Thread] = []
         self._declared: list = []
@@ -99,11 +99,11 @@ class Server:
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
         self.server_id = config.server_id or str(self._session.zid())
-        log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d",
-                 self.server_id, _json_or(zconfig, "mode", "peer"),
+        log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d "
+                 "inline_budget_ms=%g", self.server_id, _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
                  ",".join(_endpoints(zconfig, "connect")) or "-", config.prefix,
-                 ",".join(self.robots), config.workers)
+                 ",".join(self.robots), config.workers, config.inline_budget_ms)
         self._switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         for index in range(config.workers):

@@ -1,0 +1,83 @@
+"""The server's request handler in process (no Zenoh), whole and stage by stage.
+
+The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of benchmark 1 (one
+``client_id``: the server keeps that session warm, as for a control loop).
+
+* ``handler``: :meth:`~qpredund.service.handlers.RequestHandler.handle`, bytes in, reply bytes
+  out: what a queryable thread runs per request. Target: p50 <= :data:`LIMIT_US`.
+* the stages, each timed alone on the same payloads (so they add up to about the whole):
+  ``parse`` (bytes to message), ``problem`` (message to a validated
+  :class:`~qpredund.Problem`, :func:`~qpredund.wire.problem_from_request`), ``solve``
+  (``Controller.solve``: formulation, solver, answer checks, ``Result``), ``response``
+  (``Result`` to reply bytes);
+* the baseline, in the same run: ``qpsolvers/osqp``, the hand-written ``qpsolvers.solve_qp`` step
+  of benchmark 1 on the same matrices (what a user would write without qpredund, without a
+  wire in front of it).
+"""
+
+from __future__ import annotations
+
+import gc
+from typing import Any, Callable
+
+from .common import Progress, Stats, ratio, time_call
+from .sequences import ControlSequence
+
+#: Target of the issue: the in-process handler for a 7-DoF raw request, p50, microseconds.
+LIMIT_US = 80.0
+
+
+def _time(function: Callable[[int], Any], count: int, warmup: int) -> Stats:
+    for i in range(warmup):
+        function(i)
+    gc.collect()
+    return Stats.of([time_call(lambda: function(i))[0] for i in range(count)])
+
+
+def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup: int
+        ) -> dict[str, Any]:
+    """The section ``handler_in_process`` of benchmark 4."""
+    import warnings
+
+    from ..controller import Controller
+    from ..service import ServeConfig
+    from ..service.handlers import PoolCache, RequestHandler, ServedRobot
+    from ..wire import parse_request, problem_from_request, response_from_result
+    from .baselines import qpsolvers_settings, qpsolvers_step
+
+    config = ServeConfig()
+    handler = RequestHandler({e.name: ServedRobot.load(e) for e in config.robots},
+                             config.defaults, config.max_sessions)
+    pools = PoolCache()
+    n = len(payloads)
+    requests = [parse_request(p) for p in payloads]
+    problems = [problem_from_request(r) for r in requests]
+    controller = Controller("qp", "osqp")
+    results = [controller.solve(p) for p in problems]
+    raws = sequence.raw
+    options = qpsolvers_settings("osqp")
+    functions: dict[str, Callable[[int], Any]] = {
+        "handler": lambda i: handler.handle(payloads[i % n], None, pools),
+        "parse": lambda i: parse_request(payloads[i % n]),
+        "problem": lambda i: problem_from_request(requests[i % n]),
+        "solve": lambda i: controller.solve(problems[i % n]),
+        "response": lambda i: response_from_result(results[i % n], i).SerializeToString(),
+        "qpsolvers/osqp": lambda i: qpsolvers_step(raws[i % len(raws)], "osqp", options),
+    }
+    stats: dict[str, Stats] = {}
+    with warnings.catch_warnings(), Progress(len(functions), "handler in process") as bar:
+        warnings.simplefilter("ignore")
+        for name, function in functions.items():
+            stats[name] = _time(function, count, warmup)
+            bar.update()
+    handler_p50 = stats["handler"].median_us
+    return {
+        "stats": {name: s.as_dict() for name, s in stats.items()},
+        "stages_p50_us": {name: stats[name].median_us
+                          for name in ("parse", "problem", "solve", "response")},
+        "ratios": {"handler p50 / qpsolvers/osqp p50":
+                   ratio(handler_p50, stats["qpsolvers/osqp"].median_us)},
+        "targets": [{"what": f"handler p50 <= {LIMIT_US:g} us (7-DoF raw request, in process)",
+                     "ratio": handler_p50 / LIMIT_US, "limit": 1.0,
+                     "met": bool(handler_p50 <= LIMIT_US), "value_us": handler_p50}],
+    }
