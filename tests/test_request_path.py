@@ -248,3 +248,14 @@ def test_from_stacked_equals_term_by_term_and_raises_the_same() -> None:
         Problem.from_stacked(jacobian, velocity, [3, 2], [0.5, 2.0], ["a", "b"], ee, xd)
     with pytest.raises(InvalidProblem, match="expected sum"):
         Problem.from_stacked(jacobian, velocity, [3, 3], [0.5, 2.0], ["a", "b"], ee, xd)
+
+
+def test_inline_budget_is_configurable_and_checked() -> None:
+    from qpredund.service.config import ConfigError, ServeConfig, parse_config
+
+    assert ServeConfig().inline_budget_ms == 2.0
+    assert parse_config({"inline_budget_ms": 0}).inline_budget_ms == 0
+    for bad in (-1.0, float("nan"), "fast", True):
+        with pytest.raises(ConfigError, match="inline_budget_ms"):
+            ServeConfig(inline_budget_ms=bad)
+    assert not CostModel(budget_s=0.0).inline("k", 10)  # 0: everything to the workers
