@@ -54,11 +54,17 @@ _MAGNITUDE_SQUARED = MAX_MAGNITUDE * MAX_MAGNITUDE
 _BOUND_SQUARED = MAX_BOUND * MAX_BOUND
 
 
+#: Largest array :func:`_certified` sums with one dot product: OpenBLAS runs a longer ``ddot`` on
+#: several threads (n > 10000), whose wake-up and spinning cost more than the sum on a loaded
+#: machine; a larger array is checked with one ``max`` and one ``min`` instead.
+_DOT_MAX_SIZE = 8192
+
+
 def _certified(*arrays: FloatArray, limit_squared: float = _MAGNITUDE_SQUARED) -> bool:
     """True when every value of the float64 ``arrays`` is finite and below :data:`MAX_MAGNITUDE`.
 
-    One vectorised pass per array (a BLAS dot product, no temporaries): ``sum x_i^2 < L^2`` implies
-    ``x_i^2 < L^2`` for every ``i`` (a floating-point sum of non-negative terms never falls below
+    One vectorised pass per small array (a BLAS dot product, no temporaries): ``sum x_i^2 < L^2``
+    implies ``x_i^2 < L^2`` for every ``i`` (a floating-point sum of non-negative terms never falls below
     one of them: rounding is monotone), and a NaN or an infinity makes the sum NaN or infinite.
     False does not mean invalid (many values just below ``L`` can sum past ``L^2``): the caller
     then runs the per-field checks, which name the field and the value or accept the input. A
@@ -69,6 +75,11 @@ def _certified(*arrays: FloatArray, limit_squared: float = _MAGNITUDE_SQUARED) -
     try:
         for array in arrays:
             flat = array.ravel()
+            if flat.size > _DOT_MAX_SIZE:  # max/min propagate NaN: False for NaN and inf too
+                limit = limit_squared ** 0.5
+                if not (flat.max() < limit and flat.min() > -limit):
+                    return False
+                continue
             total += float(np.dot(flat, flat))
     except RuntimeWarning:  # an overflow (|x| > 1e154) where warnings are errors: not certified
         return False
