@@ -259,3 +259,17 @@ def test_inline_budget_is_configurable_and_checked() -> None:
         with pytest.raises(ConfigError, match="inline_budget_ms"):
             ServeConfig(inline_budget_ms=bad)
     assert not CostModel(budget_s=0.0).inline("k", 10)  # 0: everything to the workers
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 2 * MAX_MAGNITUDE, None])
+def test_large_arrays_are_certified_the_same_way(bad) -> None:
+    """Over 8192 values the certification uses max/min instead of one dot product."""
+    rng = np.random.default_rng(5)
+    matrix = rng.normal(size=(200, 50))
+    if bad is not None:
+        matrix[150, 7] = bad
+    fields = dict(terms=(), ee_jacobian=np.ones((1, 50)), ee_velocity=[0.1],
+                  inequality_matrix=matrix, inequality_bound=np.ones(200))
+    _same(_outcome(lambda: Problem(**fields)), _outcome(lambda: _slow(Problem, **fields)))
+    if bad is not None:
+        assert "inequality_matrix" in _outcome(lambda: Problem(**fields))
