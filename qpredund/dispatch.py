@@ -73,12 +73,13 @@ class ControllerPool:
 
 def solve_request(request: pb.SolveRequest, run: Run | ControllerPool,
                   build_problem: ProblemBuilder = problem_from_request, *,
-                  method: Method = Method.QP, solver: Solver = Solver.OSQP
+                  method: Method = Method.QP, solver: Solver = Solver.OSQP,
+                  finish: Callable[[pb.SolveResponse, Problem], None] | None = None
                   ) -> tuple[pb.SolveResponse, bool]:
     """``(SolveResponse, ok)`` for one request; ``ok`` is False for an invalid request.
 
     ``build_problem`` is raw mode by default; ``method`` / ``solver`` are what an unspecified
-    choice gets.
+    choice gets; ``finish`` adds to a solved request's reply (model mode: the world used).
     """
     try:
         problem = build_problem(request)
@@ -86,4 +87,7 @@ def solve_request(request: pb.SolveRequest, run: Run | ControllerPool,
     except InvalidProblem as exc:
         return invalid_response(str(exc), request.seq), False
     result = (run.run if isinstance(run, ControllerPool) else run)(request, problem, *chosen)
-    return response_from_result(result, request.seq), True
+    response = response_from_result(result, request.seq)
+    if finish is not None:
+        finish(response, problem)
+    return response, True

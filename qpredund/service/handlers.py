@@ -38,6 +38,9 @@ from ..robots.base import Robot, build_problem
 from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
                     ee_weight_from_request, invalid_response, parse_request, problem_from_request)
 from .config import Defaults, RobotEntry
+from .scene import (Scene, describe_scene, referencable_points, reject_in_raw_mode, request_scene,
+                    server_references)
+from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
@@ -52,6 +55,7 @@ class ServedRobot:
     defaults: Defaults
     qdot_limit: FloatArray        # robot.qdot_max * velocity_scale, rad/s
     control_points: frozenset[str]
+    reference_points: tuple[str, ...] = ()   # may carry a reference: not ee, not an alias of it
 
     @classmethod
     def load(cls, entry: RobotEntry) -> "ServedRobot":
@@ -60,7 +64,8 @@ class ServedRobot:
         robot = load_robot(spec, base_dir=entry.base_dir)
         limit = np.asarray(robot.qdot_max, dtype=np.float64) * entry.defaults.velocity_scale
         limit.setflags(write=False)
-        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points))
+        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points),
+                   referencable_points(robot))
 
     def info(self) -> pb.RobotInfo:
         """The ``RobotInfo`` message; ``qdot_max`` is the limit model mode applies by default."""
@@ -73,14 +78,17 @@ class ServedRobot:
             ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
 
 
-def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
+def model_problem(request: pb.SolveRequest, served: ServedRobot,
+                  scene: Scene | None = None) -> Problem:
     """The :class:`Problem` of a model-mode request: Jacobians from the served robot at ``q``.
 
-    Terms name control points (velocity and weight, no Jacobian); bounds left empty are the
-    served robot's limits (``velocity_scale`` applied) unless ``use_velocity_limits`` is off; extra
-    rows come from :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest`
-    naming the field.
+    Terms name control points (velocity and weight, no Jacobian), or ``references`` asks for the
+    reference law at ``q`` on the ``scene``'s obstacles (:mod:`qpredund.service.scene`); bounds
+    left empty are the served robot's limits (``velocity_scale`` applied) unless
+    ``use_velocity_limits`` is off; extra rows come from
+    :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest` naming the field.
     """
+    scene = request_scene(request, None) if scene is None else scene
     _check_counts(request)
     robot = served.robot
     if request.robot and request.robot != served.name:
@@ -115,6 +123,13 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
                                  f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
         references[point] = list(term.velocity)
         weights[point] = term.weight
+    if request.HasField("references"):
+        if request.terms:
+            raise InvalidRequest("terms: given with references (the server computes the terms "
+                                 "from references.from_obstacles; send one or the other)")
+        references, weights = server_references(request.references, robot,
+                                                 served.reference_points, list(request.q),
+                                                 scene.obstacles)
     lower, upper = bounds_from_request(request)
     if served.defaults.use_velocity_limits:
         lower = -served.qdot_limit if lower is None else lower
@@ -128,7 +143,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
         raise InvalidRequest(str(exc)) from None
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
-    return apply_request_constraints(request, robot, problem)
+    return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles)
 
 
 class SessionBusy(Exception):
@@ -207,10 +222,11 @@ class RequestHandler:
     """Solves query payloads for the served robots (see the module docstring)."""
 
     def __init__(self, robots: Mapping[str, ServedRobot], defaults: Defaults,
-                 max_sessions: int) -> None:
+                 max_sessions: int, worlds: WorldStore | None = None) -> None:
         self.robots = dict(robots)
         self.defaults = defaults
         self.sessions = SessionCache(max_sessions)
+        self.worlds = worlds
 
     def handle(self, payload: bytes, served: ServedRobot | None,
                pools: PoolCache | ControllerPool) -> tuple[bool, bytes]:
@@ -247,9 +263,10 @@ class RequestHandler:
             request = parse_request(payload)
         except InvalidProblem as exc:
             return invalid_response(str(exc)), False
+        seq = request.seq
         if len(request.client_id) > MAX_CLIENT_ID:
             return invalid_response(f"client_id: {len(request.client_id)} characters exceed the "
-                                    f"limit of {MAX_CLIENT_ID}", request.seq), False
+                                    f"limit of {MAX_CLIENT_ID}", seq), False
         robot = served.name if served is not None else ""
 
         def run(request: pb.SolveRequest, problem: Problem, method: Method,
@@ -270,8 +287,26 @@ class RequestHandler:
                                     cross_check=request.cross_check)
 
         if served is None:
-            return solve_request(request, run, problem_from_request,
-                                 method=self.defaults.method, solver=self.defaults.solver)
+            return solve_request(request, run, _raw_problem, method=self.defaults.method,
+                                 solver=self.defaults.solver)
+        # model mode: the scene (the request's obstacles, the world it names) first, then the
+        # problem from the served robot at q; the reply says which world was used
+        try:
+            scene = request_scene(request, self.worlds)
+        except InvalidProblem as exc:
+            return invalid_response(str(exc), seq), False
+        except StaleWorld as exc:
+            assert self.worlds is not None
+            return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
+        server_side = request.HasField("references")
         defaults = served.defaults
-        return solve_request(request, run, lambda r: model_problem(r, served),
-                             method=defaults.method, solver=defaults.solver)
+        return solve_request(
+            request, run, lambda r: model_problem(r, served, scene), method=defaults.method,
+            solver=defaults.solver,
+            finish=lambda response, problem: describe_scene(response, scene, problem, server_side))
+
+
+def _raw_problem(request: pb.SolveRequest) -> Problem:
+    """The problem of a raw-mode request (a world or server-side references are errors there)."""
+    reject_in_raw_mode(request)
+    return problem_from_request(request)
