@@ -3,7 +3,7 @@
 Shared by ``qpredund solve`` (one :class:`ControllerPool`), the service
 (:class:`~qpredund.service.handlers.RequestHandler`: sessions and per-size pools) and, through
 :func:`~qpredund.wire.problem_from_request`, the same :class:`~qpredund.Problem` validation the
-Python API runs. :func:`solve_request` never raises for anything the request contains: invalid
+Python API runs. :func:`answer_request` never raises for anything the request contains: invalid
 input becomes ``STATUS_INVALID_REQUEST`` naming the field.
 
 The steps, each in one place:
@@ -71,11 +71,11 @@ class ControllerPool:
                                               cross_check=request.cross_check)
 
 
-def solve_request(request: pb.SolveRequest, run: Run | ControllerPool,
-                  build_problem: ProblemBuilder = problem_from_request, *,
-                  method: Method = Method.QP, solver: Solver = Solver.OSQP,
-                  finish: Callable[[pb.SolveResponse, Problem], None] | None = None
-                  ) -> tuple[pb.SolveResponse, bool]:
+def answer_request(request: pb.SolveRequest, run: Run | ControllerPool,
+                   build_problem: ProblemBuilder = problem_from_request, *,
+                   method: Method = Method.QP, solver: Solver = Solver.OSQP,
+                   finish: Callable[[pb.SolveResponse, Problem], None] | None = None
+                   ) -> tuple[pb.SolveResponse, bool]:
     """``(SolveResponse, ok)`` for one request; ``ok`` is False for an invalid request.
 
     ``build_problem`` is raw mode by default; ``method`` / ``solver`` are what an unspecified
@@ -91,3 +91,9 @@ def solve_request(request: pb.SolveRequest, run: Run | ControllerPool,
     if finish is not None:
         finish(response, problem)
     return response, True
+
+
+def solve_request(request: pb.SolveRequest, pool: ControllerPool,
+                  build_problem: ProblemBuilder = problem_from_request) -> pb.SolveResponse:
+    """The reply of :func:`answer_request` with one pool's Controllers (``qpredund solve``)."""
+    return answer_request(request, pool, build_problem)[0]

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             except InvalidRequest as exc:
                 response = invalid_response(f"line {number}: {exc}")
             else:
-                response, _ok = solve_request(request, pool)
+                response = solve_request(request, pool)
             if args.pretty:
                 sink.write(format_response_row(number, response) + "\n")
             else:

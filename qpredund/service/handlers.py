@@ -29,7 +29,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..dispatch import ControllerPool, solve_request
+from ..dispatch import ControllerPool, answer_request
 from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver
@@ -255,7 +255,7 @@ class RequestHandler:
               ) -> tuple[pb.SolveResponse, bool]:
         """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode.
 
-        The request goes down the one request path (:func:`qpredund.dispatch.solve_request`).
+        The request goes down the one request path (:func:`qpredund.dispatch.answer_request`).
         ``block=False`` (the queryable's own thread): raise :class:`SessionBusy` instead of
         waiting for a session another thread is solving in.
         """
@@ -287,7 +287,7 @@ class RequestHandler:
                                     cross_check=request.cross_check)
 
         if served is None:
-            return solve_request(request, run, _raw_problem, method=self.defaults.method,
+            return answer_request(request, run, _raw_problem, method=self.defaults.method,
                                  solver=self.defaults.solver)
         # model mode: the scene (the request's obstacles, the world it names) first, then the
         # problem from the served robot at q; the reply says which world was used
@@ -300,7 +300,7 @@ class RequestHandler:
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
         server_side = request.HasField("references")
         defaults = served.defaults
-        return solve_request(
+        return answer_request(
             request, run, lambda r: model_problem(r, served, scene), method=defaults.method,
             solver=defaults.solver,
             finish=lambda response, problem: describe_scene(response, scene, problem, server_side))
