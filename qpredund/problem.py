@@ -19,7 +19,7 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 from __future__ import annotations
 
 import operator
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Sequence
 
 import numpy as np
@@ -324,12 +324,12 @@ class Problem:
                 for count, weight in zip(rows, numbers):
                     row_weights += [weight] * count
                 problem = cls.__new__(cls)
-                fields = dict(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                given = dict(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
                               qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
                               inequality_matrix=inequality_matrix,
                               inequality_bound=inequality_bound,
                               inequality_labels=inequality_labels)
-                for name, value in fields.items():
+                for name, value in (*_OTHER_FIELDS, *given.items()):
                     object.__setattr__(problem, name, value)
                 if problem._certify((stacked_jacobian, stacked_velocity,
                                      np.array(row_weights, dtype=np.float64))):
@@ -364,6 +364,9 @@ class Problem:
         extra rows: finite within :data:`MAX_MAGNITUDE`, bounds finite within ``MAX_BOUND``.
         ``stacked``: the terms' rows already stacked (:meth:`from_stacked`), certified there.
         """
+        for name, default in _OTHER_FIELDS:
+            if getattr(self, name) is not default:
+                return False
         terms = self.terms
         terms = (terms,) if isinstance(terms, Term) else tuple(terms)
         object.__setattr__(self, "terms", terms)  # an iterator is read once, here
@@ -540,3 +543,14 @@ class Problem:
         """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
         residual = self.reference_velocity - self.reference_jacobian @ np.asarray(qdot, dtype=np.float64)
         return float(self.reference_weight @ (residual * residual))
+
+
+#: The fields :meth:`Problem._certify` checks; a constructor field added later and not listed
+#: here sends a problem that sets it the field-by-field way, so no check is ever skipped.
+_CERTIFIED_FIELDS = frozenset({"terms", "ee_jacobian", "ee_velocity", "qdot_min", "qdot_max",
+                               "ee_weight", "inequality_matrix", "inequality_bound",
+                               "inequality_labels"})
+#: ``(name, default)`` of the other constructor fields.
+_OTHER_FIELDS: tuple[tuple[str, object], ...] = tuple(
+    (f.name, f.default) for f in fields(Problem)
+    if f.init and f.name not in _CERTIFIED_FIELDS and f.default is not MISSING)

@@ -273,3 +273,15 @@ def test_large_arrays_are_certified_the_same_way(bad) -> None:
     _same(_outcome(lambda: Problem(**fields)), _outcome(lambda: _slow(Problem, **fields)))
     if bad is not None:
         assert "inequality_matrix" in _outcome(lambda: Problem(**fields))
+
+
+def test_a_constructor_field_the_certification_does_not_know_goes_the_long_way(monkeypatch):
+    """A field added to Problem later must not slip past validation through the fast path."""
+    import qpredund.problem as module
+
+    monkeypatch.setattr(module, "_OTHER_FIELDS", (("ee_weight", 1.0),))
+    calls = []
+    original = Problem._check_fields
+    monkeypatch.setattr(Problem, "_check_fields", lambda self: calls.append(1) or original(self))
+    Problem([], np.eye(2), [0.0, 0.0], ee_weight=2.0)
+    assert calls == [1]
