@@ -112,6 +112,8 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
         raise InvalidProblem(f"{field_name}: {n_cols} columns exceed the limit of {MAX_DOF} DoF")
     if cols is not None and n_cols != cols:
         raise InvalidProblem(f"{field_name}: has {n_cols} columns, expected {cols} (the DoF)")
+    if _certified(matrix):  # the common case in one pass; the checks below name what is wrong
+        return _frozen(matrix)
     if not np.isfinite(matrix).all():
         r, c = np.argwhere(~np.isfinite(matrix))[0]
         raise InvalidProblem(f"{field_name}: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
@@ -120,6 +122,9 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
         raise InvalidProblem(f"{field_name}: value {float(matrix[r, c])!r} at ({r}, {c}) exceeds "
                              f"the magnitude limit {MAX_MAGNITUDE:g}")
     return _frozen(matrix)
+
+
+_ALLOWED = ("finite", "finite or -inf", "finite or +inf")
 
 
 def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
@@ -137,6 +142,9 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
         raise InvalidProblem(f"{field_name}: expected a 1-D vector, got shape {vector.shape}")
     if size is not None and vector.size != size:
         raise InvalidProblem(f"{field_name}: has {vector.size} values, expected {size}")
+    if allow in _ALLOWED and _certified(  # finite and small: valid whatever ``allow`` says
+            vector, limit_squared=_MAGNITUDE_SQUARED if allow == "finite" else _BOUND_SQUARED):
+        return _frozen(vector)
     if allow == "finite":
         bad = ~np.isfinite(vector)
         limit = MAX_MAGNITUDE

@@ -38,14 +38,19 @@ def _outcome(make):
 
 
 def _slow(cls, **fields):
-    """The object as the per-field checks alone build it (the reference)."""
+    """The object as the per-field checks alone build it (the reference: no shortcut taken)."""
+    from unittest import mock
+
+    import qpredund.problem as module
+
     obj = object.__new__(cls)
     for name, value in fields.items():
         object.__setattr__(obj, name, value)
     if cls is Problem:
         object.__setattr__(obj, "terms", tuple(obj.terms))
         object.__setattr__(obj, "inequality_labels", tuple(obj.inequality_labels))
-    obj._check_fields()
+    with mock.patch.object(module, "_certified", lambda *arrays, **limit: False):
+        obj._check_fields()
     return obj
 
 
