@@ -70,6 +70,7 @@ def _same(a, b) -> None:
     assert len(a.terms) == len(b.terms)
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # values past 1e154
 @settings(max_examples=300, deadline=None)
 @given(data=st.data(), dof=st.integers(1, 4), rows=st.integers(1, 3), terms=st.integers(0, 3),
        bounds=st.sampled_from(["none", "lower", "upper", "both"]), rows_in=st.integers(0, 2))
