@@ -51,6 +51,7 @@ from .routing import SWITCH_INTERVAL_S, CostModel
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
+from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
 
@@ -75,8 +76,10 @@ class Server:
     Usable as a context manager (``with Server(config) as server: ...``), which starts and closes.
     """
 
-    def __init__(self, config: ServeConfig) -> None:
+    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None) -> None:
         self.config = config
+        self.publish = publish          # --publish-state: StepState per solved step (publish.py)
+        self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
         self.worlds = WorldStore(config.worlds, on_held=self._world_held)
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions,
@@ -107,6 +110,8 @@ class Server:
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
         self.server_id = config.server_id or str(self._session.zid())
+        if self.publish is not None:
+            self.publisher = StatePublisher(self._session, config.prefix, self.publish).start()
         log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d "
                  "inline_budget_ms=%g", self.server_id, _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
@@ -175,6 +180,8 @@ class Server:
         deadline = time.monotonic() + JOIN_TIMEOUT_S
         for thread in self._workers:
             thread.join(max(0.0, deadline - time.monotonic()))
+        if self.publisher is not None:
+            self.publisher.close()
         if self._session is not None:
             _quietly(self._session.close)
         if self._switch_interval is not None:
@@ -313,6 +320,8 @@ class Server:
                 if ok:
                     stats.solved += 1
                     query.reply(key_expr, body, encoding=self._response_encoding)
+                    if self.publisher is not None:  # after the reply: never delays it
+                        self.publisher.offer(served.name if served else "", data, response)
                 else:
                     stats.invalid += 1
                     if log.isEnabledFor(logging.DEBUG):
