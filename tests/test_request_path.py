@@ -112,13 +112,18 @@ def test_problem_reads_an_iterator_of_terms_once() -> None:
 def test_cost_model_learns_per_key_and_size_class() -> None:
     costs = CostModel(budget_s=1e-3, max_inline_bytes=1000)
     assert costs.inline("k", 900) and not costs.inline("k", 5000)  # unseen: by size
-    costs.record("k", 900, 5e-3)                                     # measured slow
+    costs.record("k", 900, 5e-2)                                     # one outlier (a set-up)
+    assert costs.inline("k", 900)
+    costs.record("k", 900, 5e-3)                                     # slow twice: to the workers
     assert not costs.inline("k", 900) and costs.inline("other", 900)
-    for _ in range(20):
+    for _ in range(3):
         costs.record("k", 900, 1e-4)                                 # ... then cheap again
     assert costs.inline("k", 900)
+    for _ in range(2):
+        costs.record("k", 5000, 1e-4)
+    assert not costs.inline("k", 5000)                               # large: three cheap needed
     costs.record("k", 5000, 1e-4)
-    assert costs.inline("k", 5000)                                   # measured cheap
+    assert costs.inline("k", 5000)
 
 
 # -- a slow request beside a fast one on the same key ------------------------------------------
