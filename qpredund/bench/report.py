@@ -182,6 +182,17 @@ def markdown(results: dict[str, Any]) -> str:
                              f"{cloud['control_points_per_step']} points)"), rows))
         parts.append(f"k-d tree, the same number of points filling the canopy's volume: "
                      f"{_us(kd['worst_volume_step_us'])} per step.")
+    restarts = results.get("restarts")
+    if restarts and "error" not in restarts:
+        parts.append(f"## 7. Restarts: the gap in answers of a {restarts['period_ms']:.0f} ms "
+                     f"control loop while the replica answering it goes ({restarts['rounds']} "
+                     f"round(s); query timeout {restarts['query_timeout_s']:g} s)")
+        rows = [(topology, event, "no answer" if row["longest_gap_ms"] is None
+                 else f"{row['longest_gap_ms']:.0f} ms", row["unanswered"],
+                 sum(run["answered"] for run in row["runs"]))
+                for topology, events in restarts.items() if isinstance(events, dict)
+                for event, row in events.items()]
+        parts.append(_table(("topology", "event", "longest gap", "unanswered", "answered"), rows))
     targets = results.get("targets", [])
     if targets:
         parts.append("## Targets")

@@ -9,7 +9,7 @@ Serve the controller over Zenoh. Key expressions (prefix configurable):
   <prefix>/solve                 raw mode: the request carries the Jacobians
   <prefix>/robots/<name>/solve   model mode: q and per-control-point references
   <prefix>/robots/<name>/info    RobotInfo of a served robot
-  <prefix>/servers/<id>          liveliness token while the server is up
+  <prefix>/servers/<id>          liveliness token while the server is up (id: --server-id)
   <prefix>/state/<name>          with --publish-state: StepState of each solved step (rate-limited)
 With no options: a peer listening on tcp/127.0.0.1:7447, scouting off, serving planar3
 (the paper's unit 3-link arm) and panda. Logs go to stderr: one line per start, ready, stop, error.
@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="standard Zenoh JSON5 configuration (TLS, auth, ACL, timeouts); "
                              "the options above override its endpoints and mode")
     parser.add_argument("--prefix", help="key-expression prefix (default qpredund)")
+    parser.add_argument("--server-id", metavar="ID",
+                        help="this replica's id, sent in every reply (SolveResponse.server_id) and "
+                             "naming its liveliness token (default <hostname>-<pid>)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="solver threads (default: the number of cores)")
     parser.add_argument("--inline-budget-ms", type=float, metavar="MS",
@@ -65,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_overrides(listen=args.listen, connect=args.connect, mode=args.mode,
                                        zenoh_config=args.zenoh_config, prefix=args.prefix,
                                        workers=args.workers, scout=args.scout,
-                                       inline_budget_ms=args.inline_budget_ms)
+                                       inline_budget_ms=args.inline_budget_ms,
+                                       server_id=args.server_id)
         from ..service.publish import PublishOptions
         publish = PublishOptions(rate_hz=args.publish_rate) if args.publish_state else None
         server = Server(config, publish)

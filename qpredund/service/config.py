@@ -14,7 +14,7 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     max_pending = 4096         # queued requests beyond which new ones are refused
     inline_budget_ms = 2.0     # solve on the queryable's thread when expected to take <= this
                                # (0: every request goes to the workers)
-    id = "arm-controller-1"    # liveliness token id (default: the Zenoh session id)
+    id = "arm-controller-1"    # server id, in every reply and the token (default <hostname>-<pid>)
 
     [zenoh]
     mode = "peer"              # peer | client | router
@@ -141,6 +141,16 @@ class ServeConfig:
         if "zenoh_config" in kept:
             kept["zenoh_config"] = Path(kept["zenoh_config"])
         return replace(self, **kept)
+
+
+def default_server_id() -> str:
+    """``<hostname>-<pid>``, made one key chunk (other characters become ``-``): unique per
+    process on a host, and it tells an operator which machine and process answered."""
+    import re
+    import socket
+
+    host = re.sub(r"[^A-Za-z0-9_.\-]", "-", socket.gethostname()) or "host"
+    return f"{host}-{os.getpid()}"
 
 
 def default_robots() -> tuple[RobotEntry, ...]:
