@@ -36,6 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "naming its liveliness token (default <hostname>-<pid>)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="solver threads (default: the number of cores)")
+    parser.add_argument("--inline-budget-ms", type=float, metavar="MS",
+                        help="solve a request on its queryable's thread when its expected "
+                             "handler time is at most MS (default 2; 0 sends every request to "
+                             "the workers)")
     parser.add_argument("--scout", action="store_true", default=None,
                         help="turn multicast scouting and gossip on (default off)")
     parser.add_argument("--publish-state", action="store_true",
@@ -64,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_overrides(listen=args.listen, connect=args.connect, mode=args.mode,
                                        zenoh_config=args.zenoh_config, prefix=args.prefix,
                                        workers=args.workers, scout=args.scout,
+                                       inline_budget_ms=args.inline_budget_ms,
                                        server_id=args.server_id)
         from ..service.publish import PublishOptions
         publish = PublishOptions(rate_hz=args.publish_rate) if args.publish_state else None
