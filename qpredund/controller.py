@@ -38,7 +38,7 @@ TASK_TOLERANCE = 1e-5
 #: Largest accepted violation of an extra inequality row, relative to ``max(1, |h|)``.
 INEQUALITY_TOLERANCE = 1e-6
 #: A joint within this (absolute + relative) distance of a bound counts as at the bound.
-ACTIVE_TOLERANCE = 1e-7
+ACTIVE_TOLERANCE = 1e-6
 #: A task scale this close to 1 is the full task (status ``ok``, ``task_scale = 1``).
 SCALE_TOLERANCE = 1e-7
 #: An acceleration relaxation below this is solver noise and reported as 0.

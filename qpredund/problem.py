@@ -18,7 +18,10 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import operator
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -44,6 +47,43 @@ FloatArray = NDArray[np.float64]
 def _frozen(array: FloatArray) -> FloatArray:
     array.setflags(write=False)
     return array
+
+
+#: ``MAX_MAGNITUDE ** 2`` and ``MAX_BOUND ** 2``: the bounds of the one-pass test of :func:`_certified`.
+_MAGNITUDE_SQUARED = MAX_MAGNITUDE * MAX_MAGNITUDE
+_BOUND_SQUARED = MAX_BOUND * MAX_BOUND
+
+
+#: Largest array :func:`_certified` sums with one dot product: OpenBLAS runs a longer ``ddot`` on
+#: several threads (n > 10000), whose wake-up and spinning cost more than the sum on a loaded
+#: machine; a larger array is checked with one ``max`` and one ``min`` instead.
+_DOT_MAX_SIZE = 8192
+
+
+def _certified(*arrays: FloatArray, limit_squared: float = _MAGNITUDE_SQUARED) -> bool:
+    """True when every value of the float64 ``arrays`` is finite and below :data:`MAX_MAGNITUDE`.
+
+    One vectorised pass per small array (a BLAS dot product, no temporaries): ``sum x_i^2 < L^2``
+    implies ``x_i^2 < L^2`` for every ``i`` (a floating-point sum of non-negative terms never falls below
+    one of them: rounding is monotone), and a NaN or an infinity makes the sum NaN or infinite.
+    False does not mean invalid (many values just below ``L`` can sum past ``L^2``): the caller
+    then runs the per-field checks, which name the field and the value or accept the input. A
+    value beyond ``1e154`` overflows the sum (numpy's RuntimeWarning, once per process), and is
+    rejected by those checks. C-contiguous inputs are read in place.
+    """
+    total = 0.0
+    try:
+        for array in arrays:
+            flat = array.ravel()
+            if flat.size > _DOT_MAX_SIZE:  # max/min propagate NaN: False for NaN and inf too
+                limit = limit_squared ** 0.5
+                if not (flat.max() < limit and flat.min() > -limit):
+                    return False
+                continue
+            total += float(np.dot(flat, flat))
+    except RuntimeWarning:  # an overflow (|x| > 1e154) where warnings are errors: not certified
+        return False
+    return total < limit_squared
 
 
 def _preview(values: ArrayLike, limit: int = 6) -> str:
@@ -72,6 +112,8 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
         raise InvalidProblem(f"{field_name}: {n_cols} columns exceed the limit of {MAX_DOF} DoF")
     if cols is not None and n_cols != cols:
         raise InvalidProblem(f"{field_name}: has {n_cols} columns, expected {cols} (the DoF)")
+    if _certified(matrix):  # the common case in one pass; the checks below name what is wrong
+        return _frozen(matrix)
     if not np.isfinite(matrix).all():
         r, c = np.argwhere(~np.isfinite(matrix))[0]
         raise InvalidProblem(f"{field_name}: non-finite value {float(matrix[r, c])!r} at ({r}, {c})")
@@ -80,6 +122,9 @@ def as_matrix(value: ArrayLike, field_name: str, *, cols: int | None = None,
         raise InvalidProblem(f"{field_name}: value {float(matrix[r, c])!r} at ({r}, {c}) exceeds "
                              f"the magnitude limit {MAX_MAGNITUDE:g}")
     return _frozen(matrix)
+
+
+_ALLOWED = ("finite", "finite or -inf", "finite or +inf")
 
 
 def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
@@ -97,6 +142,9 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
         raise InvalidProblem(f"{field_name}: expected a 1-D vector, got shape {vector.shape}")
     if size is not None and vector.size != size:
         raise InvalidProblem(f"{field_name}: has {vector.size} values, expected {size}")
+    if allow in _ALLOWED and _certified(  # finite and small: valid whatever ``allow`` says
+            vector, limit_squared=_MAGNITUDE_SQUARED if allow == "finite" else _BOUND_SQUARED):
+        return _frozen(vector)
     if allow == "finite":
         bad = ~np.isfinite(vector)
         limit = MAX_MAGNITUDE
@@ -149,6 +197,29 @@ class Term:
     point: str = ""
 
     def __post_init__(self) -> None:
+        # The common case, in a few vectorised operations; anything it does not certify goes
+        # through the per-field checks, the one source of the error messages.
+        try:
+            jacobian = np.array(self.jacobian, dtype=np.float64)
+            velocity = np.array(self.velocity, dtype=np.float64)
+            weight = float(self.weight)
+        except (TypeError, ValueError):
+            jacobian = None
+        if (jacobian is not None and jacobian.ndim == 2 and velocity.ndim == 1
+                and 0 < jacobian.shape[0] <= MAX_TASK_ROWS and 0 < jacobian.shape[1] <= MAX_DOF
+                and velocity.shape[0] == jacobian.shape[0] and 0.0 <= weight <= MAX_MAGNITUDE
+                and _certified(jacobian, velocity)):
+            jacobian.setflags(write=False)
+            velocity.setflags(write=False)
+            object.__setattr__(self, "jacobian", jacobian)
+            object.__setattr__(self, "velocity", velocity)
+            object.__setattr__(self, "weight", weight)
+            object.__setattr__(self, "point", str(self.point))
+            return
+        self._check_fields()
+
+    def _check_fields(self) -> None:
+        """Validate field by field; raise :class:`InvalidProblem` naming the first bad one."""
         label = f"term {self.point!r}" if self.point else "term"
         jacobian = as_matrix(self.jacobian, f"{label}.jacobian")
         velocity = as_vector(self.velocity, f"{label}.velocity", size=jacobian.shape[0])
@@ -160,6 +231,35 @@ class Term:
     @property
     def dof(self) -> int:
         return int(self.jacobian.shape[1])
+
+
+def _stacked_terms(jacobian: FloatArray, velocity: FloatArray, rows: list[int],
+                   weights: list[float], points: list[str]) -> tuple[Term, ...] | None:
+    """The :class:`Term` views of a stacked ``jacobian`` / ``velocity`` when every value is
+    certified (:func:`_certified`) and every shape and weight fits; ``None`` otherwise."""
+    count = len(rows)
+    if (jacobian.ndim != 2 or velocity.ndim != 1 or count > MAX_TERMS
+            or len(weights) != count or len(points) != count
+            or velocity.shape[0] != jacobian.shape[0] or sum(rows) != jacobian.shape[0]
+            or not 0 < jacobian.shape[1] <= MAX_DOF
+            or not all(0 < r <= MAX_TASK_ROWS for r in rows)
+            or not all(0.0 <= w <= MAX_MAGNITUDE for w in weights)  # False for NaN too
+            or not _certified(jacobian, velocity)):
+        return None
+    jacobian.setflags(write=False)
+    velocity.setflags(write=False)
+    terms = []
+    start = 0
+    new, set_field = Term.__new__, object.__setattr__
+    for r, weight, point in zip(rows, weights, points):
+        term = new(Term)
+        set_field(term, "jacobian", jacobian[start:start + r])
+        set_field(term, "velocity", velocity[start:start + r])
+        set_field(term, "weight", float(weight))
+        set_field(term, "point", point)
+        terms.append(term)
+        start += r
+    return tuple(terms)
 
 
 @dataclass(frozen=True)
@@ -199,6 +299,159 @@ class Problem:
     reference_weight: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not self._certify():
+            self._check_fields()
+
+    @classmethod
+    def from_stacked(cls, jacobian: ArrayLike, velocity: ArrayLike, rows: Sequence[int],
+                     weights: Sequence[float], points: Sequence[str], ee_jacobian: ArrayLike,
+                     ee_velocity: ArrayLike, qdot_min: ArrayLike | None = None,
+                     qdot_max: ArrayLike | None = None, ee_weight: float = 1.0,
+                     inequality_matrix: ArrayLike | None = None,
+                     inequality_bound: ArrayLike | None = None,
+                     inequality_labels: Sequence[str] = ()) -> "Problem":
+        """The problem whose terms are consecutive row blocks of one stacked ``jacobian``.
+
+        Term ``i`` is rows ``sum(rows[:i]) .. sum(rows[:i+1])`` of ``jacobian`` (``sum(rows) x
+        dof``, m/rad) and ``velocity`` (m/s), with weight ``weights[i]`` and name ``points[i]``;
+        the other arguments are those of :class:`Problem`. Equal to ``Problem(terms=(Term(...),
+        ...), ...)`` built term by term, and validated the same way, but the stacked values are
+        checked in one pass and become ``reference_jacobian`` / ``reference_velocity`` as they
+        are (the terms are read-only views of them): the cheap way in for many terms.
+
+        Raises:
+            InvalidProblem: as the term-by-term construction does (then it is what runs).
+        """
+        rows, weights, points = list(rows), list(weights), [str(point) for point in points]
+        try:
+            stacked_jacobian = np.array(jacobian, dtype=np.float64)
+            stacked_velocity = np.array(velocity, dtype=np.float64)
+            numbers = [float(weight) for weight in weights]
+        except (TypeError, ValueError):
+            stacked_jacobian = stacked_velocity = None
+        if stacked_jacobian is not None:
+            terms = _stacked_terms(stacked_jacobian, stacked_velocity, rows, numbers, points)
+            if terms is not None:
+                row_weights: list[float] = []
+                for count, weight in zip(rows, numbers):
+                    row_weights += [weight] * count
+                problem = cls.__new__(cls)
+                given = dict(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                              qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
+                              inequality_matrix=inequality_matrix,
+                              inequality_bound=inequality_bound,
+                              inequality_labels=inequality_labels)
+                for name, value in (*_OTHER_FIELDS, *given.items()):
+                    object.__setattr__(problem, name, value)
+                if problem._certify((stacked_jacobian, stacked_velocity,
+                                     np.array(row_weights, dtype=np.float64))):
+                    return problem
+        # the long way: term by term, raising what the first invalid field is
+        if not len(weights) == len(points) == len(rows):
+            raise InvalidProblem(f"rows, weights, points: {len(rows)}, {len(weights)} and "
+                                 f"{len(points)} values, expected one per term each")
+        if any(not isinstance(r, (int, np.integer)) or r < 1 for r in rows):
+            raise InvalidProblem(f"rows: expected positive integers, got {_preview(rows)}")
+        total = sum(rows)
+        stacked_rows = {"jacobian": jacobian, "velocity": velocity}
+        for name, value in stacked_rows.items():
+            try:
+                length = len(value)
+            except TypeError:
+                raise InvalidProblem(f"{name}: not a stacked matrix or vector") from None
+            if length != total:
+                raise InvalidProblem(f"{name}: has {length} rows, expected sum(rows) = {total}")
+        starts = np.cumsum([0, *rows]).tolist()
+        terms = tuple(Term(jacobian=jacobian[a:b], velocity=velocity[a:b], weight=w, point=p)
+                      for a, b, w, p in zip(starts, starts[1:], weights, points))
+        return cls(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                   qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
+                   inequality_matrix=inequality_matrix, inequality_bound=inequality_bound,
+                   inequality_labels=inequality_labels)
+
+    def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
+        """Accept the common case in a few vectorised passes; False leaves every field as given.
+
+        Bounds: all finite within :data:`MAX_BOUND` (an infinite one goes the long way);
+        extra rows: finite within :data:`MAX_MAGNITUDE`, bounds finite within ``MAX_BOUND``.
+        ``stacked``: the terms' rows already stacked (:meth:`from_stacked`), certified there.
+        """
+        for name, default in _OTHER_FIELDS:
+            if getattr(self, name) is not default:
+                return False
+        terms = self.terms
+        terms = (terms,) if isinstance(terms, Term) else tuple(terms)
+        object.__setattr__(self, "terms", terms)  # an iterator is read once, here
+        object.__setattr__(self, "inequality_labels", tuple(self.inequality_labels))
+        try:
+            ee_jacobian = np.array(self.ee_jacobian, dtype=np.float64)
+            ee_velocity = np.array(self.ee_velocity, dtype=np.float64)
+            ee_weight = float(self.ee_weight)
+        except (TypeError, ValueError):
+            return False
+        if ee_jacobian.ndim != 2 or ee_velocity.ndim != 1 or len(terms) > MAX_TERMS:
+            return False
+        rows, dof = ee_jacobian.shape
+        if not (0 < rows <= MAX_TASK_ROWS and 0 < dof <= MAX_DOF and ee_velocity.shape[0] == rows
+                and 0.0 <= ee_weight <= MAX_MAGNITUDE):
+            return False
+        for term in terms:
+            if type(term) is not Term or term.jacobian.shape[1] != dof:
+                return False
+        if not _certified(ee_jacobian, ee_velocity):
+            return False
+        lower = upper = None
+        if self.qdot_min is not None or self.qdot_max is not None:
+            bounds = [np.array(b, dtype=np.float64) for b in (self.qdot_min, self.qdot_max)
+                      if b is not None]
+            if any(b.shape != (dof,) for b in bounds):
+                return False
+            if not _certified(*bounds, limit_squared=_BOUND_SQUARED):
+                return False
+            lower = bounds[0] if self.qdot_min is not None else None
+            upper = bounds[-1] if self.qdot_max is not None else None
+            # a few finite values: Python compares them faster than a ufunc and a reduction
+            if (lower is not None and upper is not None
+                    and not all(map(operator.le, lower.tolist(), upper.tolist()))):
+                return False
+        matrix = bound = None
+        labels: tuple[str, ...] = ()
+        if self.inequality_matrix is not None or self.inequality_bound is not None:
+            if self.inequality_matrix is None or self.inequality_bound is None:
+                return False
+            matrix = np.array(self.inequality_matrix, dtype=np.float64)
+            bound = np.array(self.inequality_bound, dtype=np.float64)
+            labels = tuple(map(str, self.inequality_labels))
+            if (matrix.ndim != 2 or not 0 < matrix.shape[0] <= MAX_INEQUALITIES
+                    or matrix.shape[1] != dof or bound.shape != matrix.shape[:1]
+                    or (labels and len(labels) != matrix.shape[0]) or not _certified(matrix)
+                    or not _certified(bound, limit_squared=_BOUND_SQUARED)):
+                return False
+        elif self.inequality_labels:
+            return False
+        for array in (ee_jacobian, ee_velocity, lower, upper, matrix, bound):
+            if array is not None:
+                array.setflags(write=False)
+        set_field = object.__setattr__
+        set_field(self, "ee_jacobian", ee_jacobian)
+        set_field(self, "ee_velocity", ee_velocity)
+        set_field(self, "ee_weight", ee_weight)
+        set_field(self, "qdot_min", lower)
+        set_field(self, "qdot_max", upper)
+        set_field(self, "inequality_matrix", matrix)
+        set_field(self, "inequality_bound", bound)
+        set_field(self, "inequality_labels", labels)
+        if stacked is None:
+            self._stack_terms(dof)
+        else:
+            for name, array in zip(("reference_jacobian", "reference_velocity",
+                                    "reference_weight"), stacked):
+                array.setflags(write=False)
+                set_field(self, name, array)
+        return True
+
+    def _check_fields(self) -> None:
+        """Validate field by field; raise :class:`InvalidProblem` naming the first bad one."""
         ee_jacobian = as_matrix(self.ee_jacobian, "ee_jacobian")
         dof = int(ee_jacobian.shape[1])
         object.__setattr__(self, "ee_jacobian", ee_jacobian)
@@ -231,7 +484,10 @@ class Problem:
         else:
             jacobian = np.concatenate([t.jacobian for t in terms])
             velocity = np.concatenate([t.velocity for t in terms])
-            weight = np.repeat([t.weight for t in terms], [t.jacobian.shape[0] for t in terms])
+            weights: list[float] = []
+            for t in terms:  # a list, then one array: cheaper than np.repeat for a few terms
+                weights += [t.weight] * t.jacobian.shape[0]
+            weight = np.array(weights)
         object.__setattr__(self, "reference_jacobian", _frozen(jacobian))
         object.__setattr__(self, "reference_velocity", _frozen(velocity))
         object.__setattr__(self, "reference_weight", _frozen(weight))
@@ -307,3 +563,14 @@ class Problem:
         """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
         residual = self.reference_velocity - self.reference_jacobian @ np.asarray(qdot, dtype=np.float64)
         return float(self.reference_weight @ (residual * residual))
+
+
+#: The fields :meth:`Problem._certify` checks; a constructor field added later and not listed
+#: here sends a problem that sets it the field-by-field way, so no check is ever skipped.
+_CERTIFIED_FIELDS = frozenset({"terms", "ee_jacobian", "ee_velocity", "qdot_min", "qdot_max",
+                               "ee_weight", "inequality_matrix", "inequality_bound",
+                               "inequality_labels"})
+#: ``(name, default)`` of the other constructor fields.
+_OTHER_FIELDS: tuple[tuple[str, object], ...] = tuple(
+    (f.name, f.default) for f in fields(Problem)
+    if f.init and f.name not in _CERTIFIED_FIELDS and f.default is not MISSING)

@@ -16,7 +16,7 @@ impact, position- and acceleration-limit rows (:func:`apply_request_constraints`
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 from google.protobuf import json_format
@@ -89,15 +89,25 @@ def parse_json_request(line: str) -> pb.SolveRequest:
     return request
 
 
-def matrix_from_proto(message: pb.Matrix, field_name: str) -> np.ndarray:
-    """A row-major ``Matrix`` as a 2-D array; ``rows * cols`` must equal ``len(data)``."""
-    rows, cols, count = int(message.rows), int(message.cols), len(message.data)
-    if rows * cols != count:
-        raise InvalidRequest(
-            f"{field_name}: rows * cols = {rows} * {cols} = {rows * cols} != len(data) = {count}")
-    if count > MAX_MATRIX_VALUES:
-        raise InvalidRequest(f"{field_name}: {count} values exceed the limit of {MAX_MATRIX_VALUES}")
-    return np.asarray(message.data, dtype=np.float64).reshape(rows, cols)
+def floats_from_proto(values: Sequence[float]) -> np.ndarray:
+    """A repeated ``double`` field as a 1-D float64 array (one pass over the field)."""
+    return np.fromiter(values, np.float64, len(values))
+
+
+def matrix_from_proto(message: pb.Matrix, field_name: str | Callable[[], str]) -> np.ndarray:
+    """A row-major ``Matrix`` as a 2-D array; ``rows * cols`` must equal ``len(data)``.
+
+    ``field_name`` (or a function returning it, called only on an error) names the field.
+    """
+    rows, cols, data = message.rows, message.cols, message.data
+    count = len(data)
+    if rows * cols != count or count > MAX_MATRIX_VALUES:
+        name = field_name if isinstance(field_name, str) else field_name()
+        if rows * cols != count:
+            raise InvalidRequest(
+                f"{name}: rows * cols = {rows} * {cols} = {rows * cols} != len(data) = {count}")
+        raise InvalidRequest(f"{name}: {count} values exceed the limit of {MAX_MATRIX_VALUES}")
+    return np.fromiter(data, np.float64, count).reshape(rows, cols)
 
 
 def matrix_to_proto(matrix: np.ndarray, out: pb.Matrix | None = None) -> pb.Matrix:
@@ -130,11 +140,11 @@ def _check_counts(request: pb.SolveRequest) -> None:
                              f"the limit of {MAX_INEQUALITIES} rows")
 
 
-def bounds_from_request(request: pb.SolveRequest) -> tuple[list[float] | None, list[float] | None]:
+def bounds_from_request(request: pb.SolveRequest) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(qdot_min, qdot_max)``; both empty = no bounds, one empty = that side unbounded."""
-    lower = request.qdot_min if len(request.qdot_min) else None
-    upper = request.qdot_max if len(request.qdot_max) else None
-    return lower, upper
+    lower, upper = request.qdot_min, request.qdot_max
+    return (floats_from_proto(lower) if len(lower) else None,
+            floats_from_proto(upper) if len(upper) else None)
 
 
 def ee_weight_from_request(request: pb.SolveRequest) -> float:
@@ -142,7 +152,62 @@ def ee_weight_from_request(request: pb.SolveRequest) -> float:
 
 
 def problem_from_request(request: pb.SolveRequest) -> Problem:
-    """The :class:`Problem` of a raw-mode request (Jacobians in the message)."""
+    """The :class:`Problem` of a raw-mode request (Jacobians in the message).
+
+    The common case reads every term's numbers into one list in one pass over the message and
+    hands them to :meth:`Problem.from_stacked` (one stacked matrix, checked in one pass);
+    anything else (a shape that does not fit, obstacles) goes field by field, which raises
+    :class:`InvalidRequest` / :class:`~qpredund.errors.InvalidProblem` naming the first bad
+    field. Both read the parsed message, so the byte layout (field order, packed or not,
+    repeated or merged sub-messages) does not matter.
+    """
+    _check_raw_mode(request)
+    ee_matrix = request.ee_jacobian
+    dof = ee_matrix.cols
+    gathered = (_gather_terms(request.terms, dof) if 0 < dof and not request.obstacles
+                and not request.HasField("constraints")
+                and ee_matrix.rows * dof == len(ee_matrix.data) <= MAX_MATRIX_VALUES else None)
+    if gathered is not None:
+        try:
+            matrix, bound, labels = inequalities_from_request(request, dof)
+        except InvalidRequest:
+            gathered = None  # raised below, in the order of the field-by-field checks
+    if gathered is None:
+        return _problem_field_by_field(request)  # (the checks above run again: cheap, rare)
+    values, velocities, rows, weights, points = gathered
+    lower, upper = bounds_from_request(request)
+    return Problem.from_stacked(
+        np.array(values, dtype=np.float64).reshape(len(velocities), dof),
+        np.array(velocities, dtype=np.float64), rows, weights, points,
+        matrix_from_proto(ee_matrix, "ee_jacobian"), floats_from_proto(request.ee_velocity),
+        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight_from_request(request),
+        inequality_matrix=matrix, inequality_bound=bound, inequality_labels=labels)
+
+
+def _gather_terms(terms: Sequence[pb.Term], dof: int
+                  ) -> tuple[list[float], list[float], list[int], list[float], list[str]] | None:
+    """Every term's Jacobian values and velocities, each in one list, with the row counts,
+    weights and points; ``None`` when a term's shape does not fit (checked field by field)."""
+    values: list[float] = []
+    velocities: list[float] = []
+    rows: list[int] = []
+    weights: list[float] = []
+    points: list[str] = []
+    for term in terms:
+        matrix = term.jacobian
+        count, data, velocity = matrix.rows, matrix.data, term.velocity
+        if (matrix.cols != dof or not 0 < count <= MAX_TASK_ROWS or count * dof != len(data)
+                or len(velocity) != count):
+            return None
+        values += data
+        velocities += velocity
+        rows.append(count)
+        weights.append(term.weight)
+        points.append(term.point)
+    return values, velocities, rows, weights, points
+
+
+def _check_raw_mode(request: pb.SolveRequest) -> None:
     _check_counts(request)
     if request.robot:
         raise InvalidRequest(f"robot: {request.robot!r} given on the raw-mode key (use robots/<name>/solve)")
@@ -150,11 +215,18 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
         raise InvalidRequest("q: joint positions belong to model mode; raw mode carries Jacobians")
     if not request.HasField("ee_jacobian"):
         raise InvalidRequest("ee_jacobian: missing (raw mode needs the end-effector Jacobian)")
+
+
+def _problem_field_by_field(request: pb.SolveRequest) -> Problem:
+    """:func:`problem_from_request` checking one field after the other (raises naming it)."""
+    _check_raw_mode(request)
     terms = []
     for index, term in enumerate(request.terms):
-        label = f"terms[{index}]" + (f" ({term.point!r})" if term.point else "")
-        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, f"{label}.jacobian"),
-                          velocity=term.velocity, weight=term.weight, point=term.point))
+        point = term.point
+        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)
+                                                     + ".jacobian"),
+                          velocity=floats_from_proto(term.velocity), weight=term.weight,
+                          point=point))
     if request.obstacles:
         raise InvalidRequest("obstacles: model mode only (the server needs the robot's geometry; "
                              "raw mode carries its rows in inequality_matrix)")
@@ -165,9 +237,13 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     ee_jacobian = matrix_from_proto(request.ee_jacobian, "ee_jacobian")
     matrix, bound, labels = inequalities_from_request(request, int(ee_jacobian.shape[1]))
     return Problem(terms=tuple(terms), ee_jacobian=ee_jacobian,
-                   ee_velocity=request.ee_velocity, qdot_min=lower, qdot_max=upper,
+                   ee_velocity=floats_from_proto(request.ee_velocity), qdot_min=lower, qdot_max=upper,
                    ee_weight=ee_weight_from_request(request), inequality_matrix=matrix,
                    inequality_bound=bound, inequality_labels=labels)
+
+
+def _term_label(index: int, point: str) -> str:
+    return f"terms[{index}]" + (f" ({point!r})" if point else "")
 
 
 def inequalities_from_request(request: pb.SolveRequest, dof: int
@@ -291,11 +367,14 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
 def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
     """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
     message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
+                             self_collision=options.self_collision,
                              **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
     if options.qddot_max is not None:
         message.qddot_max[:] = options.qddot_max.tolist()
     if options.qdot_previous is not None:
         message.qdot_previous[:] = options.qdot_previous.tolist()
+    for link, radius in options.link_radii.items():
+        message.link_radii.add(link=link, radius=radius)
     return message
 
 
@@ -319,9 +398,17 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
                                  f"exceed {MAX_DOF} DoF")
         if getattr(message, name):
             values[name] = list(getattr(message, name))
+    if message.link_radii:
+        radii = {}
+        for index, entry in enumerate(message.link_radii):
+            if entry.link in radii:
+                raise InvalidRequest(f"constraints.link_radii[{index}]: link {entry.link!r} twice")
+            radii[entry.link] = entry.radius
+        values["link_radii"] = radii
     try:
         return ConstraintOptions(collision=message.collision,
-                                 position_limits=message.position_limits, **values)
+                                 position_limits=message.position_limits,
+                                 self_collision=message.self_collision, **values)
     except InvalidScenario as exc:
         raise InvalidRequest(str(exc)) from None
 
@@ -357,6 +444,14 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
         if obstacles is None:
             obstacles = obstacles_from_proto(request.obstacles)
         options = constraint_options_from_proto(request.constraints)
+        if options.link_radii:
+            from .robots.base import segment_names
+
+            known = segment_names(robot)
+            for link in options.link_radii:
+                if link not in known:
+                    raise InvalidRequest(f"constraints.link_radii: {link!r} is not a link segment of "
+                                         f"robot {robot.name!r} (segments: {', '.join(known)})")
         return apply_constraints(problem, robot, list(request.q), obstacles, options)
     except InvalidRequest:
         raise

@@ -26,7 +26,7 @@ last axis (``+y`` planar, ``+z`` spatial).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -237,17 +237,42 @@ def check_dimensions(obstacles: Sequence[Obstacle], workspace_dim: int, owner: s
                 f"in {workspace_dim}-D")
 
 
+def segment_radius(robot: Robot, name: str, link_radius: float,
+                   link_radii: Mapping[str, float] | None) -> float:
+    """The capsule radius (m) of segment ``name``: ``link_radii[name]``, else the robot's own radius
+    for it (``robot.link_radii``, fitted to its collision geometry), else ``link_radius``."""
+    if link_radii and name in link_radii:
+        return float(link_radii[name])
+    return float(getattr(robot, "link_radii", {}).get(name, link_radius))
+
+
 def clearances(robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
-               link_radius: float = 0.0) -> list[Clearance]:
+               link_radius: float = 0.0,
+               link_radii: Mapping[str, float] | None = None) -> list[Clearance]:
     """:class:`Clearance` of every link segment of ``robot`` at ``q`` (rad) to every obstacle.
 
-    Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle.
+    Ordered segment by segment (``robot.segments`` order), then obstacle by obstacle. A segment's
+    capsule radius (m) is :func:`segment_radius`. A robot loaded with
+    its collision geometry (``has_collision_geometry``) answers with exact distances of that
+    geometry instead, the radius inflating it (:mod:`qpredund.robots.collision_bodies`).
 
     Raises:
-        InvalidScenario: an obstacle whose dimension is not the robot's ``workspace_dim``.
+        InvalidScenario: an obstacle whose dimension is not the robot's ``workspace_dim``, or a
+            ``link_radii`` name that is not one of the robot's segments.
     """
     obstacles = tuple(obstacles)
     check_dimensions(obstacles, robot.workspace_dim, f"robot {robot.name!r}")
-    return [Clearance(name, obstacle, segment_proximity(start, end, obstacle, link_radius))
-            for name, start, end in robot.segments(q) for obstacle in obstacles]
+    segments = robot.segments(q)
+    radii = link_radii or {}
+    if radii:
+        unknown = sorted(set(radii) - {name for name, _, _ in segments})
+        if unknown:
+            raise InvalidScenario(
+                f"link_radii.{unknown[0]}: not a link segment of robot {robot.name!r} "
+                f"(segments: {', '.join(name for name, _, _ in segments)})")
+    if getattr(robot, "has_collision_geometry", False):   # exact, from the URDF's geometry
+        return robot.exact_clearances(q, obstacles, link_radius, radii)  # type: ignore[attr-defined]
+    return [Clearance(name, obstacle, segment_proximity(
+                start, end, obstacle, segment_radius(robot, name, link_radius, radii)))
+            for name, start, end in segments for obstacle in obstacles]
 

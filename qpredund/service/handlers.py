@@ -29,15 +29,15 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..dispatch import ControllerPool
+from ..dispatch import ControllerPool, answer_request
 from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
-from ..result import Method, Solver
+from ..result import Method, Result, Solver
 from ..robots import load_robot
+from ..robots.base import continuous_joints, locked_joints, segment_names
 from ..robots.base import Robot, build_problem
-from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
-                    apply_request_constraints, bounds_from_request, ee_weight_from_request,
-                    invalid_response, parse_request, problem_from_request, response_from_result)
+from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
+                    ee_weight_from_request, invalid_response, parse_request, problem_from_request)
 from .config import Defaults, RobotEntry
 from .scene import (Scene, describe_scene, referencable_points, reject_in_raw_mode, request_scene,
                     server_references)
@@ -76,7 +76,13 @@ class ServedRobot:
             q_min=np.asarray(robot.q_min, dtype=np.float64).tolist(),
             q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
-            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
+            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
+            continuous=list(continuous_joints(robot)),
+            locked_joints=[pb.LockedJoint(name=name, position=position)
+                           for name, position in locked_joints(robot).items()],
+            segments=list(segment_names(robot)),
+            link_radii=[pb.LinkRadius(link=link, radius=radius)
+                        for link, radius in getattr(robot, "link_radii", {}).items()])
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot,
@@ -145,6 +151,10 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
     return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles)
+
+
+class SessionBusy(Exception):
+    """A non-blocking solve found its client's session in use by another thread."""
 
 
 class _Session:
@@ -225,17 +235,6 @@ class RequestHandler:
         self.sessions = SessionCache(max_sessions)
         self.worlds = worlds
 
-    def _choice(self, request: pb.SolveRequest, defaults: Defaults) -> tuple[Method, Solver]:
-        method = (defaults.method if request.method == pb.METHOD_UNSPECIFIED
-                  else METHOD_FROM_PROTO.get(request.method))
-        solver = (defaults.solver if request.solver == pb.SOLVER_UNSPECIFIED
-                  else SOLVER_FROM_PROTO.get(request.solver))
-        if method is None:
-            raise InvalidRequest(f"method: unknown value {request.method}")
-        if solver is None:
-            raise InvalidRequest(f"solver: unknown value {request.solver}")
-        return method, solver
-
     def handle(self, payload: bytes, served: ServedRobot | None,
                pools: PoolCache | ControllerPool) -> tuple[bool, bytes]:
         """``(ok, SolveResponse bytes)`` for one query payload; ``served`` None = raw mode.
@@ -259,43 +258,62 @@ class RequestHandler:
             pool.get(served.defaults.method, served.defaults.solver).solve(problem)
 
     def solve(self, payload: bytes, served: ServedRobot | None,
-              pools: PoolCache | ControllerPool) -> tuple[pb.SolveResponse, bool]:
-        """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode."""
+              pools: PoolCache | ControllerPool, *, block: bool = True
+              ) -> tuple[pb.SolveResponse, bool]:
+        """``(SolveResponse, ok)`` for one query payload; ``served`` None = raw mode.
+
+        The request goes down the one request path (:func:`qpredund.dispatch.answer_request`).
+        ``block=False`` (the queryable's own thread): raise :class:`SessionBusy` instead of
+        waiting for a session another thread is solving in.
+        """
         try:
             request = parse_request(payload)
         except InvalidProblem as exc:
             return invalid_response(str(exc)), False
         seq = request.seq
-        scene = None
+        if len(request.client_id) > MAX_CLIENT_ID:
+            return invalid_response(f"client_id: {len(request.client_id)} characters exceed the "
+                                    f"limit of {MAX_CLIENT_ID}", seq), False
+        robot = served.name if served is not None else ""
+
+        def run(request: pb.SolveRequest, problem: Problem, method: Method,
+                solver: Solver) -> Result:
+            if request.client_id:  # the client's own warm Controllers, one solve at a time
+                session = self.sessions.get(robot, request.client_id)
+                if not session.lock.acquire(blocking=block):
+                    raise SessionBusy(request.client_id)
+                try:
+                    return session.pool.run(request, problem, method, solver)
+                finally:
+                    session.lock.release()
+            pool = (pools.get((robot, *_size(problem))) if isinstance(pools, PoolCache)
+                    else pools)
+            controller = pool.get(method, solver)
+            controller.clear_warm_start()  # the answer depends on this request only
+            return controller.solve(problem, strict=request.strict,
+                                    cross_check=request.cross_check)
+
+        if served is None:
+            return answer_request(request, run, _raw_problem, method=self.defaults.method,
+                                 solver=self.defaults.solver)
+        # model mode: the scene (the request's obstacles, the world it names) first, then the
+        # problem from the served robot at q; the reply says which world was used
         try:
-            if len(request.client_id) > MAX_CLIENT_ID:
-                raise InvalidRequest(f"client_id: {len(request.client_id)} characters exceed the "
-                                     f"limit of {MAX_CLIENT_ID}")
-            if served is None:
-                reject_in_raw_mode(request)
-                problem = problem_from_request(request)
-                method, solver = self._choice(request, self.defaults)
-            else:
-                scene = request_scene(request, self.worlds)
-                problem = model_problem(request, served, scene)
-                method, solver = self._choice(request, served.defaults)
+            scene = request_scene(request, self.worlds)
         except InvalidProblem as exc:
             return invalid_response(str(exc), seq), False
         except StaleWorld as exc:
-            assert self.worlds is not None and served is not None
+            assert self.worlds is not None
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
-        options: dict[str, Any] = dict(strict=request.strict, cross_check=request.cross_check)
-        if request.client_id:
-            session = self.sessions.get(served.name if served else "", request.client_id)
-            with session.lock:
-                result = session.pool.get(method, solver).solve(problem, **options)
-        else:
-            pool = (pools.get((served.name if served else "", *_size(problem)))
-                    if isinstance(pools, PoolCache) else pools)
-            controller = pool.get(method, solver)
-            controller.clear_warm_start()
-            result = controller.solve(problem, **options)
-        response = response_from_result(result, seq)
-        if scene is not None:
-            describe_scene(response, scene, problem, request.HasField("references"))
-        return response, True
+        server_side = request.HasField("references")
+        defaults = served.defaults
+        return answer_request(
+            request, run, lambda r: model_problem(r, served, scene), method=defaults.method,
+            solver=defaults.solver,
+            finish=lambda response, problem: describe_scene(response, scene, problem, server_side))
+
+
+def _raw_problem(request: pb.SolveRequest) -> Problem:
+    """The problem of a raw-mode request (a world or server-side references are errors there)."""
+    reject_in_raw_mode(request)
+    return problem_from_request(request)
