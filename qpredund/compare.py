@@ -61,7 +61,7 @@ import sys
 from typing import Any, Sequence
 
 from .cli.table import format_table
-from .result import Method, Solver
+from .result import DEFAULT_SOLVER, Method, Solver
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, pb
@@ -75,6 +75,11 @@ RUNS: tuple[tuple[Method, Solver | None], ...] = (
     (Method.QP, Solver.OSQP),
     (Method.QP, Solver.PROXSUITE),
 )
+
+#: The solvers of the constrained QP runs, as in the constraint scenes (:mod:`qpredund.scenes`): the
+#: default and ProxSuite. OSQP is left out: on the always-feasible QP with collision rows its ADMM
+#: answers often fail the controller's checks (paper_contrast at magnitude a: 1183 of 1500 steps).
+CONSTRAINED_SOLVERS: tuple[Solver, ...] = (DEFAULT_SOLVER, Solver.PROXSUITE)
 
 #: The keys every row has (the ``compare --json`` contract).
 ROW_KEYS = ("method", "solver", "collided", "min_clearance_m", "max_ee_error_m", "max_abs_qdot",
@@ -167,7 +172,7 @@ def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Sol
         for method, solver in RUNS:
             runs.append((label, "velocity" if method is Method.QP else "none", variant, method, solver))
         constrained = variant.with_constraints(default_constraints(variant))
-        for solver in (Solver.OSQP, Solver.PROXSUITE):
+        for solver in CONSTRAINED_SOLVERS:
             runs.append((label, "collision+limits", constrained, Method.QP, solver))
     return runs
 

@@ -43,7 +43,8 @@ def rows():
 CF, CFP = "METHOD_CLOSED_FORM", "METHOD_CLOSED_FORM_PARTICULAR"
 MP, MPP = "METHOD_MOORE_PENROSE", "METHOD_MOORE_PENROSE_PARTICULAR"
 QP = "METHOD_QP"
-SOLVERS = ("SOLVER_OSQP", "SOLVER_PROXSUITE")
+SOLVERS = ("SOLVER_OSQP", "SOLVER_PROXSUITE")            # the velocity-limited QP rows (compare's)
+CONSTRAINED_SOLVERS = ("SOLVER_DAQP", "SOLVER_PROXSUITE")  # the constrained rows (the scenes')
 LABELS = "abcd"
 
 
@@ -110,7 +111,7 @@ def test_qp_with_velocity_limits_is_eq21_where_no_bound_binds(rows):
 
 @pytest.mark.parametrize("label", LABELS)
 def test_qp_with_collision_constraints_is_safe_at_every_magnitude(rows, label):
-    for solver in SOLVERS:
+    for solver in CONSTRAINED_SOLVERS:
         r = get(rows, label, QP, solver, "collision+limits")
         assert not r["collided"] and r["min_clearance_m"] >= 0.019
         assert r["max_ee_error_m"] <= TRACKING_TOLERANCE
@@ -146,4 +147,4 @@ def test_sweep_flag_rejects_a_single_variant():
 def test_methods_are_the_compare_runs():
     runs = sweep_runs(load_scenario("paper_contrast"))
     assert {(m, s) for _, c, _, m, s in runs if c == "collision+limits"} == {
-        (Method.QP, Solver.OSQP), (Method.QP, Solver.PROXSUITE)}
+        (Method.QP, Solver.DAQP), (Method.QP, Solver.PROXSUITE)}
