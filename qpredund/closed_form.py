@@ -73,8 +73,32 @@ class Cholesky:
         return solution
 
 
+#: A diagonal entry of ``Sigma1^`` below this fraction of its largest is a joint no term moves.
+UNSEEN_DIAGONAL_TOLERANCE = 1e-20
+
+
+def unseen_columns(hessian: FloatArray) -> tuple[int, ...]:
+    """Joint indices ``j`` with ``Sigma1^_jj = sum 2 k_i |J_i[:, j]|^2 + 2 k_n |J_n[:, j]|^2 = 0``:
+    the column of ``j`` is zero in every weighted Jacobian, so ``Sigma1^`` is singular."""
+    diagonal = np.diagonal(hessian)
+    if diagonal.size == 0:
+        return ()
+    return tuple(int(j) for j in np.flatnonzero(
+        diagonal <= UNSEEN_DIAGONAL_TOLERANCE * max(float(diagonal.max()), 0.0)))
+
+
 def _hessian(qp: QuadraticProgram) -> Cholesky:
-    return Cholesky.of(qp.P, "Sigma1^ (the Hessian of cost (3) with the k_n term)")
+    name = "Sigma1^ (the Hessian of cost (3) with the k_n term)"
+    try:
+        return Cholesky.of(qp.P, name)
+    except NotPositiveDefinite as exc:
+        unseen = unseen_columns(qp.P)
+        if not unseen:
+            raise
+        raise NotPositiveDefinite(
+            f"{exc}: no control point and not the end-effector task moves joint index(es) "
+            f"{', '.join(map(str, unseen))} (0-based; their Jacobian columns are zero): add a "
+            f"control point off their axes (a tool tip or finger frame)") from None
 
 
 def _weighted_task(qp: QuadraticProgram) -> tuple[Cholesky, FloatArray, Cholesky]:

@@ -35,7 +35,8 @@ A row (:func:`row`, the ``--json`` output) has the keys
 and these extras: ``max_qdot_diff_vs_closed_form_unbound`` (the same over the steps where no
 velocity bound is active: the claim "QP = Eq. (21) while no limit binds"), ``bound_active_steps``,
 ``exceeds_velocity_limit``, ``min_rigid_clearance_m``, ``contacts``, ``first_contact_t_s``,
-``trouble`` (reasons, see :meth:`~qpredund.simulation.Trace.trouble`), ``statuses``,
+``trouble`` (reasons, see :meth:`~qpredund.simulation.Trace.trouble`; never empty for a run
+with ``unanswered_steps``, steps with no ``qd``), ``statuses``,
 ``reference_magnitude_mps`` and ``scenario``.
 
 A scenario with constraints (a ``[constraints]`` table, or ``compare --constraints``) is a
@@ -50,7 +51,7 @@ import sys
 from typing import Any, Sequence
 
 from .cli.table import format_table
-from .result import Method, Solver
+from .result import Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, pb
@@ -124,6 +125,7 @@ def row(trace: Trace) -> dict[str, Any]:
         "contacts": len(trace.contacts),
         "first_contact_t_s": None if first is None else first.t,
         "trouble": trace.trouble(),
+        "unanswered_steps": int(sum(s not in (Status.OK, Status.SCALED) for s in trace.status)),
         "statuses": trace.status_counts(),
         "reference_magnitude_mps": trace.reference_magnitude,
         "scenario": trace.scenario,

@@ -1,12 +1,12 @@
 """Scenarios: a robot, a start, an end-effector path, obstacles and reference velocities, from TOML.
 
-NOTE to the robots/references owner: ``PlanarArm`` lists ``linkN`` (the last link's end) as a control
-point although it *is* the end-effector, and ``ReferenceLaw`` returns a reference for it. Under the
-constraint ``J_n qd = Xd_n`` such a term is constant (no effect on Eq. (21) or the QP), but it does
-enter ``Sigma2`` of the Moore-Penrose variant. This module therefore treats every control point that
-coincides with ``ee`` (same position and Jacobian at two configurations) as the end-effector: it
-cannot be referenced here, and the obstacle law's output for it is dropped. Consider excluding
-such aliases in ``ReferenceLaw`` (and/or a ``Robot.reference_points`` attribute).
+Every key, its units and an example per robot kind: ``docs/scenarios.md``.
+
+A control point that coincides with the end-effector (same position and Jacobian at two generic
+configurations, e.g. :class:`~qpredund.robots.PlanarArm`'s ``linkN``, :func:`ee_aliases`) is treated
+as the end-effector: it cannot carry a reference, and the obstacle law's output for it is dropped
+(under ``J_n qd = Xd_n`` its term would be constant, but it would enter the Moore-Penrose
+variant's ``Sigma2``).
 
 A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the seed paper's case)::
 
@@ -25,7 +25,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     q0_deg = [180.0, -90.0, 0.0]    # or q0 = [...] in rad (exactly one of the two)
 
     [path]                          # the end-effector (task-space) path
-    waypoints = [[-1.0, 2.0], [1.0, 2.0]]
+    waypoints = [[-1.0, 2.0], [1.0, 2.0]]  # the first may be "start" (= the end-effector at q0);
+                                    #  a numeric first one must lie within 1 mm of it
     times = [0.0, 5.0]              # optional, s; default: spread over `duration` by length
     time_law = "quintic"            # optional; the only law (rest to rest on every segment)
 
@@ -92,12 +93,19 @@ from .geometry import Capsule, Circle, Obstacle, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
+from .robots.observability import generic_configurations
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
 REFERENCE_SOURCES = ("explicit", "obstacles", "none")
 #: Largest number of simulation steps a scenario may ask for (duration / dt).
 MAX_STEPS = 1_000_000
+#: The first waypoint written as this string is the end-effector at ``q0`` (forward kinematics).
+START_WAYPOINT = "start"
+#: Largest distance (m) of a numeric first waypoint from the end-effector at ``q0``.
+START_TOLERANCE_M = 1e-3
+#: Largest rotation-vector difference (rad) of a pose task's first waypoint from the one at ``q0``.
+START_TOLERANCE_RAD = 1e-3
 
 _TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
@@ -372,7 +380,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     robot_spec = dict(_table(data["robot"], "robot"))
     robot = load_robot(robot_spec, base_dir=base_dir)
     q0 = _initial(_table(data["initial"], "initial"), robot)
-    path = _path(_table(data["path"], "path"), robot, duration)
+    path = _path(_table(data["path"], "path"), robot, duration, q0)
     obstacles = _obstacles(data.get("obstacles", []), robot)
 
     references = _table(data.get("references", {"source": "none"}), "references")
@@ -413,7 +421,7 @@ def _initial(table: Mapping[str, Any], robot: Robot) -> FloatArray:
     return q0
 
 
-def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory:
+def _path(table: Mapping[str, Any], robot: Robot, duration: float, q0: FloatArray) -> Trajectory:
     _check_keys(table, "path", {"waypoints", "times", "time_law"}, ("waypoints",))
     law = _text(table.get("time_law", "quintic"), "path.time_law")
     if law not in TIME_LAWS:
@@ -421,8 +429,21 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory
     points = table["waypoints"]
     if isinstance(points, (str, bytes)) or not isinstance(points, Sequence) or not points:
         raise InvalidScenario(f"path.waypoints: expected a non-empty list of points, got {points!r}")
-    waypoints = np.array([_vector(p, f"path.waypoints[{i}]", robot.ee_task_size)
-                          for i, p in enumerate(points)])
+    start = np.asarray(robot.ee_pose(q0), dtype=np.float64)
+    for i, point in enumerate(points[1:], start=1):
+        if isinstance(point, str):
+            raise InvalidScenario(f"path.waypoints[{i}]: {point!r}: only the first waypoint may be "
+                                  f"{START_WAYPOINT!r} (the end-effector at q0)")
+    if isinstance(points[0], str):
+        if points[0] != START_WAYPOINT:
+            raise InvalidScenario(f"path.waypoints[0]: expected a point or {START_WAYPOINT!r} "
+                                  f"(the end-effector at q0), got {points[0]!r}")
+        first = start
+    else:
+        first = _vector(points[0], "path.waypoints[0]", robot.ee_task_size)
+        _check_start(first, start, robot)
+    waypoints = np.array([first] + [_vector(p, f"path.waypoints[{i}]", robot.ee_task_size)
+                                    for i, p in enumerate(points[1:], start=1)])
     times = None
     if "times" in table:
         times = _vector(table["times"], "path.times", len(points))
@@ -432,6 +453,21 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory
             f"path.times: the last waypoint time {trajectory.end_time!r} s is after "
             f"duration = {duration!r} s")
     return trajectory
+
+
+def _check_start(first: FloatArray, start: FloatArray, robot: Robot) -> None:
+    """A first waypoint must be where the end-effector is at ``q0``: within
+    :data:`START_TOLERANCE_M` (position rows, m) and :data:`START_TOLERANCE_RAD` (rotation rows)."""
+    dim = robot.workspace_dim
+    gap = float(np.linalg.norm(first[:dim] - start[:dim]))
+    turn = float(np.linalg.norm(first[dim:] - start[dim:])) if first.size > dim else 0.0
+    if gap > START_TOLERANCE_M or turn > START_TOLERANCE_RAD:
+        where = ", ".join(f"{v:.6g}" for v in start)
+        detail = f"{gap * 1e3:.3g} mm" + (f" and {turn:.3g} rad" if first.size > dim else "")
+        raise InvalidScenario(
+            f"path.waypoints[0]: is {detail} from the end-effector at q0, which is at [{where}] "
+            f"(the tolerance is {START_TOLERANCE_M * 1e3:g} mm): write \"start\" for that point, "
+            f"or fix initial.q0")
 
 
 def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
@@ -524,10 +560,7 @@ def ee_aliases(robot: Robot) -> tuple[str, ...]:
 
     Decided by position and Jacobian at two generic configurations (mid-range and offset).
     """
-    low = np.where(np.isfinite(robot.q_min), robot.q_min, -math.pi)
-    high = np.where(np.isfinite(robot.q_max), robot.q_max, math.pi)
-    mid = 0.5 * (low + high)
-    samples = (mid + 0.3137 * (high - mid), mid - 0.2718 * (high - mid))
+    samples = generic_configurations(robot)
     candidates = [p for p in robot.control_points if p != robot.ee_point]
     same = {p: True for p in candidates}
     for q in samples:

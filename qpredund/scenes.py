@@ -245,7 +245,6 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         "mean_solve_us": trace.mean_solve_us,
         "max_solve_us": float(np.max(trace.solve_time_s, initial=0.0) * 1e6),
         "scaled_steps": int(sum(s is Status.SCALED for s in trace.status)),
-        "unanswered_steps": int(sum(s not in (Status.OK, Status.SCALED) for s in trace.status)),
         "acceleration_relaxed_steps": None if intervals is None else int(np.sum(intervals[2])),
         "constraint_steps": trace.constraint_steps(),
         "constraint_violations": len(constraint_violations(trace, run.scenario))
@@ -268,7 +267,7 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
                "(over step)", "max ee err mm", "final ee err mm", "|qd| > limit",
                "q beyond limit rad", "max acc/limit", "scaled/no qd", "violations",
-               "mean solve us")
+               "mean solve us", "trouble")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -282,5 +281,5 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      _fmt(r["max_acceleration_ratio"], "{:.2f}"),
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
-                     f"{r['mean_solve_us']:.0f}"))
+                     f"{r['mean_solve_us']:.0f}", "; ".join(r["trouble"]) or "-"))
     return format_table(headers, body)

@@ -239,6 +239,10 @@ class Trace:
         bad = {k: v for k, v in self.status_counts().items() if k != Status.OK.value}
         if bad:
             reasons.append("status " + ", ".join(f"{k} x{v}" for k, v in sorted(bad.items())))
+        unanswered = sum(s not in (Status.OK, Status.SCALED) for s in self.status)
+        if unanswered:
+            reasons.append(f"no qd on {unanswered} of {len(self.status)} steps: the arm was held "
+                           f"still there, so its clearances say nothing about the method")
         return reasons
 
     def summary(self) -> dict[str, Any]:

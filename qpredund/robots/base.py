@@ -1,9 +1,9 @@
 """The robot interface every kinematic model offers, and the one place a :class:`Problem` is built.
 
-Interface notes (all additions to the agreed interface, nothing renamed): ``build_problem`` rejects a
-reference on ``ee_point`` (it is the constraint) and gives ``k_i = 1`` to a point missing from
-``weights``; ``load_robot`` takes an optional ``base_dir`` for relative URDF paths; the pose task's
-``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)`` (below).
+``build_problem`` rejects a reference on ``ee_point`` (it is the constraint) and gives ``k_i = 1``
+to a point missing from ``weights``; ``load_robot`` takes an optional ``base_dir`` for relative URDF
+paths; the pose task's ``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)``
+(below).
 
 A robot here is kinematics only: joint positions ``q`` (rad) in, positions (m) and linear-velocity
 Jacobians (m/rad) of named *control points* out. The paper's Eq. (2) ``Xd_i = J_i qd`` relates the

@@ -32,9 +32,10 @@ from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..dispatch import ControllerPool
 from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
-from ..result import Method, Solver
+from ..result import Method, Result, Solver, Status
 from ..robots import load_robot
 from ..robots.base import Robot, build_problem
+from ..robots.observability import describe_unseen, unseen_joints, zero_columns
 from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
                     invalid_response, parse_request, problem_from_request, response_from_result)
@@ -53,6 +54,7 @@ class ServedRobot:
     defaults: Defaults
     qdot_limit: FloatArray        # robot.qdot_max * velocity_scale, rad/s
     control_points: frozenset[str]
+    unseen_joints: tuple[str, ...] = ()   # joints no control point sees (observability.py)
 
     @classmethod
     def load(cls, entry: RobotEntry) -> "ServedRobot":
@@ -61,7 +63,8 @@ class ServedRobot:
         robot = load_robot(spec, base_dir=entry.base_dir)
         limit = np.asarray(robot.qdot_max, dtype=np.float64) * entry.defaults.velocity_scale
         limit.setflags(write=False)
-        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points))
+        return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points),
+                   unseen_joints(robot))
 
     def info(self) -> pb.RobotInfo:
         """The ``RobotInfo`` message; ``qdot_max`` is the limit model mode applies by default."""
@@ -71,7 +74,8 @@ class ServedRobot:
             q_min=np.asarray(robot.q_min, dtype=np.float64).tolist(),
             q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
-            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point)
+            ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
+            unseen_joints=list(self.unseen_joints), ee_frame=getattr(robot, "ee_frame", ""))
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
@@ -273,4 +277,16 @@ class RequestHandler:
             controller = pool.get(method, solver)
             controller.clear_warm_start()
             result = controller.solve(problem, **options)
-        return response_from_result(result, seq), True
+        response = response_from_result(result, seq)
+        if served is not None and result.status is Status.SINGULAR:
+            response.message = _name_unseen(result, problem, served)
+        return response, True
+
+
+def _name_unseen(result: Result, problem: Problem, served: ServedRobot) -> str:
+    """The ``singular`` message with the names of the joints that no term of this request moves."""
+    stacked = np.vstack([problem.ee_jacobian] + [term.jacobian for term in problem.terms
+                                                 if term.weight > 0.0])
+    names = [served.robot.joint_names[j] for j in zero_columns(stacked)]
+    sentence = describe_unseen(names)
+    return f"{result.message}; robot {served.name!r}: {sentence}" if sentence else result.message

@@ -29,6 +29,7 @@ from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from .config import ServeConfig, server_zenoh_config
+from ..robots.observability import describe_unseen
 from .handlers import PoolCache, RequestHandler, ServedRobot
 from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
                    robots_root, server_token_key, solve_key)
@@ -59,6 +60,9 @@ class Server:
     def __init__(self, config: ServeConfig) -> None:
         self.config = config
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
+        for served in self.robots.values():
+            if served.unseen_joints:
+                log.warning("robot %r: %s", served.name, describe_unseen(served.unseen_joints))
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions)
         self.stats = ServerStats()
         self.server_id: str | None = None

@@ -1,0 +1,140 @@
+"""Issue 17, "the first hour with your own arm": a stock UR5 (configs/ur5.urdf) as a new user meets it."""
+
+from __future__ import annotations
+
+import copy
+import logging
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from qpredund import Controller
+from qpredund.errors import InvalidScenario
+from qpredund.robots import PinocchioArm, build_problem
+from qpredund.robots.observability import unseen_joints
+from qpredund.scenario import load_scenario, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+UR5_URDF = CONFIGS / "ur5.urdf"
+STOCK_FRAMES = ("upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
+Q_HOME = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+
+
+def stock_ur5(**options) -> PinocchioArm:
+    return PinocchioArm(UR5_URDF, ee_frame="tool0", control_frames=STOCK_FRAMES, name="ur5",
+                        **options)
+
+
+def scene_data(**changes) -> dict:
+    data = tomllib.loads((CONFIGS / "ur5_branch.toml").read_text())
+    data = copy.deepcopy(data)
+    for key, value in changes.items():
+        section, _, name = key.partition("__")
+        if name:
+            data[section][name] = value
+        else:
+            data[section] = value
+    return data
+
+
+def stock_scene(**changes):
+    """ur5_branch with the UR5's own frames only (no tool_tip): wrist_3_joint unseen."""
+    data = scene_data(robot__control_frames=list(STOCK_FRAMES), **changes)
+    data.pop("weights")
+    return parse_scenario(data, base_dir=CONFIGS)
+
+
+# -- 1. a singular arm is reported ----------------------------------------------------------------
+
+
+def test_unseen_joints_of_the_stock_ur5_is_wrist_3():
+    robot = stock_ur5()
+    assert unseen_joints(robot) == ("wrist_3_joint",)
+    assert unseen_joints(robot, Q_HOME) == ("wrist_3_joint",)
+    fixed = PinocchioArm(UR5_URDF, ee_frame="tool0", control_frames=STOCK_FRAMES + ("tool_tip",))
+    assert unseen_joints(fixed) == ()
+    # a pose task's angular rows see the wrist's rotation
+    assert unseen_joints(stock_ur5(ee_task="pose")) == ()
+
+
+def test_singular_message_names_the_joint_index_and_the_fix():
+    robot = stock_ur5()
+    refs = {p: [0.0, 0.0, 0.01] for p in STOCK_FRAMES}
+    problem = build_problem(robot, Q_HOME, refs, {}, [0.0, 0.0, -0.05])
+    result = Controller("closed-form").solve(problem)
+    assert result.status.value == "singular"
+    assert "joint index(es) 5" in result.message and "control point off their axes" in result.message
+    assert Controller("qp").solve(problem).qdot is not None  # the bounded QP still answers
+
+
+def test_served_robot_names_unseen_joints_in_info_message_and_log(caplog):
+    from qpredund import messages
+    from qpredund.service.config import Defaults, RobotEntry, ServeConfig
+    from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
+    from qpredund.service.server import Server
+
+    spec = {"kind": "urdf", "path": str(UR5_URDF), "ee_frame": "tool0",
+            "control_frames": list(STOCK_FRAMES)}
+    entry = RobotEntry("ur5", spec, Defaults())
+    served = ServedRobot.load(entry)
+    info = served.info()
+    assert list(info.unseen_joints) == ["wrist_3_joint"] and info.ee_frame == "tool0"
+    handler = RequestHandler({"ur5": served}, Defaults(), 4)
+    request = messages.SolveRequest(robot="ur5", q=Q_HOME.tolist(), ee_velocity=[0, 0, -0.05],
+                                    method=messages.METHOD_CLOSED_FORM)
+    response, ok = handler.solve(request.SerializeToString(), served, PoolCache())
+    assert ok and response.status == messages.STATUS_SINGULAR
+    assert "wrist_3_joint" in response.message and "control point off" in response.message
+    with caplog.at_level(logging.WARNING, logger="qpredund.service"):
+        Server(ServeConfig(robots=(entry,)))
+    assert any("wrist_3_joint" in r.getMessage() and r.levelno == logging.WARNING
+               for r in caplog.records)
+
+
+def test_a_run_with_unanswered_steps_is_trouble_in_every_table_and_the_json():
+    from qpredund.compare import compare, format_rows
+    from qpredund.scenes import compare_scene, format_scene_rows
+
+    scenario = stock_scene(duration=0.3, path__times=[0.0, 0.3])
+    rows = compare(scenario)
+    closed = next(r for r in rows if r["method"] == "METHOD_CLOSED_FORM")
+    assert closed["unanswered_steps"] == scenario.steps
+    assert any("held still" in reason for reason in closed["trouble"])
+    assert "held still" in format_rows(rows)
+    scene = compare_scene(scenario)
+    first = scene[0]
+    assert first["unanswered_steps"] == scenario.steps and first["trouble"]
+    table = format_scene_rows(scene)
+    assert "held still" in table.splitlines()[2]
+
+
+# -- 4. the scenario format --------------------------------------------------------------------------
+
+
+def test_builtin_scenarios_still_load():
+    from qpredund.scenario import builtin_names
+    for name in builtin_names():
+        scenario = load_scenario(name)
+        assert np.linalg.norm(scenario.path(0.0)[0] - scenario.robot.ee_pose(scenario.q0)) < 1e-3
+
+
+def test_start_waypoint_is_fk_of_q0():
+    scenario = load_scenario(CONFIGS / "ur5_branch.toml")
+    np.testing.assert_allclose(scenario.path(0.0)[0], scenario.robot.ee_pose(scenario.q0))
+
+
+def test_a_first_waypoint_9_mm_off_is_an_error_that_says_so():
+    start = stock_ur5().ee_pose(Q_HOME)
+    off = (start + [0.009, 0.0, 0.0]).tolist()
+    with pytest.raises(InvalidScenario, match=r"path.waypoints\[0\]: is 9 mm from the end-effector"
+                                              r".*\"start\""):
+        parse_scenario(scene_data(path__waypoints=[off, [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+    near = (start + [0.0005, 0.0, 0.0]).tolist()
+    parse_scenario(scene_data(path__waypoints=[near, [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+    with pytest.raises(InvalidScenario, match=r"path.waypoints\[1\]: 'start': only the first"):
+        parse_scenario(scene_data(path__waypoints=["start", "start"]), base_dir=CONFIGS)
+    with pytest.raises(InvalidScenario, match=r"path.waypoints\[0\]: expected a point or 'start'"):
+        parse_scenario(scene_data(path__waypoints=["begin", [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
