@@ -138,3 +138,69 @@ def test_a_first_waypoint_9_mm_off_is_an_error_that_says_so():
         parse_scenario(scene_data(path__waypoints=["start", "start"]), base_dir=CONFIGS)
     with pytest.raises(InvalidScenario, match=r"path.waypoints\[0\]: expected a point or 'start'"):
         parse_scenario(scene_data(path__waypoints=["begin", [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+
+
+# -- 5. demo --config, and one-line errors with exit code 2 ----------------------------------------
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    from qpredund.cli import main
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (("demo", "--scenario", str(CONFIGS / "ur5_branch.toml"), "--robot", "ur5"),
+     "qpredund demo: --robot: 'ur5' is not served by the default configuration"),
+    (("demo", "--config", str(CONFIGS / "missing.toml")), f"qpredund demo: {CONFIGS / 'missing.toml'}: cannot read"),
+    (("compare", "--scenario", "nope"), "qpredund compare: scenario: unknown built-in 'nope'"),
+    (("solve", "--input", str(CONFIGS / "missing.jsonl")), "qpredund solve: "),
+    (("client", "--robot", "ur5", "--info", "--connect", "tcp/127.0.0.1:1", "--timeout", "0.5"),
+     "qpredund client: "),
+])
+def test_errors_are_one_line_with_exit_code_2(capsys, argv, expected):
+    code, _, err = run_cli(capsys, *argv)
+    assert code == 2
+    assert err.startswith(expected) and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_error_line_folds_a_multi_line_message():
+    from qpredund.cli import error_line
+    from qpredund.service.process import ServerStartError
+    line = error_line("demo", ServerStartError("qpredund serve did not become ready\nlog 1\nlog 2"))
+    assert line == "qpredund demo: qpredund serve did not become ready log 1 log 2"
+
+
+def test_demo_serves_your_robot_with_config(tmp_path, capsys):
+    data = scene_data(duration=0.1, path__times=[0.0, 0.1])
+    data["path"]["waypoints"] = ["start", [0.486, 0.109, 0.43]]
+    scene = tmp_path / "ur5_short.toml"
+    scene.write_text(_toml(data).replace('path = "ur5.urdf"', f'path = "{UR5_URDF}"'))
+    code, out, err = run_cli(capsys, "demo", "--config", str(CONFIGS / "serve_ur5.toml"),
+                             "--robot", "ur5", "--scenario", str(scene), "--no-figures",
+                             "--out", str(tmp_path / "out"))
+    assert code == 0, err
+    assert "on the served robot 'ur5' (6 DoF)" in out
+    assert (tmp_path / "out" / "ur5_branch_closed-form.json").is_file()
+
+
+def _toml(data: dict) -> str:
+    """A small TOML writer for the scene tables used here (strings, numbers, lists, tables)."""
+    import json
+
+    def value(v):
+        return json.dumps(v) if not isinstance(v, bool) else str(v).lower()
+
+    lines, tables = [], []
+    for key, v in data.items():
+        if isinstance(v, dict):
+            tables.append((key, v))
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            tables.extend((f"[{key}]", entry) for entry in v)
+        else:
+            lines.append(f"{key} = {value(v)}")
+    for key, table in tables:
+        lines.append(f"[{key}]" if not key.startswith("[") else f"[{key}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in table.items())
+    return "\n".join(lines) + "\n"

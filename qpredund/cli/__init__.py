@@ -31,10 +31,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Longest error line printed (a server's start-up log can be long; its last line says why).
+MAX_ERROR_CHARS = 2000
+
+
+def error_line(command: str, exc: BaseException) -> str:
+    """``qpredund <command>: <message>`` on one line, whitespace runs (newlines) folded to one space."""
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    if len(message) > MAX_ERROR_CHARS:
+        message = message[:MAX_ERROR_CHARS // 2] + " ... " + message[-MAX_ERROR_CHARS // 2:]
+    return f"qpredund {command}: {message}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand. A user error (a bad scenario, config, request or file, an unknown robot,
+    a server that does not answer or start: :class:`~qpredund.errors.QpredundError`, ``OSError``,
+    ``ServerStartError``) is printed as one line on stderr with exit code 2, never a traceback;
+    argparse's own usage errors exit with 2 as well."""
     args = build_parser().parse_args(argv)
+    from ..errors import QpredundError
+    from ..service.process import ServerStartError
+
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # `qpredund solve ... | head` is normal use
         sys.stderr.close()
         return 0
+    except (QpredundError, ServerStartError, OSError) as exc:
+        print(error_line(args.command, exc), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"qpredund {args.command}: interrupted", file=sys.stderr)
+        return 130

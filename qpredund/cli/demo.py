@@ -1,6 +1,8 @@
 """``qpredund demo`` (``make demo``): the main job end to end, through the service.
 
-1. starts ``qpredund serve`` in the background on a free loopback port (scouting off);
+1. starts ``qpredund serve`` in the background on a free loopback port (scouting off), with
+   ``--config FILE`` when given (to serve your own robot: ``--robot`` names one of its
+   ``[[robots]]``, ``--scenario`` a scenario on that robot);
 2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
    every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
    closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
@@ -26,6 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML file")
     parser.add_argument("--robot", default="planar3", help="served robot the scenario runs on")
+    parser.add_argument("--config", metavar="FILE",
+                        help="the server's configuration (`qpredund serve --config`), e.g. one "
+                             "that serves your robot; default: planar3 and panda")
     parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
     parser.set_defaults(func=run)
 
@@ -46,9 +51,20 @@ def run(args: argparse.Namespace) -> int:
     from ..service.remote import check_robot, compare_table, simulate_remote
     from ..simulation import simulate
 
+    from ..errors import InvalidScenario
+    from ..service import ServeConfig, load_config
+
+    scenario = load_scenario(args.scenario)
+    # the served robots are known before the server starts: an unknown --robot is a usage error
+    config = load_config(args.config) if args.config else ServeConfig()
+    served = [entry.name for entry in config.robots]
+    if args.robot not in served:
+        where = f"--config {args.config}" if args.config else "the default configuration"
+        raise InvalidScenario(
+            f"--robot: {args.robot!r} is not served by {where} (served: {', '.join(served)}; "
+            f"give --config FILE with a [[robots]] table named {args.robot!r})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = load_scenario(args.scenario)
     everything = [(m.value, s.value if s else None) for m, s in RUNS]  # compare's six runs
     runs = (("closed-form", None), ("qp", "osqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
@@ -63,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.monotonic()
     print("demo: starting qpredund serve on a free loopback port ...", flush=True)
-    server = start_server()
+    server = start_server(config=args.config)
     try:
         print(f"demo: server pid {server.pid} ready on {server.endpoint}", flush=True)
         with Client(connect=[server.endpoint], timeout=5.0) as client:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..client import Client, model_request
+from ..errors import QpredundError
 from ..problem import Problem
 from ..result import Method, Solver, Status
 from ..scenario import Scenario
@@ -36,7 +37,7 @@ STATUS_FROM_PROTO = {
 }
 
 
-class RobotMismatch(ValueError):
+class RobotMismatch(QpredundError, ValueError):
     """The served robot is not the scenario's robot (DoF or control points differ)."""
 
 
