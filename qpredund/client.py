@@ -33,9 +33,9 @@ from __future__ import annotations
 import itertools
 import threading
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
-from ._generated.qpredund.v1 import controller_pb2 as pb
+from . import messages as pb
 from .errors import InvalidRequest, QpredundError
 from .problem import Problem
 from .result import Method, Solver
@@ -43,6 +43,10 @@ from .service.config import zenoh_config
 from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_info_key,
                            robot_solve_key, server_token_key, solve_key, valid_chunk)
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
+
+if TYPE_CHECKING:
+    from .constraints import ConstraintOptions
+    from .geometry.obstacles import Obstacle
 
 __all__ = ["Client", "ClientError", "ProtocolError", "ServiceError", "ServiceTimeout",
            "ServiceUnavailable", "model_request"]
@@ -89,25 +93,141 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
                   references: Mapping[str, Sequence[float]] | None = None,
                   weights: Mapping[str, float] | None = None, *,
                   qdot_min: Sequence[float] | None = None, qdot_max: Sequence[float] | None = None,
+                  obstacles: Sequence["Obstacle | pb.Obstacle"] = (),
+                  constraints: "ConstraintOptions | pb.Constraints | Mapping[str, Any] | None" = None,
+                  qdot_previous: Sequence[float] | None = None,
                   method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
-    """A model-mode request: joint positions ``q`` (rad), one reference velocity (m/s) per named
-    control point (weight ``weights[point]``, default 1), the end-effector velocity. Bounds left
-    ``None`` are the robot's velocity limits on the server."""
-    weights = weights or {}
-    request = pb.SolveRequest(robot=robot, q=list(q), ee_velocity=list(ee_velocity),
-                              method=METHOD_TO_PROTO[Method(method)],
-                              solver=SOLVER_TO_PROTO[Solver(solver)], strict=strict,
-                              cross_check=cross_check, ee_weight=ee_weight, client_id=client_id,
-                              seq=seq)
-    for point, velocity in (references or {}).items():
-        request.terms.add(point=point, velocity=list(velocity), weight=weights.get(point, 1.0))
-    if qdot_min is not None:
-        request.qdot_min[:] = list(qdot_min)
-    if qdot_max is not None:
-        request.qdot_max[:] = list(qdot_max)
+    """A model-mode ``SolveRequest``, validated here so that a mistake is named before it is sent.
+
+    Args:
+        robot: the served robot's name.
+        q: joint positions, rad (one per joint).
+        ee_velocity: ``Xd_n``, m/s (rad/s for the angular rows of a pose task).
+        references: control point -> reference velocity ``Xd_i`` (m/s); weights ``k_i`` from
+            ``weights`` (default 1; a weight of a point without a reference is unused).
+        qdot_min, qdot_max: joint-velocity bounds, rad/s (``-inf``/``+inf`` leave a side open);
+            ``None`` = the served robot's limits.
+        obstacles: :mod:`qpredund.geometry` obstacles (``Sphere``, ``Capsule``, ``Circle``) or
+            ``Obstacle`` messages, for the collision rows; they need ``constraints``.
+        constraints: which hard rows the server adds at ``q`` (:class:`ConstraintOptions`, a
+            mapping of its fields, e.g. ``{"collision": True, "link_radius": 0.04}``, or a
+            ``Constraints`` message). A :class:`ConstraintOptions` or mapping takes its documented
+            defaults (collision and position limits on); a message is opt-in field by field.
+        qdot_previous: the command sent on the previous cycle, rad/s (for the acceleration rows
+            of ``constraints.qddot_max``); ``None`` = at rest, or the one in ``constraints``.
+        method, solver, strict, cross_check, ee_weight, client_id, seq: as in ``SolveRequest``.
+
+    Raises:
+        InvalidRequest: naming the argument (and index) and the value: a malformed robot name, a
+            non-finite or empty ``q`` or velocity, a negative weight, crossed bounds, obstacles or
+            ``qdot_previous`` without ``constraints``, invalid constraint options or obstacles.
+    """
+    from .errors import InvalidProblem
+    from .problem import as_vector, as_weight
+
+    for name, value, kind in (("method", method, Method), ("solver", solver, Solver)):
+        try:
+            kind(value)
+        except ValueError:
+            raise InvalidRequest(f"{name}: unknown {name} {value!r} (known: "
+                                 f"{', '.join(v.value for v in kind)})") from None
+    try:
+        q_values = as_vector(q, "q")
+        if q_values.size == 0:
+            raise InvalidRequest("q: empty (one joint position per joint, rad)")
+        dof = int(q_values.size)
+        request = pb.SolveRequest(robot=_robot_name(robot), q=q_values.tolist(),
+                                  ee_velocity=as_vector(ee_velocity, "ee_velocity").tolist(),
+                                  method=METHOD_TO_PROTO[Method(method)],
+                                  solver=SOLVER_TO_PROTO[Solver(solver)], strict=strict,
+                                  cross_check=cross_check, ee_weight=as_weight(ee_weight, "ee_weight"),
+                                  client_id=client_id, seq=seq)
+        references = dict(references or {})
+        weights = dict(weights or {})
+        for point, weight in weights.items():  # a weight of a point without a reference is unused
+            as_weight(weight, f"weights[{point!r}]")
+        for point, velocity in references.items():
+            if not isinstance(point, str) or not point:
+                raise InvalidRequest(f"references: {point!r} is not a control point name")
+            request.terms.add(point=point,
+                              velocity=as_vector(velocity, f"references[{point!r}]").tolist(),
+                              weight=as_weight(weights.get(point, 1.0), f"weights[{point!r}]"))
+        lower = None if qdot_min is None else as_vector(qdot_min, "qdot_min", size=dof,
+                                                        allow="finite or -inf")
+        upper = None if qdot_max is None else as_vector(qdot_max, "qdot_max", size=dof,
+                                                        allow="finite or +inf")
+        if lower is not None and upper is not None and (lower > upper).any():
+            j = int((lower > upper).argmax())
+            raise InvalidRequest(f"qdot_min[{j}]: {float(lower[j])!r} rad/s is above "
+                                 f"qdot_max[{j}] = {float(upper[j])!r}")
+        if lower is not None:
+            request.qdot_min[:] = lower.tolist()
+        if upper is not None:
+            request.qdot_max[:] = upper.tolist()
+        _add_constraints(request, dof, obstacles, constraints, qdot_previous)
+    except InvalidRequest:
+        raise
+    except InvalidProblem as exc:
+        raise InvalidRequest(str(exc)) from None
     return request
+
+
+def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any],
+                     constraints: Any, qdot_previous: Sequence[float] | None) -> None:
+    """Fill ``obstacles`` and ``constraints`` of ``request`` (see :func:`model_request`)."""
+    from .errors import InvalidScenario
+    from .geometry.obstacles import Obstacle
+    from .problem import as_vector
+    from .wire import (constraint_options_from_proto, constraints_to_proto, obstacle_to_proto,
+                       obstacles_from_proto)
+
+    for index, obstacle in enumerate(obstacles):
+        if isinstance(obstacle, pb.Obstacle):
+            request.obstacles.add().CopyFrom(obstacle)
+        elif isinstance(obstacle, Obstacle):
+            request.obstacles.add().CopyFrom(obstacle_to_proto(obstacle))
+        else:
+            raise InvalidRequest(f"obstacles[{index}]: expected a qpredund.geometry obstacle or an "
+                                 f"Obstacle message, got {type(obstacle).__name__}")
+    obstacles_from_proto(request.obstacles)  # ids unique, geometry valid (raises InvalidRequest)
+    if constraints is None:
+        if request.obstacles:
+            raise InvalidRequest("obstacles: given without constraints (pass constraints="
+                                 "{'collision': True} to keep the links from them)")
+        if qdot_previous is not None:
+            raise InvalidRequest("qdot_previous: only the acceleration rows of constraints use it "
+                                 "(pass constraints={'qddot_max': ...})")
+        return
+    if isinstance(constraints, pb.Constraints):
+        message = pb.Constraints()
+        message.CopyFrom(constraints)
+        constraint_options_from_proto(message)  # validates
+    else:
+        from dataclasses import fields
+
+        from .constraints import ConstraintOptions
+        if not isinstance(constraints, ConstraintOptions):
+            known = sorted(f.name for f in fields(ConstraintOptions) if f.init)
+            for name in constraints:
+                if name not in known:
+                    raise InvalidRequest(f"constraints.{name}: unknown option (known: "
+                                         f"{', '.join(known)})")
+        try:
+            options = (constraints if isinstance(constraints, ConstraintOptions)
+                       else ConstraintOptions(**dict(constraints)))
+        except InvalidScenario as exc:
+            raise InvalidRequest(str(exc)) from None
+        message = constraints_to_proto(options)
+    if qdot_previous is not None:
+        message.qdot_previous[:] = as_vector(qdot_previous, "qdot_previous", size=dof).tolist()
+    for name in ("qddot_max", "qdot_previous"):
+        values = getattr(message, name)
+        if len(values) not in (0, dof) and not (name == "qddot_max" and len(values) == 1):
+            raise InvalidRequest(f"constraints.{name}: has {len(values)} values, expected {dof} "
+                                 f"(one per joint)")
+    request.constraints.CopyFrom(message)
 
 
 class Client:
@@ -120,7 +240,8 @@ class Client:
         mode: Zenoh mode of the client's session: ``client`` (default) fails at once when no
             endpoint can be reached and reaches everything its peer or router reaches; ``peer``
             talks only to the endpoints it connects to (and opens no listening port).
-        zenoh_config: a Zenoh JSON5 file (TLS, authentication...); ``connect``/``mode`` override it.
+        zenoh_config_file: a Zenoh JSON5 file (TLS, authentication...); ``connect``/``mode``
+            override it.
         scout: turn multicast scouting and gossip on.
         retries: extra attempts for a query that gets no reply at all.
         client_id: sent with every Problem solved here (a warm-started session on the server).

@@ -131,13 +131,13 @@ def test_a_first_waypoint_9_mm_off_is_an_error_that_says_so():
     off = (start + [0.009, 0.0, 0.0]).tolist()
     with pytest.raises(InvalidScenario, match=r"path.waypoints\[0\]: is 9 mm from the end-effector"
                                               r".*\"start\""):
-        parse_scenario(scene_data(path__waypoints=[off, [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+        parse_scenario(scene_data(path__waypoints=[off, [0.45, 0.109, 0.30]]), base_dir=CONFIGS)
     near = (start + [0.0005, 0.0, 0.0]).tolist()
-    parse_scenario(scene_data(path__waypoints=[near, [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+    parse_scenario(scene_data(path__waypoints=[near, [0.45, 0.109, 0.30]]), base_dir=CONFIGS)
     with pytest.raises(InvalidScenario, match=r"path.waypoints\[1\]: 'start': only the first"):
         parse_scenario(scene_data(path__waypoints=["start", "start"]), base_dir=CONFIGS)
     with pytest.raises(InvalidScenario, match=r"path.waypoints\[0\]: expected a point or 'start'"):
-        parse_scenario(scene_data(path__waypoints=["begin", [0.45, 0.109, 0.27]]), base_dir=CONFIGS)
+        parse_scenario(scene_data(path__waypoints=["begin", [0.45, 0.109, 0.30]]), base_dir=CONFIGS)
 
 
 # -- 5. demo --config, and one-line errors with exit code 2 ----------------------------------------
@@ -204,3 +204,83 @@ def _toml(data: dict) -> str:
         lines.append(f"[{key}]" if not key.startswith("[") else f"[{key}]")
         lines.extend(f"{k} = {value(v)}" for k, v in table.items())
     return "\n".join(lines) + "\n"
+
+
+# -- 2. the client API -----------------------------------------------------------------------------
+
+
+def test_messages_is_the_public_wire_module():
+    from qpredund import messages
+    from qpredund._generated.qpredund.v1 import controller_pb2 as pb
+    assert messages.SolveRequest is pb.SolveRequest and messages.RobotInfo is pb.RobotInfo
+    assert messages.METHOD_CLOSED_FORM == pb.METHOD_CLOSED_FORM
+    assert messages.METHOD_NAMES["METHOD_CLOSED_FORM"] == "closed-form"
+    from qpredund.result import Method
+    assert {Method(v) for v in messages.METHOD_NAMES.values()} == set(Method)
+    for script in (ROOT / "clients" / "python").glob("*.py"):
+        assert "_generated" not in script.read_text(), script
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"q": [0.0, float("nan"), 0, 0, 0, 0]}, r"q\[1\]: invalid value nan"),
+    ({"obstacles": "branch"}, r"obstacles: given without constraints"),
+    ({"qdot_previous": [0.0] * 6}, r"qdot_previous: only the acceleration rows"),
+    ({"constraints": {"colision": True}}, r"constraints.colision: unknown option"),
+    ({"constraints": {"safety_distance": 0.5}}, r"constraints.safety_distance"),
+    ({"constraints": {}, "qdot_previous": [0.0] * 5}, r"qdot_previous: has 5 values, expected 6"),
+    ({"method": "eq21"}, r"method: unknown method 'eq21'"),
+    ({"weights": {"forearm_link": -1.0}}, r"weights\['forearm_link'\]"),
+    ({"qdot_min": [1.0] * 6, "qdot_max": [0.5] * 6}, r"qdot_min\[0\]: 1.0 rad/s is above"),
+    ({"robot": "a/b"}, r"robot: 'a/b' is not a robot name"),
+])
+def test_model_request_validates_at_the_edge(changes, message):
+    from qpredund.client import model_request
+    from qpredund.errors import InvalidRequest
+    from qpredund.geometry import Capsule
+    branch = Capsule([0.22, -0.4, 0.42], [0.22, 0.5, 0.42], 0.015, id="branch")
+    arguments = dict(robot="ur5", q=[0.0] * 6, ee_velocity=[0.0, 0.0, -0.05],
+                     references={"forearm_link": [0.0, 0.0, 0.1]})
+    if changes.get("obstacles") == "branch":
+        changes = {**changes, "obstacles": [branch]}
+    arguments.update(changes)
+    with pytest.raises(InvalidRequest, match=message):
+        model_request(**arguments)
+
+
+def test_model_request_with_obstacles_and_constraints_solves_like_the_local_rows():
+    from qpredund.client import model_request
+    from qpredund.constraints import ConstraintOptions, apply_constraints
+    from qpredund.service.config import Defaults, RobotEntry
+    from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
+
+    scenario = load_scenario(CONFIGS / "ur5_branch.toml")
+    served = ServedRobot.load(RobotEntry("ur5", dict(scenario.robot_spec), Defaults(),
+                                         base_dir=CONFIGS))
+    handler = RequestHandler({"ur5": served}, Defaults(), 4)
+    q = np.array(scenario.q0)
+    previous = np.full(6, 0.05)
+    options = {"collision": True, "link_radius": 0.04, "influence_distance": 0.3,
+               "qddot_max": 20.0}
+    request = model_request("ur5", q, [0.0, 0.0, -0.1], obstacles=scenario.obstacles,
+                            constraints=options, qdot_previous=previous)
+    response, ok = handler.solve(request.SerializeToString(), served, PoolCache())
+    assert ok, response.message
+    local = apply_constraints(scenario.build_problem(q, [0.0, 0.0, -0.1], references={}),
+                              scenario.robot, q, scenario.obstacles,
+                              ConstraintOptions(**options).with_previous(previous))
+    expected = Controller("qp").solve(local)
+    assert expected.qdot is not None, expected.message
+    np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)
+    assert any(label.startswith("damper:") for label in local.inequality_labels)
+
+
+def test_python_example_avoids_the_branch_with_the_collision_rows(capsys):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "avoid_branch", ROOT / "clients" / "python" / "avoid_branch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--spawn"]) == 0
+    out = capsys.readouterr().out
+    free, constrained = out.splitlines()[:2]
+    assert "TOUCHES the branch" in free and "clear of the branch" in constrained

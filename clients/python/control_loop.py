@@ -29,7 +29,7 @@ import sys
 
 import numpy as np
 
-from qpredund._generated.qpredund.v1 import controller_pb2 as pb
+from qpredund import messages as pb
 from qpredund.client import Client, ClientError, model_request
 from qpredund.compare import RUNS
 from qpredund.scenario import load_scenario
