@@ -93,6 +93,7 @@ from .geometry import Capsule, Circle, Obstacle, Sphere
 from .problem import FloatArray, Problem
 from .references import ReferenceLaw, explicit_references
 from .robots import Robot, build_problem, load_robot
+from .robots.base import is_ee_name
 from .robots.observability import generic_configurations
 from .trajectory import TIME_LAWS, Trajectory
 
@@ -574,7 +575,7 @@ def ee_aliases(robot: Robot) -> tuple[str, ...]:
 
 
 def _check_point(point: str, key: str, robot: Robot, referencable: Sequence[str]) -> None:
-    if point == robot.ee_point or point not in referencable and point in robot.control_points:
+    if is_ee_name(robot, point) or point not in referencable and point in robot.control_points:
         raise InvalidScenario(
             f"{key}: {point!r} is the end-effector, whose velocity is the constraint (the path)")
     if point not in referencable:
@@ -588,12 +589,12 @@ def _weights(table: Mapping[str, Any], robot: Robot) -> tuple[dict[str, float], 
     ee_weight = 1.0
     for point, value in table.items():
         key = f"weights.{point}"
-        if point not in robot.control_points:
+        if point not in robot.control_points and not is_ee_name(robot, point):
             raise InvalidScenario(
                 f"{key}: unknown control point {point!r} of robot {robot.name!r} "
                 f"(known: {', '.join(robot.control_points)})")
         number = _number(value, key, minimum=0.0)
-        if point == robot.ee_point:
+        if is_ee_name(robot, point):
             ee_weight = number
         else:
             weights[point] = number

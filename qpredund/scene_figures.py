@@ -142,8 +142,8 @@ def sweep_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario, 
             ax.plot([], [], color=_CONTACT, linewidth=1.2, label="link in rigid contact")
         references = {"obstacles": "obstacle references", "explicit": "explicit references",
                       "none": "no references"}[scenario.reference_source]
-        title = {"eq21": f"Eq. (21), {references}", "qp-limits": "QP, joint limits only",
-                 "qp-constrained": "QP + collision constraints"}.get(run.name, run.name)
+        title = {"closed-form": f"Eq. (21), {references}", "qp+limits": "QP, joint limits only",
+                 "qp+collision": "QP + collision constraints"}.get(run.name, run.name)
         ax.set_title(f"{title}\n{_verdict(trace)}", fontsize=8,
                      color=_CONTACT if rigid else "black")
         ax.legend(fontsize=6, loc="upper left")

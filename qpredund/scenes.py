@@ -3,16 +3,19 @@
 The paper keeps the links away from obstacles only through the reference velocities; a scene with
 a ``[constraints]`` table (or any scenario given :func:`default_constraints`) is run four ways:
 
-==================  ============  ==================================================================
-run                 method        what bounds ``qd``
-==================  ============  ==================================================================
-``eq21``            closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
-``qp-limits``       qp, OSQP      velocity bounds, position and acceleration limits of
-                                  ``[constraints]`` (no collision rows)
-``qp-constrained``  qp, OSQP      the same plus the damper rows (rigid obstacles) and the impact rows
-                                  (flexible obstacles) of :mod:`qpredund.constraints`
-``qp-constrained``  qp, ProxSuite the same, the other solver
-==================  ============  ==================================================================
+================  ==========  ============  ================================================================
+run               old name    method        what bounds ``qd``
+================  ==========  ============  ================================================================
+``closed-form``   ``eq21``    closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
+``qp+limits``     ``qp-       qp, OSQP      velocity bounds, position and acceleration limits of
+                  limits``                  ``[constraints]`` (no collision rows)
+``qp+collision``  ``qp-       qp, OSQP      the same plus the damper rows (rigid obstacles) and the impact rows
+                  constrained``             (flexible obstacles) of :mod:`qpredund.constraints`
+``qp+collision``  (same)      qp, ProxSuite the same, the other solver
+================  ==========  ============  ================================================================
+
+A run is named after its method and what it adds (``run`` in the rows); ``run_alias`` keeps the
+name it had before (``eq21``, ``qp-limits``, ``qp-constrained``) for scripts that select on it.
 
 Every run uses the same references, weights, path and tracking law (:mod:`qpredund.simulation`).
 
@@ -71,6 +74,7 @@ class SceneRun:
     solver: Solver | None
     constraints: str              # "none", "limits" or "collision+limits"
     scenario: Scenario
+    alias: str = ""               # the run's earlier name (eq21, qp-limits, qp-constrained)
 
 
 def default_constraints(scenario: Scenario) -> ConstraintOptions:
@@ -83,11 +87,13 @@ def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
     options = scenario.constraints or default_constraints(scenario)
     limits = scenario.with_constraints(replace(options, collision=False))
     constrained = scenario.with_constraints(replace(options, collision=True))
-    return (SceneRun("eq21", Method.CLOSED_FORM, None, "none", scenario.with_constraints(None)),
-            SceneRun("qp-limits", Method.QP, Solver.OSQP, "limits", limits),
-            SceneRun("qp-constrained", Method.QP, Solver.OSQP, "collision+limits", constrained),
-            SceneRun("qp-constrained", Method.QP, Solver.PROXSUITE, "collision+limits",
-                     constrained))
+    return (SceneRun("closed-form", Method.CLOSED_FORM, None, "none",
+                     scenario.with_constraints(None), "eq21"),
+            SceneRun("qp+limits", Method.QP, Solver.OSQP, "limits", limits, "qp-limits"),
+            SceneRun("qp+collision", Method.QP, Solver.OSQP, "collision+limits", constrained,
+                     "qp-constrained"),
+            SceneRun("qp+collision", Method.QP, Solver.PROXSUITE, "collision+limits",
+                     constrained, "qp-constrained"))
 
 
 def run_scene(scenario: Scenario, runs: Sequence[SceneRun] | None = None, *,
@@ -234,6 +240,7 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
     base = row(trace)
     base.update({
         "run": run.name,
+        "run_alias": run.alias,
         "constraints": run.constraints,
         "rigid_contacts": len(rigid),
         "max_impact_speed_mps": trace.max_impact_speed(),

@@ -79,7 +79,8 @@ def test_quick_writes_every_section(quick_run) -> None:
             _finite_stats(stats)
 
     rt = results["round_trip"]
-    assert {"python-client/serve", "zenoh-get/serve", "zenoh-get/echo"} <= set(rt["stats"])
+    assert {"python-client/serve", "python-client/serve-model", "zenoh-get/serve",
+            "zenoh-get/echo"} <= set(rt["stats"])
     for stats in rt["stats"].values():
         _finite_stats(stats)
     assert all(math.isfinite(v) and v > 0 for v in rt["ratios"].values())

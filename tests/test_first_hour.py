@@ -284,3 +284,67 @@ def test_python_example_avoids_the_branch_with_the_collision_rows(capsys):
     out = capsys.readouterr().out
     free, constrained = out.splitlines()[:2]
     assert "TOUCHES the branch" in free and "clear of the branch" in constrained
+
+
+def test_every_toml_example_of_docs_scenarios_loads(tmp_path):
+    import re
+    text = (ROOT / "docs" / "scenarios.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 3
+    for index, block in enumerate(blocks):
+        data = tomllib.loads(block)
+        scenario = parse_scenario(data, base_dir=CONFIGS)
+        np.testing.assert_allclose(scenario.path(0.0)[0], scenario.robot.ee_pose(scenario.q0))
+    assert "docs/scenarios.md" in (ROOT / "README.md").read_text()
+
+
+def test_no_process_notes_in_docstrings():
+    import re
+    for path in (ROOT / "qpredund").rglob("*.py"):
+        if "_generated" in path.parts:
+            continue
+        text = path.read_text()
+        assert not re.search(r"NOTE to the|Interface notes|agreed interface", text), path
+
+
+# -- 7. names -----------------------------------------------------------------------------------------
+
+
+def test_the_ee_frame_name_is_the_end_effector_everywhere():
+    from qpredund.errors import InvalidProblem
+    scenario = parse_scenario(scene_data(weights={"tool_tip": 0.1, "tool0": 3.0}), base_dir=CONFIGS)
+    assert scenario.ee_weight == 3.0
+    data = scene_data()
+    data["references"] = {"source": "explicit",
+                          "points": {"tool0": {"direction": [0, 0, 1], "magnitude": 0.1}}}
+    with pytest.raises(InvalidScenario, match="'tool0' is the end-effector"):
+        parse_scenario(data, base_dir=CONFIGS)
+    with pytest.raises(InvalidProblem, match="'tool0' is the end-effector"):
+        build_problem(scenario.robot, Q_HOME, {"tool0": [0, 0, 1]}, {}, [0, 0, 0])
+
+
+def test_model_mode_names_the_ee_frame_as_the_end_effector():
+    from qpredund.client import model_request
+    from qpredund.service.config import Defaults, RobotEntry
+    from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
+    served = ServedRobot.load(RobotEntry("ur5", {"kind": "urdf", "path": str(UR5_URDF),
+                                                 "ee_frame": "tool0"}, Defaults()))
+    handler = RequestHandler({"ur5": served}, Defaults(), 4)
+    request = model_request("ur5", Q_HOME, [0, 0, 0], {"tool0": [0, 0, 0.1]})
+    response, ok = handler.solve(request.SerializeToString(), served, PoolCache())
+    assert not ok and "'tool0' is the end-effector" in response.message
+
+
+def test_scene_runs_are_named_after_their_methods_with_the_old_names_as_aliases():
+    from qpredund.scenes import scene_runs
+    runs = scene_runs(load_scenario(CONFIGS / "ur5_branch.toml"))
+    assert [r.name for r in runs] == ["closed-form", "qp+limits", "qp+collision", "qp+collision"]
+    assert [r.alias for r in runs] == ["eq21", "qp-limits", "qp-constrained", "qp-constrained"]
+    assert {r.method.value for r in runs} <= {r.name.split("+")[0] for r in runs}
+
+
+def test_client_docstring_names_the_real_argument():
+    import inspect
+    from qpredund.client import Client
+    assert "zenoh_config_file" in inspect.signature(Client).parameters
+    assert "zenoh_config_file:" in Client.__doc__ and "zenoh_config:" not in Client.__doc__

@@ -99,8 +99,8 @@ def test_constraints_table_is_validated(table, message):
 def test_runs_of_a_scene(harvest):
     runs = scene_runs(harvest)
     assert [(r.name, r.method, r.solver) for r in runs] == [
-        ("eq21", Method.CLOSED_FORM, None), ("qp-limits", Method.QP, Solver.OSQP),
-        ("qp-constrained", Method.QP, Solver.OSQP), ("qp-constrained", Method.QP, Solver.PROXSUITE)]
+        ("closed-form", Method.CLOSED_FORM, None), ("qp+limits", Method.QP, Solver.OSQP),
+        ("qp+collision", Method.QP, Solver.OSQP), ("qp+collision", Method.QP, Solver.PROXSUITE)]
     assert runs[0].scenario.constraints is None
     assert not runs[1].scenario.constraints.collision and runs[1].scenario.constraints.position_limits
     assert runs[2].scenario.constraints.collision
@@ -146,7 +146,7 @@ def test_harvest_design_postures_at_the_fruit(harvest):
 
 def test_harvest_constraints_hold_at_every_step(harvest_results):
     (run, trace), = [(r, t) for r, t in harvest_results
-                     if r.name == "qp-constrained" and r.solver is Solver.OSQP]
+                     if r.name == "qp+collision" and r.solver is Solver.OSQP]
     assert constraint_violations(trace, run.scenario) == []
     assert any(s in (Status.OK, Status.SCALED) for s in trace.status)
     assert len(trace.active_constraints) == trace.qdot.shape[0]
@@ -160,20 +160,20 @@ def test_harvest_constraints_hold_at_every_step(harvest_results):
 def test_harvest_constraints_hold_with_proxsuite(short_results):
     """The same check with ProxSuite over the first SHORT seconds."""
     (run, trace), = [(r, t) for r, t in short_results
-                     if r.name == "qp-constrained" and r.solver is Solver.PROXSUITE]
+                     if r.name == "qp+collision" and r.solver is Solver.PROXSUITE]
     assert constraint_violations(trace, run.scenario) == []
     assert trace.constraint_steps().get("impact", 0) > 0
 
 
 def test_harvest_limits_hold_without_collision_rows(harvest_results):
-    (run, trace), = [(r, t) for r, t in harvest_results if r.name == "qp-limits"]
+    (run, trace), = [(r, t) for r, t in harvest_results if r.name == "qp+limits"]
     assert not run.scenario.constraints.collision
     assert constraint_violations(trace, run.scenario) == []     # its limits, not the obstacles
     assert trace.max_impact_speed() > 0.05                      # leaf_front is struck faster
 
 
 def test_harvest_the_constrained_arm_stops_at_the_fruit(harvest_results):
-    trace = by_name(harvest_results, "qp-constrained")
+    trace = by_name(harvest_results, "qp+collision")
     assert trace.ee_error[-1] <= TRACKING_TOLERANCE
     assert not [c for c in trace.contacts if c.kind == "rigid"]
 
@@ -181,26 +181,26 @@ def test_harvest_the_constrained_arm_stops_at_the_fruit(harvest_results):
 def test_paper_7d_does_not_collide_so_no_row_binds(paper_7d_results):
     """NON-REPRODUCTION: in the built-in paper scene Eq. (21) at Fig. 7d's magnitude does not collide
     (as tests/test_paper_claims.py records); the constrained QP holds, tracks, and never needs a row."""
-    eq21 = by_name(paper_7d_results, "eq21")
+    eq21 = by_name(paper_7d_results, "closed-form")
     assert not eq21.contacts and eq21.min_clearance() > 0.4
     for solver in (Solver.OSQP, Solver.PROXSUITE):
         (run, trace), = [(r, t) for r, t in paper_7d_results
-                         if r.name == "qp-constrained" and r.solver is solver]
+                         if r.name == "qp+collision" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
         assert trace.max_ee_error <= TRACKING_TOLERANCE
         assert trace.constraint_steps() == {}
 
 
 def test_bad_reference_eq21_collides_the_constrained_qp_does_not(bad_reference_results):
-    eq21 = by_name(bad_reference_results, "eq21")
+    eq21 = by_name(bad_reference_results, "closed-form")
     assert [c for c in eq21.contacts if c.kind == "rigid"]
     # Eq. (21) follows the path, but misses the 1 mm threshold by a little (1.06 mm measured)
     assert TRACKING_TOLERANCE < eq21.max_ee_error < 2 * TRACKING_TOLERANCE
-    limits = by_name(bad_reference_results, "qp-limits")
+    limits = by_name(bad_reference_results, "qp+limits")
     assert [c for c in limits.contacts if c.kind == "rigid"]        # velocity limits do not help
     for solver in (Solver.OSQP, Solver.PROXSUITE):
         (run, trace), = [(r, t) for r, t in bad_reference_results
-                         if r.name == "qp-constrained" and r.solver is solver]
+                         if r.name == "qp+collision" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
         assert not trace.contacts
         assert trace.min_clearance() >= run.scenario.constraints.safety_distance - 1e-3
@@ -221,7 +221,7 @@ def test_scene_rows_and_table(short_results):
             assert key in row, key
     json.dumps(rows, allow_nan=False)
     table = format_scene_rows(rows)
-    assert "qp-constrained" in table and "eq21" in table and "qp-limits" in table
+    assert "qp+collision" in table and "closed-form" in table and "qp+limits" in table
     assert rows[2]["constraint_violations"] == 0 and rows[0]["constraint_violations"] is None
 
 
@@ -231,10 +231,12 @@ def test_compare_cli_on_a_constraint_scene(args):
                                capture_output=True, text=True, timeout=120)
     assert completed.returncode == 0, completed.stderr
     rows = json.loads(completed.stdout)
-    assert [r["run"] for r in rows] == ["eq21", "qp-limits", "qp-constrained", "qp-constrained"]
+    assert [r["run"] for r in rows] == ["closed-form", "qp+limits", "qp+collision", "qp+collision"]
+    assert [r["run_alias"] for r in rows] == ["eq21", "qp-limits", "qp-constrained",
+                                              "qp-constrained"]
     table = subprocess.run([sys.executable, "-m", "qpredund", "compare", *args],
                            capture_output=True, text=True, timeout=120)
-    assert table.returncode == 0 and "qp-constrained" in table.stdout
+    assert table.returncode == 0 and "qp+collision" in table.stdout
 
 
 def test_scene_figures(short_results, harvest, tmp_path):

@@ -10,6 +10,10 @@ from the call to the decoded reply:
 
 * ``python-client/serve``: ``qpredund.client.Client.solve(problem)``, what a Python user calls
   (request built and serialised, query, reply parsed and its ``seq`` checked);
+* ``python-client/serve-model``: the same steps in model mode, as a robot client sends them:
+  ``Client.solve(model_request("panda-pose", q, ee_velocity, references, weights, bounds))`` (the
+  request built in the call), to a Panda with the sequence's pose task that the server is configured
+  with for this run, so the server computes the Jacobians of the same problems;
 * ``zenoh-get/serve``: a bare Zenoh querier sending the prebuilt payload to the server;
 * ``zenoh-get/echo``: the same querier code and payload to the echo: the baseline;
 * ``zenoh-get/echo-via-thread``: a diagnostic, the echo replying from a worker thread fed by a
@@ -49,6 +53,16 @@ from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
 
 LIMIT = 1.5
+#: The model-mode robot of ``python-client/serve-model``: the bundled Panda with the pose task of
+#: :func:`~qpredund.bench.sequences.panda_sequence`, unbounded by default (the requests send bounds).
+MODEL_ROBOT = "panda-pose"
+MODEL_CONFIG = f"""
+[[robots]]
+name = "{MODEL_ROBOT}"
+kind = "panda"
+ee_task = "pose"
+use_velocity_limits = false
+"""
 CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
 ROOT = Path(__file__).resolve().parents[2]
@@ -200,13 +214,16 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
         ) -> dict[str, Any]:
     """Benchmark 4; returns the JSON section."""
     from .._generated.qpredund.v1 import controller_pb2 as pb
-    from ..client import Client
+    from ..client import Client, model_request
     from ..service.keys import solve_key
 
     key = solve_key()
     problems, payloads = payloads_of(sequence, 200)
     say("round trip: starting qpredund serve and the echo")
-    server = start_server()
+    config_folder = tempfile.TemporaryDirectory(prefix="qpredund-bench-config-")
+    config = Path(config_folder.name) / "serve.toml"
+    config.write_text(MODEL_CONFIG)
+    server = start_server("--config", str(config))
     echo = start_echo(key)
     echo_thread = start_echo(key, via_thread=True)
     section: dict[str, Any] = {"payload_bytes": {"min": min(map(len, payloads)),
@@ -232,7 +249,20 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                                    f"{response.message}")
             server_times.append(response.solve_time_us)
 
+        inputs = sequence.inputs[:n]
+
+        def python_client_model(i: int) -> None:
+            q, ee_velocity, references = inputs[i % n]
+            request = model_request(MODEL_ROBOT, q, ee_velocity, references, sequence.weights,
+                                    qdot_min=-sequence.bound, qdot_max=sequence.bound,
+                                    client_id=CLIENT_ID + "-model", seq=i + 1)
+            response = client.solve(request)
+            if response.status not in (pb.STATUS_OK, pb.STATUS_SCALED):
+                raise RuntimeError(f"server answered {pb.Status.Name(response.status)}: "
+                                   f"{response.message}")
+
         paths = {"python-client/serve": python_client,
+                 "python-client/serve-model": python_client_model,
                  "zenoh-get/serve": lambda i: to_server(payloads[i % n]),
                  "zenoh-get/echo": lambda i: to_echo(payloads[i % n]),
                  "zenoh-get/echo-via-thread": lambda i: to_echo_thread(payloads[i % n])}
@@ -306,6 +336,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
         section["throughput"] = {"duration_s": duration, "rows": rows,
                                  "server_workers": os.cpu_count()}
     finally:
+        config_folder.cleanup()
         section["server"]["exit_code"] = server.stop()
         section["echo"]["exit_code"] = echo.stop()
         section["echo_via_thread"]["exit_code"] = echo_thread.stop()

@@ -102,6 +102,12 @@ class Robot(Protocol):
         ...
 
 
+def is_ee_name(robot: Robot, name: str) -> bool:
+    """``name`` is the end-effector: ``robot.ee_point`` (``"ee"``) or its frame name (``ee_frame``,
+    e.g. ``tool0``, for robots that have one), accepted wherever a point name is."""
+    return name == robot.ee_point or (bool(name) and name == getattr(robot, "ee_frame", None))
+
+
 def joint_positions(robot: Robot, q: ArrayLike) -> FloatArray:
     """Validate ``q`` as a finite (dof,) vector of joint positions, rad (raises InvalidProblem)."""
     return as_vector(q, "q", size=robot.dof)
@@ -134,9 +140,14 @@ def build_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike
             end-effector point, a wrong-sized or non-finite ``q``, velocity or bound, a negative weight.
     """
     known = set(robot.control_points)
+    for point in references:
+        if is_ee_name(robot, point):
+            raise InvalidProblem(
+                f"references: {point!r} is the end-effector, whose velocity is the constraint "
+                f"(give it as ee_velocity)")
     for mapping_name, mapping in (("references", references), ("weights", weights)):
         for point in mapping:
-            if point not in known:
+            if point not in known and not is_ee_name(robot, point):
                 raise InvalidProblem(
                     f"{mapping_name}: unknown control point {point!r} of robot {robot.name!r} "
                     f"(known: {', '.join(robot.control_points)})")

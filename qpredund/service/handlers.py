@@ -34,7 +34,7 @@ from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver, Status
 from ..robots import load_robot
-from ..robots.base import Robot, build_problem
+from ..robots.base import Robot, build_problem, is_ee_name
 from ..robots.observability import describe_unseen, unseen_joints, zero_columns
 from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
@@ -103,12 +103,12 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
         if not point:
             raise InvalidRequest(f"{label}.point: empty (model-mode terms name a control point: "
                                  f"{', '.join(robot.control_points)})")
+        if is_ee_name(robot, point):
+            raise InvalidRequest(f"{label}.point: {point!r} is the end-effector, whose velocity is "
+                                 "the constraint (give it as ee_velocity)")
         if point not in served.control_points:
             raise InvalidRequest(f"{label}.point: unknown control point {point!r} of robot "
                                  f"{served.name!r} (known: {', '.join(robot.control_points)})")
-        if point == robot.ee_point:
-            raise InvalidRequest(f"{label}.point: {point!r} is the end-effector, whose velocity is "
-                                 "the constraint (give it as ee_velocity)")
         if point in references:
             raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
         if term.HasField("jacobian"):
