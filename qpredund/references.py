@@ -22,6 +22,23 @@ so both sources it implies are offered:
   (the resultant when several are near; opposite pulls can cancel). The end-effector point gets no
   reference: its velocity is the constraint ``J_n qd = Xd_n``.
 
+* :meth:`ReferenceLaw.link_references`: the same law at a *moving* control point on every link,
+  the point of link segment ``s`` closest to its nearest obstacle (:func:`link_references` for the
+  mapping form). For segment ``s`` (axis ``a_s``-``b_s``, radius ``r``), each obstacle's
+  segment-obstacle distance ``d_so = dist(axis_s, o) - r`` (the link's surface, the radius
+  counted) picks the nearest obstacle ``o*``; at the closest axis point ``p_s`` and with the unit
+  normal ``n_s`` from ``o*`` towards ``p_s``::
+
+      Xd_s = v_max * profile(u(d_so*)) * n_s                      [m/s]
+      J_s  = robot.segment_point_jacobian(q, s, p_s)              [m/rad]
+
+  one term ``k_s |Xd_s - J_s qd|^2`` of cost (3) per segment that any joint moves (``J_s != 0``),
+  named ``link:<segment>``; zero outside ``d_influence`` ("keep still"), as at a control point. This
+  is the paper's "reference velocity of link i" taken literally: a link is pushed where it is
+  closest to the obstacle, not only at its ends, so a branch under the middle of a long forearm
+  is seen although both of its end frames are out of ``d_influence``. The point moves along the
+  link as the arm moves; its Jacobian is recomputed at every ``q``.
+
 Flexible obstacles are treated like rigid ones here: the extended workspace they give (brushing at
 no more than ``max_impact_speed``) is a matter of the controller's collision rows and the simulation's
 contact check, not of the reference direction.
@@ -40,7 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import InvalidScenario
-from .geometry.distance import check_dimensions, point_proximity
+from .geometry.distance import check_dimensions, point_proximity, segment_proximity
 from .geometry.obstacles import Obstacle
 from .problem import FloatArray
 from .robots.base import Robot
@@ -141,6 +158,74 @@ class ReferenceLaw:
             speed = float(np.linalg.norm(velocity))
             references[point] = velocity * (limit / speed) if speed > limit else velocity
         return references
+
+
+@dataclass(frozen=True)
+class LinkReference:
+    """A reference at the point of a link segment closest to its nearest obstacle.
+
+    Attributes:
+        segment: the segment's name (``robot.segments``); the term is named ``link:<segment>``.
+        point: the closest point on the segment's axis, world frame, m.
+        jacobian: that point's linear-velocity Jacobian (workspace_dim x dof), m/rad.
+        velocity: ``Xd_s``, m/s.
+        obstacle: the nearest obstacle's id; ``distance``: its clearance to the link's surface, m.
+    """
+
+    segment: str
+    point: FloatArray
+    jacobian: FloatArray
+    velocity: FloatArray
+    obstacle: str
+    distance: float
+
+    @property
+    def name(self) -> str:
+        return f"{LINK_PREFIX}{self.segment}"
+
+
+#: Prefix of the term names of :class:`LinkReference` (``link:forearm_link``).
+LINK_PREFIX = "link:"
+
+
+def link_references(law: ReferenceLaw, robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
+                    link_radius: float = 0.0) -> list[LinkReference]:
+    """:meth:`ReferenceLaw` at the closest point of every moving link segment (module docstring).
+
+    Segments that no joint moves (the base) get no reference. Without obstacles every moving
+    segment gets a zero reference at its midpoint ("keep still"). The speed cap is
+    ``law.speed_limit(segment)`` (``point_speed_limits`` may name segments).
+
+    Raises:
+        InvalidScenario: an obstacle of the wrong dimension or a negative ``link_radius``.
+        InvalidProblem: a malformed ``q``.
+    """
+    obstacles = tuple(obstacles)
+    check_dimensions(obstacles, robot.workspace_dim, f"robot {robot.name!r}")
+    radius = _number(link_radius, "link_radius")
+    references = []
+    for name, start, end in robot.segments(q):
+        nearest = None
+        for obstacle in obstacles:
+            proximity = segment_proximity(start, end, obstacle, radius)
+            if nearest is None or proximity.distance < nearest[1].distance:
+                nearest = (obstacle, proximity)
+        if nearest is None:
+            point, speed, normal, obstacle_id, distance = (
+                0.5 * (np.asarray(start) + np.asarray(end)), 0.0, np.zeros(robot.workspace_dim),
+                "", float("inf"))
+        else:
+            obstacle, proximity = nearest
+            point, normal = proximity.point_on_link, proximity.normal
+            speed = law.speed_limit(name) * law.speed_fraction(proximity.distance)
+            obstacle_id, distance = obstacle.id, float(proximity.distance)
+        jacobian = robot.segment_point_jacobian(q, name, point)
+        if not np.any(jacobian):
+            continue
+        references.append(LinkReference(name, np.array(point, dtype=np.float64), jacobian,
+                                        speed * np.asarray(normal, dtype=np.float64),
+                                        obstacle_id, distance))
+    return references
 
 
 def explicit_references(directions: Mapping[str, ArrayLike],

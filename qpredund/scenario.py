@@ -44,7 +44,9 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     direction = [-1.0, 1.0]
     magnitude = 0.2
     # source = "obstacles": d_influence, d_safe, v_max, profile, point_speed_limits (the
-    # parameters of qpredund.references.ReferenceLaw) and optionally points = ["link1", ...]
+    # parameters of qpredund.references.ReferenceLaw) and optionally points = ["link1", ...],
+    # along_links = true (also at each link's point closest to its nearest obstacle) and
+    # link_weight (k of those terms, default 1)
 
     [weights]                       # k_i per control point (default 1), and "ee" = k_n
     link1 = 1.0
@@ -90,8 +92,8 @@ from numpy.typing import ArrayLike
 from .constraints import ConstraintOptions
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, Sphere
-from .problem import FloatArray, Problem
-from .references import ReferenceLaw, explicit_references
+from .problem import FloatArray, Problem, Term
+from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
 from .robots.base import is_ee_name
 from .robots.observability import generic_configurations
@@ -117,7 +119,8 @@ _OBSTACLE_KEYS = {
     "sphere": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
 }
-_LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits"}
+_LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits", "along_links",
+             "link_weight"}
 
 
 # -- small validators -------------------------------------------------------------------------------
@@ -200,6 +203,9 @@ class Scenario:
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
+        along_links, link_weight: also a reference at the closest point of every link segment
+            (:func:`~qpredund.references.link_references`, terms ``link:<segment>``, weight
+            ``k_s = link_weight``), obstacles source only.
         law: the :class:`~qpredund.references.ReferenceLaw` (obstacles source) and ``law_points``,
             the control points it applies to (default all but the end-effector).
         weights: ``k_i`` per referenced point (default 1); ``ee_weight``: ``k_n``.
@@ -226,6 +232,8 @@ class Scenario:
     explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
     law: ReferenceLaw | None = None
     law_points: tuple[str, ...] = ()
+    along_links: bool = False
+    link_weight: float = 1.0
     weights: Mapping[str, float] = field(default_factory=dict)
     ee_weight: float = 1.0
     use_velocity_limits: bool = True
@@ -276,11 +284,20 @@ class Scenario:
                       references: Mapping[str, ArrayLike] | None = None) -> Problem:
         """The problem of cost (3) at ``q`` for end-effector velocity ``ee_velocity`` (m/s)."""
         refs = self.references(q) if references is None else references
-        return build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
-                             ee_velocity, qdot_min=self.qdot_min if self.use_velocity_limits else None,
-                             qdot_max=self.qdot_max if self.use_velocity_limits else None,
-                             ee_weight=self.ee_weight,
-                             use_velocity_limits=self.use_velocity_limits)
+        problem = build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
+                                ee_velocity,
+                                qdot_min=self.qdot_min if self.use_velocity_limits else None,
+                                qdot_max=self.qdot_max if self.use_velocity_limits else None,
+                                ee_weight=self.ee_weight,
+                                use_velocity_limits=self.use_velocity_limits)
+        if not self.along_links or self.reference_source != "obstacles" or references is not None:
+            return problem
+        assert self.law is not None
+        links = tuple(Term(jacobian=r.jacobian, velocity=r.velocity, weight=self.link_weight,
+                           point=r.name)
+                      for r in link_references(self.law, self.robot, q, self.obstacles,
+                                               self.link_radius))
+        return replace(problem, terms=tuple(problem.terms) + links)
 
     def with_reference_magnitude(self, magnitude: float) -> "Scenario":
         """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""
@@ -386,6 +403,8 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
 
     references = _table(data.get("references", {"source": "none"}), "references")
     source, explicit, law, law_points = _references(references, robot)
+    along_links = _bool(references.get("along_links", False), "references.along_links")
+    link_weight = _number(references.get("link_weight", 1.0), "references.link_weight", minimum=0.0)
     weights, ee_weight = _weights(_table(data.get("weights", {}), "weights"), robot)
     use_limits, qdot_min, qdot_max = _limits(_table(data.get("limits", {}), "limits"), robot)
     magnitudes, labels = _sweep(data.get("sweep"), source)
@@ -397,7 +416,8 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
                     link_radius=link_radius, obstacles=obstacles, reference_source=source,
-                    explicit=explicit, law=law, law_points=law_points, weights=weights,
+                    explicit=explicit, law=law, law_points=law_points, along_links=along_links,
+                    link_weight=link_weight, weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
                     source_path=source_path, constraints=constraints)

@@ -348,3 +348,67 @@ def test_client_docstring_names_the_real_argument():
     from qpredund.client import Client
     assert "zenoh_config_file" in inspect.signature(Client).parameters
     assert "zenoh_config_file:" in Client.__doc__ and "zenoh_config:" not in Client.__doc__
+
+
+# -- 3. references along the links ----------------------------------------------------------------
+
+
+def test_link_reference_is_at_the_closest_point_with_its_own_jacobian_and_the_radius_counted():
+    from qpredund.geometry import Circle
+    from qpredund.references import ReferenceLaw, link_references
+    from qpredund.robots import PlanarArm
+    robot = PlanarArm([1.0, 1.0, 1.0])
+    q = np.array([0.0, np.pi / 2, 0.0])          # link 2 runs from (1, 0) to (1, 1)
+    branch = Circle([1.3, 0.4], 0.1, id="branch")
+    law = ReferenceLaw(d_influence=0.5, d_safe=0.05, v_max=0.2)
+    refs = {r.segment: r for r in link_references(law, robot, q, [branch], link_radius=0.05)}
+    names = [name for name, _, _ in robot.segments(q)]
+    link2 = refs[names[1]]
+    np.testing.assert_allclose(link2.point, [1.0, 0.4], atol=1e-12)   # the closest axis point
+    assert link2.distance == pytest.approx(0.3 - 0.1 - 0.05)           # surface to surface
+    expected_speed = 0.2 * law.speed_fraction(0.15)
+    np.testing.assert_allclose(link2.velocity, [-expected_speed, 0.0], atol=1e-12)
+    np.testing.assert_allclose(link2.jacobian,
+                               robot.segment_point_jacobian(q, names[1], [1.0, 0.4]))
+    # the Jacobian moves that very point: finite differences of the point fixed on link 2
+    eps = 1e-7
+    for j in range(3):
+        dq = np.zeros(3)
+        dq[j] = eps
+        _, a, b = robot.segments(q + dq)[1]
+        moved = a + 0.4 * (b - a)
+        np.testing.assert_allclose((moved - link2.point) / eps, link2.jacobian[:, j], atol=1e-5)
+    assert link2.name == f"link:{names[1]}"
+
+
+def test_segments_no_joint_moves_get_no_link_reference():
+    from qpredund.references import ReferenceLaw, link_references
+    scenario = load_scenario(CONFIGS / "ur5_forearm_branch.toml")
+    refs = link_references(ReferenceLaw(0.15, 0.03, 0.3), scenario.robot, scenario.q0,
+                           scenario.obstacles, 0.04)
+    segments = [name for name, _, _ in scenario.robot.segments(scenario.q0)]
+    assert "world" in segments and "world" not in {r.segment for r in refs}
+    assert {"upper_arm_link", "forearm_link", "wrist_1_link"} <= {r.segment for r in refs}
+    assert all(np.any(r.jacobian) for r in refs)
+
+
+def test_references_along_links_keep_the_forearm_off_where_control_points_collide():
+    from qpredund.simulation import simulate
+    data = tomllib.loads((CONFIGS / "ur5_forearm_branch.toml").read_text())
+    links = parse_scenario(data, base_dir=CONFIGS)
+    data["references"]["along_links"] = False
+    points = parse_scenario(data, base_dir=CONFIGS)
+    at_points = simulate(points, "closed-form")
+    along = simulate(links, "closed-form")
+    assert at_points.collided and at_points.contacts[0].segment == "forearm_link"
+    assert not along.collided and along.min_clearance() > 0.0
+    assert along.max_ee_error < 1e-3 and along.all_ok
+    # the QP agrees with Eq. (21) on the link terms too (no bound binds here)
+    qp = simulate(links, "qp", "osqp")
+    assert qp.max_qdot_diff_vs_closed_form() < 1e-6
+
+
+def test_remote_runs_refuse_link_references():
+    from qpredund.service.remote import simulate_remote
+    with pytest.raises(InvalidScenario, match="along_links"):
+        simulate_remote(None, "ur5", load_scenario(CONFIGS / "ur5_forearm_branch.toml"))

@@ -23,7 +23,7 @@ import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..client import Client, model_request
-from ..errors import QpredundError
+from ..errors import InvalidScenario, QpredundError
 from ..problem import Problem
 from ..result import Method, Solver, Status
 from ..scenario import Scenario
@@ -56,7 +56,16 @@ def check_robot(client: Client, robot: str, scenario: Scenario) -> pb.RobotInfo:
 def simulate_remote(client: Client, robot: str, scenario: Scenario,
                     method: Method | str = Method.QP, solver: Solver | str | None = None, *,
                     client_id: str = "", cross_check: bool | None = None) -> Trace:
-    """Run ``scenario`` through the server's ``robot`` (model mode); see the module docstring."""
+    """Run ``scenario`` through the server's ``robot`` (model mode); see the module docstring.
+
+    Raises:
+        InvalidScenario: the scenario asks for references along the links, whose terms carry
+            their own Jacobians and cannot travel in a model-mode request yet.
+    """
+    if scenario.along_links:
+        raise InvalidScenario(
+            f"{scenario.name}: references.along_links: the link terms carry their own Jacobians, "
+            "which a model-mode request cannot send yet; run this scenario locally")
     method = Method(method)
     solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) \
         if method is Method.QP else None
