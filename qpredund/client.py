@@ -6,6 +6,7 @@
 
     with Client(connect=["tcp/127.0.0.1:7447"]) as client:
         info = client.info("planar3")                       # RobotInfo
+        where = client.fk("planar3", [3.14, -1.57, 0.0])    # FkResponse: points, segments
         reply = client.solve(problem)                       # raw mode: a Problem travels as Jacobians
         reply = client.solve(model_request("planar3", q=[3.14, -1.57, 0.0],
                                            ee_velocity=[0.1, 0.0],
@@ -40,13 +41,15 @@ from .errors import InvalidRequest, QpredundError
 from .problem import Problem
 from .result import Method, Solver
 from .service.config import zenoh_config
-from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_info_key,
-                           robot_solve_key, server_token_key, solve_key, valid_chunk)
+from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_fk_key,
+                           robot_info_key, robot_solve_key, server_token_key, solve_key,
+                           valid_chunk)
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
 
 if TYPE_CHECKING:
     from .constraints import ConstraintOptions
     from .geometry.obstacles import Obstacle
+    from .posture import Posture
 
 __all__ = ["Client", "ClientError", "ProtocolError", "ServiceError", "ServiceTimeout",
            "ServiceUnavailable", "model_request"]
@@ -96,6 +99,7 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
                   obstacles: Sequence["Obstacle | pb.Obstacle"] = (),
                   constraints: "ConstraintOptions | pb.Constraints | Mapping[str, Any] | None" = None,
                   qdot_previous: Sequence[float] | None = None,
+                  posture: "Posture | Mapping[str, Any] | None" = None,
                   method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
@@ -117,6 +121,9 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
             defaults (collision and position limits on); a message is opt-in field by field.
         qdot_previous: the command sent on the previous cycle, rad/s (for the acceleration rows
             of ``constraints.qddot_max``); ``None`` = at rest, or the one in ``constraints``.
+        posture: a posture term (:class:`~qpredund.posture.Posture`, or a mapping
+            ``{"q_nominal": [...], "weight": 0.01, "gain": 1.0}``): keeps the joints the task leaves
+            free near ``q_nominal`` (rad).
         method, solver, strict, cross_check, ee_weight, client_id, seq: as in ``SolveRequest``.
 
     Raises:
@@ -167,6 +174,15 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
         if upper is not None:
             request.qdot_max[:] = upper.tolist()
         _add_constraints(request, dof, obstacles, constraints, qdot_previous)
+        if posture is not None:
+            from .posture import Posture
+            value = posture if isinstance(posture, Posture) else Posture(**dict(posture))
+            if value.q_nominal.size != dof:
+                raise InvalidRequest(f"posture.q_nominal: has {value.q_nominal.size} values, "
+                                     f"expected {dof} (one per joint, rad)")
+            request.posture.q_nominal[:] = value.q_nominal.tolist()
+            request.posture.weight = value.weight
+            request.posture.gain = value.gain
     except InvalidRequest:
         raise
     except InvalidProblem as exc:
@@ -319,6 +335,28 @@ class Client:
         except Exception as exc:  # noqa: BLE001
             raise ProtocolError(f"{key}: the reply is not a RobotInfo ({exc})") from None
         return info
+
+    def fk(self, robot: str, q: Sequence[float], *, seq: int = 0) -> pb.FkResponse:
+        """Forward kinematics of a served robot at ``q`` (rad): an ``FkResponse`` with every control
+        point's world position, the link segments and the end-effector pose (m, rad), computed by
+        the server's model (ServiceError for an invalid ``q`` or an unknown robot)."""
+        from .errors import InvalidProblem
+        from .problem import as_vector
+
+        try:
+            values = as_vector(q, "q").tolist()
+        except InvalidProblem as exc:
+            raise InvalidRequest(str(exc)) from None
+        key = robot_fk_key(_robot_name(robot), self.prefix)
+        body = self._query(key, pb.FkRequest(q=values, seq=seq).SerializeToString())
+        response = pb.FkResponse()
+        try:
+            response.ParseFromString(body)
+        except Exception as exc:  # noqa: BLE001
+            raise ProtocolError(f"{key}: the reply is not an FkResponse ({exc})") from None
+        if response.seq != seq:
+            raise ProtocolError(f"{key}: reply seq {response.seq} != request seq {seq}")
+        return response
 
     def servers(self, timeout: float | None = None) -> list[str]:
         """Ids of the servers whose liveliness tokens are visible now."""

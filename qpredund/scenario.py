@@ -68,6 +68,11 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     # dt and link_radius are the scenario's; the QP runs get the rows at every step (the closed
     # forms ignore them), with the previous step's command as qdot_previous.
 
+    [posture]                       # optional: keep the joints near a posture (qpredund.posture)
+    q_nominal = "start"             # rad, or "start" (= q0); or q_nominal_deg = [...]
+    weight = 0.01                   # k_p, small against the control points' k_i
+    gain = 1.0                      # 1/s: Xd_p = gain (q_nominal - q)
+
     [sweep]                         # optional: the Figs. 6-7 family (explicit references only)
     reference_magnitudes = [0.05, 0.2, 0.5, 1.5]
     labels = ["a", "b", "c", "d"]
@@ -92,6 +97,7 @@ from numpy.typing import ArrayLike
 from .constraints import ConstraintOptions
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, Sphere
+from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
 from .problem import FloatArray, Problem, Term
 from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
@@ -112,7 +118,7 @@ START_TOLERANCE_RAD = 1e-3
 
 _TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
-              "constraints"}
+              "constraints", "posture"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
 _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
@@ -203,6 +209,7 @@ class Scenario:
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
+        posture: the :class:`~qpredund.posture.Posture` term of ``[posture]``, or ``None``.
         along_links, link_weight: also a reference at the closest point of every link segment
             (:func:`~qpredund.references.link_references`, terms ``link:<segment>``, weight
             ``k_s = link_weight``), obstacles source only.
@@ -234,6 +241,7 @@ class Scenario:
     law_points: tuple[str, ...] = ()
     along_links: bool = False
     link_weight: float = 1.0
+    posture: Posture | None = None
     weights: Mapping[str, float] = field(default_factory=dict)
     ee_weight: float = 1.0
     use_velocity_limits: bool = True
@@ -290,14 +298,16 @@ class Scenario:
                                 qdot_max=self.qdot_max if self.use_velocity_limits else None,
                                 ee_weight=self.ee_weight,
                                 use_velocity_limits=self.use_velocity_limits)
-        if not self.along_links or self.reference_source != "obstacles" or references is not None:
-            return problem
-        assert self.law is not None
-        links = tuple(Term(jacobian=r.jacobian, velocity=r.velocity, weight=self.link_weight,
-                           point=r.name)
-                      for r in link_references(self.law, self.robot, q, self.obstacles,
-                                               self.link_radius))
-        return replace(problem, terms=tuple(problem.terms) + links)
+        extra: tuple[Term, ...] = ()
+        if self.along_links and self.reference_source == "obstacles" and references is None:
+            assert self.law is not None
+            extra = tuple(Term(jacobian=r.jacobian, velocity=r.velocity, weight=self.link_weight,
+                               point=r.name)
+                          for r in link_references(self.law, self.robot, q, self.obstacles,
+                                                   self.link_radius))
+        if self.posture is not None:
+            extra += (self.posture.term(q),)
+        return replace(problem, terms=tuple(problem.terms) + extra) if extra else problem
 
     def with_reference_magnitude(self, magnitude: float) -> "Scenario":
         """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""
@@ -408,6 +418,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     weights, ee_weight = _weights(_table(data.get("weights", {}), "weights"), robot)
     use_limits, qdot_min, qdot_max = _limits(_table(data.get("limits", {}), "limits"), robot)
     magnitudes, labels = _sweep(data.get("sweep"), source)
+    posture = _posture(_table(data["posture"], "posture"), robot, q0) if "posture" in data else None
     constraints = None
     if "constraints" in data:
         constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius)
@@ -417,7 +428,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
                     link_radius=link_radius, obstacles=obstacles, reference_source=source,
                     explicit=explicit, law=law, law_points=law_points, along_links=along_links,
-                    link_weight=link_weight, weights=weights,
+                    link_weight=link_weight, posture=posture, weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
                     source_path=source_path, constraints=constraints)
@@ -474,6 +485,24 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float, q0: FloatArra
             f"path.times: the last waypoint time {trajectory.end_time!r} s is after "
             f"duration = {duration!r} s")
     return trajectory
+
+
+def _posture(table: Mapping[str, Any], robot: Robot, q0: FloatArray) -> Posture:
+    """``[posture]``: ``q_nominal`` (rad, or ``"start"`` = q0) or ``q_nominal_deg``, ``weight``,
+    ``gain`` (1/s)."""
+    _check_keys(table, "posture", {"q_nominal", "q_nominal_deg", "weight", "gain"})
+    if ("q_nominal" in table) == ("q_nominal_deg" in table):
+        raise InvalidScenario("posture.q_nominal: give exactly one of q_nominal (rad, or \"start\" "
+                              "for q0) and q_nominal_deg (degrees)")
+    if "q_nominal_deg" in table:
+        nominal = np.radians(_vector(table["q_nominal_deg"], "posture.q_nominal_deg", robot.dof))
+    elif table["q_nominal"] == START_WAYPOINT:
+        nominal = np.array(q0)
+    else:
+        nominal = np.array(_vector(table["q_nominal"], "posture.q_nominal", robot.dof))
+    return Posture(nominal, _number(table.get("weight", DEFAULT_WEIGHT), "posture.weight",
+                                    minimum=0.0),
+                   _number(table.get("gain", DEFAULT_GAIN), "posture.gain", minimum=0.0))
 
 
 def _check_start(first: FloatArray, start: FloatArray, robot: Robot) -> None:

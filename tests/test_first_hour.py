@@ -412,3 +412,94 @@ def test_remote_runs_refuse_link_references():
     from qpredund.service.remote import simulate_remote
     with pytest.raises(InvalidScenario, match="along_links"):
         simulate_remote(None, "ur5", load_scenario(CONFIGS / "ur5_forearm_branch.toml"))
+
+
+# -- 6. forward kinematics, posture, tool axis ------------------------------------------------------
+
+
+def test_forward_kinematics_reply_matches_the_model():
+    from qpredund import messages
+    from qpredund.service.config import Defaults, RobotEntry
+    from qpredund.service.handlers import ServedRobot, forward_kinematics
+    scenario = load_scenario(CONFIGS / "ur5_branch.toml")
+    served = ServedRobot.load(RobotEntry("ur5", dict(scenario.robot_spec), Defaults(),
+                                         base_dir=CONFIGS))
+    ok, body = forward_kinematics(messages.FkRequest(q=Q_HOME.tolist(), seq=7).SerializeToString(),
+                                  served)
+    assert ok
+    reply = messages.FkResponse.FromString(body)
+    assert reply.seq == 7 and [p.name for p in reply.points] == list(served.robot.control_points)
+    positions = served.robot.point_positions(Q_HOME)
+    for point in reply.points:
+        np.testing.assert_allclose(point.position, positions[point.name])
+    segments = served.robot.segments(Q_HOME)
+    assert [s.name for s in reply.segments] == [name for name, _, _ in segments]
+    for message, (_, start, end) in zip(reply.segments, segments):
+        np.testing.assert_allclose(message.start, start)
+        np.testing.assert_allclose(message.end, end)
+    np.testing.assert_allclose(reply.ee_pose, served.robot.ee_pose(Q_HOME))
+    ok, body = forward_kinematics(messages.FkRequest(q=[0.0] * 5).SerializeToString(), served)
+    error = messages.SolveResponse.FromString(body)
+    assert not ok and error.status == messages.STATUS_INVALID_REQUEST and "q" in error.message
+
+
+def test_forward_kinematics_over_zenoh():
+    from qpredund.client import Client, ServiceError
+    from qpredund.service.process import start_server
+    server = start_server("--workers", "1")
+    try:
+        with Client(connect=[server.endpoint], timeout=5.0) as client:
+            reply = client.fk("planar3", [np.pi, -np.pi / 2, 0.0], seq=3)
+            by_name = {p.name: list(p.position) for p in reply.points}
+            np.testing.assert_allclose(by_name["ee"], [-1.0, 2.0], atol=1e-12)
+            assert reply.seq == 3 and len(reply.segments) == 3
+            with pytest.raises(ServiceError, match="q"):
+                client.fk("planar3", [0.0, 0.0])
+            with pytest.raises(ServiceError, match="unknown robot"):
+                client.fk("ur5", [0.0] * 6)
+    finally:
+        assert server.stop() == 0
+
+
+def test_posture_term_keeps_the_free_wrist_near_its_nominal_angle():
+    from qpredund.posture import posture_term
+    from qpredund.simulation import simulate
+    term = posture_term([0.1, -0.2], [0.0, 0.0], weight=0.01, gain=2.0)
+    np.testing.assert_allclose(term.jacobian, np.eye(2))
+    np.testing.assert_allclose(term.velocity, [-0.2, 0.4])
+    data = scene_data()
+    free = simulate(parse_scenario(data, base_dir=CONFIGS), "closed-form")
+    data["posture"] = {"q_nominal": "start", "weight": 0.01, "gain": 1.0}
+    held = simulate(parse_scenario(data, base_dir=CONFIGS), "closed-form")
+    drift = lambda trace: np.abs(trace.q - trace.q[0]).max(axis=0)  # noqa: E731
+    assert drift(free)[5] > 0.5 and drift(held)[5] < 0.05      # wrist_3 wanders without it
+    assert held.max_ee_error < 1e-3 and held.all_ok
+    # with a posture even the stock frames give a positive definite Sigma1^
+    stock = stock_scene(posture={"q_nominal": "start"})
+    assert simulate(stock, "closed-form").all_ok
+
+
+def test_posture_in_model_mode_equals_the_local_term():
+    from qpredund.client import model_request
+    from qpredund.errors import InvalidRequest
+    from qpredund.posture import Posture
+    from qpredund.service.config import Defaults, RobotEntry
+    from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
+    scenario = parse_scenario(scene_data(posture={"q_nominal": "start", "gain": 0.0}),
+                              base_dir=CONFIGS)
+    served = ServedRobot.load(RobotEntry("ur5", dict(scenario.robot_spec), Defaults(),
+                                         base_dir=CONFIGS))
+    handler = RequestHandler({"ur5": served}, Defaults(), 4)
+    q = np.array(scenario.q0) + 0.05
+    request = model_request("ur5", q, [0.0, 0.0, -0.05], posture=scenario.posture,
+                            qdot_min=-scenario.velocity_limit, qdot_max=scenario.velocity_limit)
+    assert request.posture.HasField("gain") and request.posture.gain == 0.0
+    response, ok = handler.solve(request.SerializeToString(), served, PoolCache())
+    assert ok, response.message
+    local = scenario.build_problem(q, [0.0, 0.0, -0.05], references={})
+    local_posture = Posture(scenario.q0, 0.01, 0.0).term(q)
+    from dataclasses import replace
+    expected = Controller("qp").solve(replace(local, terms=(local_posture,)))
+    np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)
+    with pytest.raises(InvalidRequest, match="posture.q_nominal: has 2 values"):
+        model_request("ur5", q, [0.0, 0.0, 0.0], posture={"q_nominal": [0.0, 0.0]})

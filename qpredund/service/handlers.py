@@ -43,6 +43,8 @@ from .config import Defaults, RobotEntry
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
+#: Largest accepted ``FkRequest`` (a 512-DoF ``q`` is 4 KiB).
+MAX_FK_REQUEST_BYTES = 64 * 1024
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,35 @@ class ServedRobot:
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
             ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
             unseen_joints=list(self.unseen_joints), ee_frame=getattr(robot, "ee_frame", ""))
+
+
+def forward_kinematics(payload: bytes, served: ServedRobot) -> tuple[bool, bytes]:
+    """``(ok, reply bytes)`` of an ``FkRequest`` payload: an ``FkResponse`` with every control
+    point's position, the link segments and the end-effector pose at ``q``; or ``(False,
+    SolveResponse bytes)`` with ``STATUS_INVALID_REQUEST`` and a message naming the field."""
+    request = pb.FkRequest()
+    try:
+        if len(payload) > MAX_FK_REQUEST_BYTES:
+            raise InvalidRequest(f"payload: {len(payload)} bytes exceed the limit of "
+                                 f"{MAX_FK_REQUEST_BYTES} for an FkRequest")
+        try:
+            request.ParseFromString(payload)
+        except Exception as exc:  # noqa: BLE001 - DecodeError and friends
+            raise InvalidRequest(f"payload: not a qpredund.v1.FkRequest ({exc})") from None
+        robot = served.robot
+        if not request.q:
+            raise InvalidRequest(f"q: missing (the {robot.dof} joint positions, rad)")
+        q = list(request.q)
+        positions = robot.point_positions(q)
+        response = pb.FkResponse(seq=request.seq, ee_pose=np.asarray(robot.ee_pose(q)).tolist())
+        for point in robot.control_points:
+            response.points.add(name=point, position=np.asarray(positions[point]).tolist())
+        for name, start, end in robot.segments(q):
+            response.segments.add(name=name, start=np.asarray(start).tolist(),
+                                  end=np.asarray(end).tolist())
+    except InvalidProblem as exc:
+        return False, invalid_response(str(exc), request.seq).SerializeToString()
+    return True, response.SerializeToString()
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
@@ -131,9 +162,29 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot) -> Problem:
                                 use_velocity_limits=False)
     except InvalidProblem as exc:
         raise InvalidRequest(str(exc)) from None
+    if request.HasField("posture"):
+        problem = _with_posture(problem, request)
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
     return apply_request_constraints(request, robot, problem)
+
+
+def _with_posture(problem: Problem, request: pb.SolveRequest) -> Problem:
+    """``problem`` with the request's posture term (:mod:`qpredund.posture`)."""
+    from dataclasses import replace
+
+    from ..posture import DEFAULT_GAIN, Posture
+
+    message = request.posture
+    if len(message.q_nominal) != problem.dof:
+        raise InvalidRequest(f"posture.q_nominal: has {len(message.q_nominal)} values, expected "
+                             f"{problem.dof} (one per joint, rad)")
+    try:
+        posture = Posture(list(message.q_nominal), message.weight,
+                          message.gain if message.HasField("gain") else DEFAULT_GAIN)
+        return replace(problem, terms=tuple(problem.terms) + (posture.term(list(request.q)),))
+    except InvalidProblem as exc:
+        raise InvalidRequest(str(exc)) from None
 
 
 class _Session:

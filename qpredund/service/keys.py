@@ -23,6 +23,8 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 RESPONSE_ENCODING = "application/protobuf;qpredund.v1.SolveResponse"
 #: Encoding of RobotInfo replies.
 INFO_ENCODING = "application/protobuf;qpredund.v1.RobotInfo"
+#: Encoding of FkResponse replies.
+FK_ENCODING = "application/protobuf;qpredund.v1.FkResponse"
 
 #: A robot name or server id is one key chunk: no ``/``, no wildcard or special characters.
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -53,6 +55,11 @@ def robot_solve_key(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
 
 def robot_info_key(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
     return f"{prefix}/robots/{robot}/info"
+
+
+def robot_fk_key(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """``<prefix>/robots/<robot>/fk``: forward kinematics (``FkRequest`` -> ``FkResponse``)."""
+    return f"{robots_root(prefix)}/{robot}/fk"
 
 
 def server_token_key(server_id: str, prefix: str = DEFAULT_PREFIX) -> str:

@@ -83,7 +83,7 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
         request = model_request(robot, q.tolist(), ee_velocity.tolist(), references, weights,
                                 qdot_min=lower, qdot_max=upper, method=method,
                                 solver=solver_enum or Solver.OSQP, ee_weight=scenario.ee_weight,
-                                client_id=client_id, seq=k + 1)
+                                posture=scenario.posture, client_id=client_id, seq=k + 1)
         response = client.solve(request)
         outcome = StepOutcome(
             qdot=np.asarray(response.qdot, dtype=np.float64) if len(response.qdot) else None,

@@ -30,9 +30,9 @@ from typing import Callable
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from .config import ServeConfig, server_zenoh_config
 from ..robots.observability import describe_unseen
-from .handlers import PoolCache, RequestHandler, ServedRobot
-from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
-                   robots_root, server_token_key, solve_key)
+from .handlers import PoolCache, RequestHandler, ServedRobot, forward_kinematics
+from .keys import (FK_ENCODING, INFO_ENCODING, RESPONSE_ENCODING, robot_fk_key, robot_info_key,
+                   robot_solve_key, robots_root, server_token_key, solve_key)
 
 log = logging.getLogger("qpredund.service")
 
@@ -110,10 +110,13 @@ class Server:
             self._declared.append(session.declare_queryable(
                 info_key, self._info_replier(info_key, served.info().SerializeToString()),
                 complete=True))
+            fk_key = robot_fk_key(name, prefix)
+            self._declared.append(session.declare_queryable(
+                fk_key, self._fk_replier(fk_key, served), complete=True))
         self._declared.append(session.declare_queryable(
             f"{robots_root(prefix)}/**", self._unknown_robot, complete=False))
         self._token = session.liveliness().declare_token(server_token_key(self.server_id, prefix))
-        log.info("ready: %s, %s/robots/{%s}/{solve,info}, token %s", solve_key(prefix),
+        log.info("ready: %s, %s/robots/{%s}/{solve,info,fk}, token %s", solve_key(prefix),
                  prefix, ",".join(self.robots), server_token_key(self.server_id, prefix))
         return self
 
@@ -194,6 +197,25 @@ class Server:
                 log.debug("info reply failed: %s", exc)
         return reply
 
+    def _fk_replier(self, key: str, served: ServedRobot) -> Callable:
+        """Forward kinematics in the callback: a few tens of µs, not worth a worker hand-over."""
+        encoding = self._zenoh.Encoding(FK_ENCODING)
+        error_encoding = self._response_encoding
+
+        def reply(query) -> None:
+            try:
+                with query:
+                    payload = query.payload
+                    ok, body = forward_kinematics(b"" if payload is None else payload.to_bytes(),
+                                                  served)
+                    if ok:
+                        query.reply(key, body, encoding=encoding)
+                    else:
+                        query.reply_err(body, encoding=error_encoding)
+            except Exception as exc:  # noqa: BLE001
+                log.debug("fk reply failed: %s", exc)
+        return reply
+
     def _unknown_robot(self, query) -> None:
         try:
             with query:
@@ -201,11 +223,11 @@ class Server:
                 if any(c in key for c in "*$"):
                     return  # a wildcard query (e.g. robots/*/info): the robots' own queryables answer
                 rest = key[len(robots_root(self.config.prefix)) + 1:].split("/")
-                if len(rest) == 2 and rest[0] in self.robots and rest[1] in ("solve", "info"):
+                if len(rest) == 2 and rest[0] in self.robots and rest[1] in ("solve", "info", "fk"):
                     return  # served here: its own queryable answers
                 if rest[0] in self.robots:
                     message = (f"key: {key!r} is not a service key (expected "
-                               f"{robot_solve_key(rest[0], self.config.prefix)} or .../info)")
+                               f"{robot_solve_key(rest[0], self.config.prefix)}, .../info or .../fk)")
                 else:
                     message = (f"robot: unknown robot {rest[0]!r} (this server serves "
                                f"{', '.join(self.robots)})")
