@@ -462,6 +462,11 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float, q0: FloatArra
     if isinstance(points, (str, bytes)) or not isinstance(points, Sequence) or not points:
         raise InvalidScenario(f"path.waypoints: expected a non-empty list of points, got {points!r}")
     start = np.asarray(robot.ee_pose(q0), dtype=np.float64)
+    if start.size != robot.ee_task_size:
+        raise InvalidScenario(
+            f"robot.ee_task: a {robot.ee_task_size}-row task whose pose has {start.size} values "
+            f"(a tool-axis task) cannot follow a scenario path yet; use \"position\" or \"pose\" "
+            f"here, and the tool-axis task through the API or the server")
     for i, point in enumerate(points[1:], start=1):
         if isinstance(point, str):
             raise InvalidScenario(f"path.waypoints[{i}]: {point!r}: only the first waypoint may be "

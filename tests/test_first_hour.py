@@ -503,3 +503,39 @@ def test_posture_in_model_mode_equals_the_local_term():
     np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)
     with pytest.raises(InvalidRequest, match="posture.q_nominal: has 2 values"):
         model_request("ur5", q, [0.0, 0.0, 0.0], posture={"q_nominal": [0.0, 0.0]})
+
+
+def test_tool_axis_task_constrains_the_axis_direction_and_leaves_the_roll_free():
+    robot = PinocchioArm(UR5_URDF, ee_frame="tool0", control_frames=STOCK_FRAMES + ("tool_tip",),
+                         ee_task="axis-z")
+    pose = PinocchioArm(UR5_URDF, ee_frame="tool0", ee_task="pose")
+    q = Q_HOME + 0.1
+    jacobian = robot.ee_jacobian(q)
+    assert jacobian.shape == (5, 6) and robot.ee_task_size == 5
+    p, axis = robot.ee_pose(q)[:3], robot.ee_pose(q)[3:]
+    np.testing.assert_allclose(np.linalg.norm(axis), 1.0)
+    # finite differences: the first rows move p, the last two are the tilt rates of the axis
+    full = pose.ee_jacobian(q)
+    np.testing.assert_allclose(jacobian[:3], full[:3], atol=1e-12)
+    eps = 1e-7
+    for j in range(6):
+        dq = np.zeros(6)
+        dq[j] = eps
+        moved = robot.ee_pose(q + dq)
+        np.testing.assert_allclose((moved[:3] - p) / eps, jacobian[:3, j], atol=1e-5)
+        axis_rate = (moved[3:] - axis) / eps
+        omega = full[3:, j]
+        np.testing.assert_allclose(axis_rate, np.cross(omega, axis), atol=1e-5)
+    # the roll about the tool axis is in the task's null space: a pure roll leaves every row at 0
+    rotation_rows = np.vstack([jacobian[3:], axis @ full[3:]])
+    assert np.linalg.matrix_rank(rotation_rows, tol=1e-9) == 3
+    # a solve that tilts the axis towards a target turns it that way while moving the tool
+    target = np.array([0.3, 0.0, -1.0])
+    xd = robot.axis_task_velocity(q, [0.0, 0.0, -0.05], target, gain=1.0)
+    problem = build_problem(robot, q, {}, {}, xd)
+    qdot = Controller("qp").solve(problem).qdot
+    after = robot.ee_pose(q + 0.01 * qdot)
+    before_angle = np.arccos(np.clip(axis @ target / np.linalg.norm(target), -1, 1))
+    after_angle = np.arccos(np.clip(after[3:] @ target / np.linalg.norm(target), -1, 1))
+    assert after_angle < before_angle
+    np.testing.assert_allclose((after[:3] - p) / 0.01, [0.0, 0.0, -0.05], atol=1e-3)

@@ -38,8 +38,9 @@ from ..errors import InvalidProblem, InvalidScenario
 from ..problem import FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
 
-#: End-effector task kinds and their number of rows.
-EE_TASK_ROWS = {"position": 3, "pose": 6}
+#: End-effector task kinds and their number of rows. ``axis-x|y|z``: the position plus the direction
+#: of that tool-frame axis (5 rows, the roll about the axis left free; see ``ee_jacobian``).
+EE_TASK_ROWS = {"position": 3, "pose": 6, "axis-x": 5, "axis-y": 5, "axis-z": 5}
 #: A URDF limit beyond this magnitude (Pinocchio's "no limit" sentinel) is treated as infinite.
 UNLIMITED = 1e30
 #: A segment shorter than this (m) joins coincident joint origins and is left out.
@@ -89,7 +90,8 @@ class PinocchioArm:
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         if ee_task not in EE_TASK_ROWS:
             raise InvalidScenario(
-                f"robot {self.name!r}.ee_task: unknown task {ee_task!r} (known: position, pose)")
+                f"robot {self.name!r}.ee_task: unknown task {ee_task!r} "
+                f"(known: {', '.join(EE_TASK_ROWS)})")
         self.ee_task: str = ee_task
         self.ee_task_size: int = EE_TASK_ROWS[ee_task]
         self.workspace_dim: int = 3
@@ -199,18 +201,54 @@ class PinocchioArm:
         return jacobians
 
     def ee_jacobian(self, q: ArrayLike) -> FloatArray:
-        """``J_n``: 3 x dof (position task, m/rad) or 6 x dof (pose task, rows (v; omega))."""
+        """``J_n``: 3 x dof (position task, m/rad), 6 x dof (pose task, rows (v; omega)) or 5 x dof
+        (tool-axis task ``axis-k``: ``v`` over ``e_i' omega`` for the two tool-frame axes ``e_i``
+        other than ``e_k``, in world coordinates: the turn rates that tilt axis ``k``; the roll
+        about it is free)."""
         with self._lock:
             self._load(q)
-            return self._frame_jacobian(self._ee_frame_id, self.ee_task_size)
+            if not self.ee_task.startswith("axis-"):
+                return self._frame_jacobian(self._ee_frame_id, self.ee_task_size)
+            jacobian = self._frame_jacobian(self._ee_frame_id, 6)
+            rotation = self._data.oMf[self._ee_frame_id].rotation
+            tilt = rotation[:, self._tilt_axes].T @ jacobian[3:]
+            return np.ascontiguousarray(np.vstack([jacobian[:3], tilt]))
+
+    @property
+    def _tilt_axes(self) -> list[int]:
+        axis = "xyz".index(self.ee_task[-1])
+        return [i for i in range(3) if i != axis]
+
+    def axis_task_velocity(self, q: ArrayLike, velocity: ArrayLike, axis_desired: ArrayLike,
+                           gain: float) -> FloatArray:
+        """``Xd_n`` (5,) of a tool-axis task: the linear ``velocity`` (m/s) and the tilt rates
+        ``e_i' omega`` (rad/s) of ``omega = gain (a x a_d)``, which turns the tool axis ``a``
+        towards the unit direction ``axis_desired`` (``gain`` 1/s)."""
+        if not self.ee_task.startswith("axis-"):
+            raise InvalidProblem(f"ee_task: {self.ee_task!r} is not a tool-axis task")
+        target = workspace_point(self, axis_desired, "axis_desired")
+        length = float(np.linalg.norm(target))
+        if not length > 0.0:
+            raise InvalidProblem("axis_desired: zero vector (a direction is needed)")
+        linear = workspace_point(self, velocity, "velocity")
+        with self._lock:
+            self._load(q)
+            rotation = np.array(self._data.oMf[self._ee_frame_id].rotation)
+        axis = rotation[:, "xyz".index(self.ee_task[-1])]
+        omega = float(gain) * np.cross(axis, target / length)
+        return np.concatenate([linear, rotation[:, self._tilt_axes].T @ omega])
 
     def ee_pose(self, q: ArrayLike) -> FloatArray:
-        """Position (3,), m; for a pose task ``(p, log3(R))`` (6,), m and rad, world frame."""
+        """Position (3,), m; for a pose task ``(p, log3(R))`` (6,), m and rad; for a tool-axis task
+        ``(p, a)`` (6,), ``a`` the unit tool axis; world frame."""
         with self._lock:
             self._load(q)
             placement = self._data.oMf[self._ee_frame_id]
             if self.ee_task == "position":
                 return np.array(placement.translation)
+            if self.ee_task.startswith("axis-"):
+                axis = placement.rotation[:, "xyz".index(self.ee_task[-1])]
+                return np.concatenate([placement.translation, axis])
             return np.concatenate([placement.translation, pin.log3(placement.rotation)])
 
     def segments(self, q: ArrayLike) -> list[tuple[str, FloatArray, FloatArray]]:
