@@ -22,6 +22,7 @@ from qpredund import Controller, Problem, Term
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import (Client, ServiceError, ServiceTimeout, ServiceUnavailable,
                              model_request)
+from qpredund.errors import InvalidRequest
 from qpredund.examples import PAPER_THETA0, paper_example
 from qpredund.robots import load_robot
 from qpredund.robots.base import build_problem
@@ -177,10 +178,33 @@ def test_bad_model_requests_are_error_replies(client, kind):
     changes, field = BAD_MODEL[kind]
     arguments = {"q": PAPER_THETA0, "ee_velocity": [0.1, 0.0], "references": PLANAR_REFS,
                  **changes}
+    try:
+        request = model_request("planar3", **arguments)
+    except InvalidRequest as exc:  # model_request validates first; the server must as well
+        assert CLIENT_FIELD.get(kind, field) in str(exc), str(exc)
+        request = _unchecked_model_request("planar3", **arguments)
     with pytest.raises(ServiceError) as caught:
-        client.solve(model_request("planar3", **arguments))
+        client.solve(request)
     assert caught.value.status == pb.STATUS_INVALID_REQUEST
     assert field in caught.value.message, caught.value.message
+
+
+#: Where model_request's own message names the argument differently from the wire field.
+CLIENT_FIELD = {"negative weight": "weights['link1']"}
+
+
+def _unchecked_model_request(robot, q, ee_velocity, references=None, weights=None, *,
+                             qdot_min=None, qdot_max=None) -> pb.SolveRequest:
+    """A model-mode request written field by field, without model_request's checks."""
+    request = pb.SolveRequest(robot=robot, q=list(q), ee_velocity=list(ee_velocity))
+    for point, velocity in (references or {}).items():
+        request.terms.add(point=point, velocity=list(velocity),
+                          weight=(weights or {}).get(point, 1.0))
+    if qdot_min is not None:
+        request.qdot_min[:] = list(qdot_min)
+    if qdot_max is not None:
+        request.qdot_max[:] = list(qdot_max)
+    return request
 
 
 def test_unknown_robot_is_an_error_reply(client):
