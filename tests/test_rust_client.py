@@ -280,3 +280,21 @@ def test_tls_and_password_against_live_server(binary: Path, tmp_path: Path) -> N
         plain = run_client(binary, "--connect", endpoint.replace("tls/", "tcp/"),
                            "--requests", "3", timeout=60)
         assert plain.returncode == 1, (plain.stdout, plain.stderr)
+
+
+def test_example_avoids_a_branch_with_the_collision_rows():
+    """clients/rust/examples/avoid_branch.rs against a server of configs/serve_ur5.toml (issue 17)."""
+    from qpredund.service.process import start_server
+
+    run_cargo("build", "--example", "avoid_branch")
+    example = Path(cargo_env()["CARGO_TARGET_DIR"]) / "release" / "examples" / "avoid_branch"
+    server = start_server(config=ROOT / "configs" / "serve_ur5.toml")
+    try:
+        done = subprocess.run([str(example), "--connect", server.endpoint], capture_output=True,
+                              text=True, timeout=300)
+    finally:
+        assert server.stop() == 0
+    assert done.returncode == 0, done.stdout + done.stderr
+    free, constrained = done.stdout.splitlines()[:2]
+    assert "TOUCHES the branch" in free and "0 without a command" in free
+    assert "clear of the branch" in constrained and "0 without a command" in constrained

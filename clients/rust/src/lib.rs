@@ -40,7 +40,10 @@ pub mod pb {
     include!(concat!(env!("OUT_DIR"), "/qpredund.v1.rs"));
 }
 
-pub use pb::{Matrix, Method, RobotInfo, SolveRequest, SolveResponse, Solver, Status, Term};
+pub use pb::{
+    FkRequest, FkResponse, Matrix, Method, RobotInfo, SolveRequest, SolveResponse, Solver, Status,
+    Term,
+};
 
 /// Key prefix of the service unless told otherwise.
 pub const DEFAULT_PREFIX: &str = "qpredund";
@@ -314,6 +317,11 @@ pub fn info_key(prefix: &str, robot: &str) -> String {
     format!("{prefix}/robots/{robot}/info")
 }
 
+/// `<prefix>/robots/<robot>/fk`: forward kinematics (`FkRequest` -> `FkResponse`).
+pub fn fk_key(prefix: &str, robot: &str) -> String {
+    format!("{prefix}/robots/{robot}/fk")
+}
+
 /// A reply's payload: a normal reply or an error reply.
 enum Answer {
     Ok(Vec<u8>),
@@ -393,6 +401,21 @@ impl Client {
         match self.query(&key, ZBytes::new(), timeout).await? {
             Answer::Ok(bytes) => RobotInfo::decode(bytes.as_slice())
                 .map_err(|e| Error::Decode(format!("RobotInfo from {key}: {e}"))),
+            Answer::Err(bytes) => Err(error_reply(&bytes)),
+        }
+    }
+
+    /// Forward kinematics of a served robot at `q` (rad): every control point's world position,
+    /// the link segments and the end-effector pose (key `<prefix>/robots/<robot>/fk`).
+    pub async fn fk(&self, robot: &str, q: &[f64], timeout: Duration) -> Result<FkResponse, Error> {
+        validate_robot(robot)?;
+        let key: KeyExpr<'static> = KeyExpr::try_from(fk_key(&self.prefix, robot))
+            .map_err(|e| Error::Config(e.to_string()))?;
+        let request = FkRequest { q: q.to_vec(), seq: 0 };
+        let payload = ZBytes::from(request.encode_to_vec());
+        match self.query(&key, payload, timeout).await? {
+            Answer::Ok(bytes) => FkResponse::decode(bytes.as_slice())
+                .map_err(|e| Error::Decode(format!("FkResponse from {key}: {e}"))),
             Answer::Err(bytes) => Err(error_reply(&bytes)),
         }
     }
