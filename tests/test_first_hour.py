@@ -387,7 +387,7 @@ def test_segments_no_joint_moves_get_no_link_reference():
     refs = link_references(ReferenceLaw(0.15, 0.03, 0.3), scenario.robot, scenario.q0,
                            scenario.obstacles, 0.04)
     segments = [name for name, _, _ in scenario.robot.segments(scenario.q0)]
-    assert "world" in segments and "world" not in {r.segment for r in refs}
+    assert segments[0] == "base_link" and "base_link" not in {r.segment for r in refs}
     assert {"upper_arm_link", "forearm_link", "wrist_1_link"} <= {r.segment for r in refs}
     assert all(np.any(r.jacobian) for r in refs)
 
@@ -539,3 +539,21 @@ def test_tool_axis_task_constrains_the_axis_direction_and_leaves_the_roll_free()
     after_angle = np.arccos(np.clip(after[3:] @ target / np.linalg.norm(target), -1, 1))
     assert after_angle < before_angle
     np.testing.assert_allclose((after[:3] - p) / 0.01, [0.0, 0.0, -0.05], atol=1e-3)
+
+
+def test_segments_are_named_after_the_link_they_lie_in_with_the_old_name_as_alias():
+    robot = stock_ur5()
+    names = [name for name, _, _ in robot.segments(Q_HOME)]
+    assert names == ["base_link", "shoulder_link", "upper_arm_link", "forearm_link",
+                     "wrist_1_link", "wrist_2_link", "wrist_3_link"]
+    positions = {name: (start, end) for name, start, end in robot.segments(Q_HOME)}
+    import pinocchio as pin
+    model = robot._model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, Q_HOME)
+    joint = {name: data.oMi[model.getJointId(name)].translation for name in robot.joint_names}
+    np.testing.assert_allclose(positions["forearm_link"][0], joint["elbow_joint"], atol=1e-12)
+    np.testing.assert_allclose(positions["forearm_link"][1], joint["wrist_1_joint"], atol=1e-12)
+    np.testing.assert_allclose(positions["base_link"][1], joint["shoulder_pan_joint"], atol=1e-12)
+    np.testing.assert_array_equal(robot.segment_point_jacobian(Q_HOME, "world", [0, 0, 0.05]),
+                                  robot.segment_point_jacobian(Q_HOME, "base_link", [0, 0, 0.05]))

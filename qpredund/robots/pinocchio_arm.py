@@ -10,8 +10,12 @@ rotation.
 Segments (for collision distances) run along the kinematic chain from the world origin to the
 end-effector frame: from each joint origin on that chain to the next, and from the last joint to the
 end-effector frame. A segment is rigidly attached to the body of the joint it starts at and is named
-after that body's link (``panda_link4`` runs from joint 4 to joint 5); zero-length ones (coincident
-joint origins) are left out. The Jacobian of a world point ``x`` attached to joint ``j``'s body is
+after the URDF link the next joint is mounted on, which is the link it lies in (``panda_link4`` runs
+from joint 4 to joint 5; a UR5's ``forearm_link`` from ``elbow_joint`` to ``wrist_1_joint``, as the
+forearm does; its fixed first segment is ``base_link``, the link ``shoulder_pan_joint`` sits on, not
+the URDF's root ``world``, the name it had before and still accepted as an alias); the last one,
+to the end-effector frame, after the last joint's link. Zero-length ones (coincident joint origins)
+are left out. The Jacobian of a world point ``x`` attached to joint ``j``'s body is
 
     J_x = J_v,j - [x - o_j]_x J_w,j                                                   [m/rad]
 
@@ -109,6 +113,8 @@ class PinocchioArm:
         self.q_min, self.q_max, self.qdot_max = self._limits(model)
         self._segments = self._segment_table(model)
         self._segment_by_name = {segment.name: segment for segment in self._segments}
+        for segment in self._segments:  # the earlier names (the start body's first link)
+            self._segment_by_name.setdefault(self._body_name(model, segment.start_joint), segment)
         self._lock = threading.Lock()
         self._q_loaded = np.full(self.dof, np.nan)
 
@@ -153,13 +159,24 @@ class PinocchioArm:
                 return str(frame.name)
         return str(model.names[joint_id])
 
+    def _mount_link(self, model: pin.Model, joint_id: int) -> str:
+        """The URDF link joint ``joint_id`` is mounted on (its parent link)."""
+        frame = model.frames[model.getFrameId(model.names[joint_id], pin.FrameType.JOINT)]
+        while frame.type != pin.FrameType.BODY and frame.parentFrame < len(model.frames):
+            parent = model.frames[frame.parentFrame]
+            if parent is frame or parent.name == frame.name:
+                break
+            frame = parent
+        return str(frame.name) if frame.type == pin.FrameType.BODY else self._body_name(
+            model, int(model.parents[joint_id]))
+
     def _segment_table(self, model: pin.Model) -> tuple[_Segment, ...]:
         ee_joint = int(model.frames[self._ee_frame_id].parentJoint)
         chain = [int(j) for j in model.supports[ee_joint]]  # universe (0) ... ee_joint
         segments = []
         for start, end in zip(chain[:-1], chain[1:]):
             if np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH:
-                segments.append(_Segment(self._body_name(model, start), start, end, None))
+                segments.append(_Segment(self._mount_link(model, end), start, end, None))
         if np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH:
             segments.append(_Segment(self._body_name(model, ee_joint), ee_joint, None,
                                      self._ee_frame_id))
