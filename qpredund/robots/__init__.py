@@ -5,7 +5,7 @@ the server configuration)::
 
     {"kind": "planar", "link_lengths": [1, 1, 1]}                # + q_min, q_max, qdot_max, name
     {"kind": "urdf", "path": "arm.urdf", "ee_frame": "tool",
-     "control_frames": ["link3", "link5"], "ee_task": "position"}  # or "pose"; + name
+     "control_frames": ["link3", "link5"], "ee_task": "position"}  # or "pose", "axis-z"; + name
     {"kind": "panda"}                                           # + ee_task, control_frames, ee_frame, name
 
 Limits are in rad and rad/s. A relative URDF ``path`` is resolved against ``base_dir`` (the

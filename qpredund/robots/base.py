@@ -18,7 +18,8 @@ Conventions shared by every implementation:
   with the last link's end, ``linkN``).
 * ``point_positions``/``point_jacobians`` are in the world frame, ``workspace_dim`` rows
   (2 planar, 3 spatial); the Jacobian of a point is its *linear* velocity Jacobian.
-* ``ee_task_size`` is 2 (planar position), 3 (spatial position) or 6 (spatial pose). For a pose task
+* ``ee_task_size`` is 2 (planar position), 3 (spatial position), 5 (position and the direction of
+  one tool axis, :class:`~qpredund.robots.PinocchioArm`'s ``axis-x|y|z``) or 6 (spatial pose). For a pose task
   ``ee_jacobian`` stacks the linear velocity of the end-effector point over the angular velocity of
   its frame, both in world axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``), so the task velocity
   ``Xd_n = (v, omega)`` is in m/s and rad/s; ``ee_pose`` then returns ``(p, r)`` with ``r`` the
@@ -61,7 +62,7 @@ class Robot(Protocol):
         qdot_max: symmetric joint-velocity limit (dof,), rad/s: ``|qd_j| <= qdot_max_j``.
         control_points: every named point with a Jacobian, including ``ee_point``.
         ee_point: ``"ee"``.
-        ee_task_size: rows of the end-effector task (2 planar, 3 position, 6 pose).
+        ee_task_size: rows of the end-effector task (2 planar, 3 position, 5 tool axis, 6 pose).
         workspace_dim: 2 (planar) or 3 (spatial): rows of point positions and point Jacobians.
     """
 

@@ -25,6 +25,7 @@ from typing import Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import InvalidProblem
 from ..problem import FloatArray
 from .base import Robot
 
@@ -72,7 +73,6 @@ def unseen_joints(robot: Robot, q: ArrayLike | Iterable[ArrayLike] | None = None
     names = tuple(robot.control_points if points is None else points)
     unknown = [p for p in names if p not in robot.control_points]
     if unknown:
-        from ..errors import InvalidProblem
         raise InvalidProblem(f"points: unknown control point {unknown[0]!r} of robot {robot.name!r} "
                              f"(known: {', '.join(robot.control_points)})")
     unseen = set(range(robot.dof))
