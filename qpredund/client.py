@@ -176,7 +176,10 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
         _add_constraints(request, dof, obstacles, constraints, qdot_previous)
         if posture is not None:
             from .posture import Posture
-            value = posture if isinstance(posture, Posture) else Posture(**dict(posture))
+            try:
+                value = posture if isinstance(posture, Posture) else Posture(**dict(posture))
+            except TypeError as exc:  # an unknown or missing field
+                raise InvalidRequest(f"posture: {exc} (fields: q_nominal, weight, gain)") from None
             if value.q_nominal.size != dof:
                 raise InvalidRequest(f"posture.q_nominal: has {value.q_nominal.size} values, "
                                      f"expected {dof} (one per joint, rad)")
