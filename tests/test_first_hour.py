@@ -557,3 +557,16 @@ def test_segments_are_named_after_the_link_they_lie_in_with_the_old_name_as_alia
     np.testing.assert_allclose(positions["base_link"][1], joint["shoulder_pan_joint"], atol=1e-12)
     np.testing.assert_array_equal(robot.segment_point_jacobian(Q_HOME, "world", [0, 0, 0.05]),
                                   robot.segment_point_jacobian(Q_HOME, "base_link", [0, 0, 0.05]))
+
+
+def test_compare_warns_about_unseen_joints_before_running(tmp_path, capsys):
+    data = scene_data(duration=0.05, path__times=[0.0, 0.05],
+                      robot__control_frames=list(STOCK_FRAMES))
+    data["path"]["waypoints"] = ["start", [0.487, 0.109, 0.43]]
+    data.pop("weights")
+    scene = tmp_path / "stock.toml"
+    scene.write_text(_toml(data).replace('path = "ur5.urdf"', f'path = "{UR5_URDF}"'))
+    code, out, err = run_cli(capsys, "compare", "--scenario", str(scene))
+    assert code == 0
+    assert "warning" in err and "wrist_3_joint" in err and "control point off" in err
+    assert "held still" in out

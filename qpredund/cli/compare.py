@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_scenario_arguments
+from .options import add_scenario_arguments, warn_unseen_joints
 
 DESCRIPTION = """\
 Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     except InvalidScenario as exc:
         print(f"qpredund compare: {exc}", file=sys.stderr)
         return 2
+    warn_unseen_joints(scenario, "compare")
     rows = compare(scenario)
     if args.json:
         print(json.dumps(rows, indent=2, allow_nan=False))

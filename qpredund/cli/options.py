@@ -28,3 +28,17 @@ def output_directory(path: str, command: str) -> Path | None:
               file=sys.stderr)
         return None
     return out
+
+
+def warn_unseen_joints(scenario, command: str) -> None:
+    """Tell stderr when the scenario's terms leave a joint unseen at ``q0`` (Sigma1^ singular: the
+    closed forms will answer ``singular``), naming the joints and the fix."""
+    import numpy as np
+
+    from ..robots.observability import describe_unseen, problem_unseen_joints
+
+    problem = scenario.build_problem(scenario.q0, np.zeros(scenario.robot.ee_task_size))
+    sentence = describe_unseen(problem_unseen_joints(problem, scenario.robot.joint_names))
+    if sentence:
+        print(f"qpredund {command}: warning: {scenario.name}: robot {scenario.robot.name!r}: "
+              f"{sentence}", file=sys.stderr)

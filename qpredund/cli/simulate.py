@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_scenario_arguments, output_directory
+from .options import add_scenario_arguments, output_directory, warn_unseen_joints
 
 DESCRIPTION = """\
 Simulate a scenario with one method and write to DIR:
@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     out = output_directory(args.out, "simulate")
     if out is None:
         return 2
+    warn_unseen_joints(scenario, "simulate")
     trace = simulate(scenario, args.method, args.solver if args.method == "qp" else None)
     written = [trace.write_csv(out / "trace.csv"), trace.write_json(out / "trace.json")]
     if not args.no_plots:

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem
-from ..problem import FloatArray
+from ..problem import FloatArray, Problem
 from .base import Robot
 
 #: A column whose largest entry is below this fraction of the largest entry of all Jacobians
@@ -83,6 +83,14 @@ def unseen_joints(robot: Robot, q: ArrayLike | Iterable[ArrayLike] | None = None
     return tuple(robot.joint_names[j] for j in sorted(unseen))
 
 
+def problem_unseen_joints(problem: Problem, joint_names: Sequence[str]) -> tuple[str, ...]:
+    """Names of the joints whose column is zero in every weighted term and the task of ``problem``
+    (the diagonal of its ``Sigma1^`` is zero there)."""
+    stacked = np.vstack([problem.ee_jacobian] + [term.jacobian for term in problem.terms
+                                                 if term.weight > 0.0])
+    return tuple(joint_names[j] for j in zero_columns(stacked))
+
+
 def describe_unseen(names: Sequence[str]) -> str:
     """The sentence a message adds about unseen joints (empty for none)."""
     if not names:
@@ -99,4 +107,4 @@ def _configurations(robot: Robot, q: ArrayLike | Iterable[ArrayLike] | None) -> 
 
 
 __all__ = ["FIX", "ZERO_COLUMN_TOLERANCE", "describe_unseen", "generic_configurations",
-           "unseen_joints", "zero_columns"]
+           "problem_unseen_joints", "unseen_joints", "zero_columns"]

@@ -35,7 +35,7 @@ from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver, Status
 from ..robots import load_robot
 from ..robots.base import Robot, build_problem, is_ee_name
-from ..robots.observability import describe_unseen, unseen_joints, zero_columns
+from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
 from ..wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, _check_counts,
                     apply_request_constraints, bounds_from_request, ee_weight_from_request,
                     invalid_response, parse_request, problem_from_request, response_from_result)
@@ -336,8 +336,5 @@ class RequestHandler:
 
 def _name_unseen(result: Result, problem: Problem, served: ServedRobot) -> str:
     """The ``singular`` message with the names of the joints that no term of this request moves."""
-    stacked = np.vstack([problem.ee_jacobian] + [term.jacobian for term in problem.terms
-                                                 if term.weight > 0.0])
-    names = [served.robot.joint_names[j] for j in zero_columns(stacked)]
-    sentence = describe_unseen(names)
+    sentence = describe_unseen(problem_unseen_joints(problem, served.robot.joint_names))
     return f"{result.message}; robot {served.name!r}: {sentence}" if sentence else result.message
