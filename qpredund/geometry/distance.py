@@ -14,6 +14,9 @@ The closest pair is exact (Ericson, *Real-Time Collision Detection*, 5.1.9): the
 minimiser of ``|x(s) - y(t)|^2`` clamped to the unit square, with the parallel case (``a e - b^2``
 vanishing) solved by fixing ``s = 0`` and clamping, and point cases by projection.
 
+A :class:`~qpredund.geometry.pointcloud.PointCloud` is measured as the ball about its point nearest
+the segment (``nearest_core``), so it gives exactly the proximity of that sphere.
+
 Degenerate normal: when the two cores meet (``|x* - y*|`` below ``DEGENERATE_DISTANCE``) the
 normal is chosen perpendicular to the link segment (and, in 3-D, to the obstacle's axis when they
 are not parallel); its sign is deterministic but arbitrary. A point link on a point core uses the
@@ -115,8 +118,12 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
     a = float(d1 @ d1)
     e = float(d2 @ d2)
     b = float(d1 @ d2)
-    c = float(d1 @ r)
     f = float(d2 @ r)
+    if a == 0.0:
+        # A point (the reference law's control points): its projection onto the other segment,
+        # the first of the candidates below and never beaten by them, without their cost.
+        return 0.0, (_clamp01(f / e) if e > 0.0 else 0.0)
+    c = float(d1 @ r)
     candidates = [
         (0.0, _clamp01(f / e) if e > 0.0 else 0.0),
         (1.0, _clamp01((f + b) / e) if e > 0.0 else 0.0),
@@ -132,10 +139,10 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
         s_num = (w[0] * d2[1] - w[1] * d2[0]) * normal
         t_num = (w[0] * d1[1] - w[1] * d1[0]) * normal
     else:
-        normal_vector = np.cross(d1, d2)
+        normal_vector = _cross(d1, d2)
         denominator = float(normal_vector @ normal_vector)
-        s_num = float(np.cross(w, d2) @ normal_vector)
-        t_num = float(np.cross(w, d1) @ normal_vector)
+        s_num = float(_cross(w, d2) @ normal_vector)
+        t_num = float(_cross(w, d1) @ normal_vector)
     if denominator > 0.0:
         s, t = s_num / denominator, t_num / denominator
         if 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0:
@@ -144,6 +151,14 @@ def closest_points_between_segments(p1: FloatArray, q1: FloatArray, p2: FloatArr
         offset = r + pair[0] * d1 - pair[1] * d2
         return float(offset @ offset)
     return min(candidates, key=gap)
+
+
+def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
+    """``u x v`` of two 3-vectors: numpy's products and differences (the same bits), without the
+    ~80 us of ``np.cross``'s axis handling, which dominated a distance query."""
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    return np.array([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])
 
 
 def _perpendicular(direction: FloatArray) -> FloatArray:
@@ -189,7 +204,11 @@ def segment_proximity(start: ArrayLike, end: ArrayLike, obstacle: Obstacle,
         raise InvalidScenario(
             f"obstacle {obstacle.id!r}: is {obstacle.dim}-D but the link segment has shape "
             f"{start.shape} -> {end.shape}")
-    a, b = obstacle.core()
+    nearest_core = getattr(obstacle, "nearest_core", None)   # a point cloud: its nearest ball
+    if nearest_core is not None:
+        a = b = nearest_core(start, end)
+    else:
+        a, b = obstacle.core()
     s, t = closest_points_between_segments(start, end, a, b)
     on_link = start + s * (end - start)
     on_core = a + t * (b - a)
