@@ -371,6 +371,7 @@ mod tests {
             control_points: vec!["link2".into(), "ee".into()],
             ee_task_size: 2,
             ee_point: "ee".into(),
+            ..Default::default()
         }
     }
 
