@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 from . import messages as pb
 from .errors import InvalidRequest, QpredundError
 from .problem import Problem
-from .result import Method, Solver
+from .result import DEFAULT_SOLVER, Method, Solver
 from .service.config import zenoh_config
 from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_fk_key,
                            robot_info_key, robot_solve_key, server_token_key, solve_key,
@@ -100,7 +100,7 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
                   constraints: "ConstraintOptions | pb.Constraints | Mapping[str, Any] | None" = None,
                   qdot_previous: Sequence[float] | None = None,
                   posture: "Posture | Mapping[str, Any] | None" = None,
-                  method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+                  method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
     """A model-mode ``SolveRequest``, validated here so that a mistake is named before it is sent.
@@ -295,7 +295,7 @@ class Client:
     # -- public API ----------------------------------------------------------------------------
 
     def solve(self, problem_or_request: Problem | pb.SolveRequest, *,
-              method: Method | str = Method.QP, solver: Solver | str = Solver.OSQP,
+              method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
               strict: bool = False, cross_check: bool = False,
               client_id: str | None = None) -> pb.SolveResponse:
         """Solve a :class:`Problem` (raw mode, with the given options and a fresh ``seq``) or send a

@@ -16,6 +16,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     dt = 0.01                       # s, control period (also the integration step)
     tracking_gain = 20.0            # K, 1/s: Xd_n = xdot_d + K (x_d - x)
     link_radius = 0.0               # m, links as capsules of this radius (0: thin rods)
+    link_radii = {panda_link7 = 0.1} # m, per link segment (names: Robot.segments), instead of
+                                    #  link_radius for those links (optional)
 
     [robot]                         # passed to qpredund.robots.load_robot (relative URDF paths
     kind = "planar"                 #  are resolved against the scenario file's directory)
@@ -32,7 +34,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [[obstacles]]                   # any number
     id = "branch"
-    kind = "circle"                 # circle (center), sphere (center), capsule (a, b)
+    kind = "circle"                 # circle (center), sphere (center), capsule (a, b),
+                                    #  point_cloud (points = [[x, y, z], ...]; label optional)
     center = [0.35, 1.1]
     radius = 0.1
     flexible = false                # true: may be brushed at <= max_impact_speed (m/s)
@@ -58,6 +61,7 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
 
     [constraints]                   # optional, opt-in: hard QP rows (qpredund.constraints);
     collision = true                #  damper rows (rigid), impact rows (flexible obstacles)
+    self_collision = false          #  damper rows between the arm's own segments
     influence_distance = 0.15       # m, d_i        (defaults as qpredund.constraints.ConstraintOptions)
     safety_distance = 0.02          # m, d_s
     damper_gain = 0.5               # m/s, xi; xi dt < d_i - d_s
@@ -95,13 +99,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
+from .constraints.options import link_radii as constraint_link_radii
 from .errors import InvalidScenario
-from .geometry import Capsule, Circle, Obstacle, Sphere
+from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
 from .problem import FloatArray, Problem, Term
 from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
-from .robots.base import is_ee_name
+from .robots.base import is_ee_name, segment_names
 from .robots.observability import generic_configurations
 from .trajectory import TIME_LAWS, Trajectory
 
@@ -116,7 +121,8 @@ START_TOLERANCE_M = 1e-3
 #: Largest rotation-vector difference (rad) of a pose task's first waypoint from the one at ``q0``.
 START_TOLERANCE_RAD = 1e-3
 
-_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "robot",
+_TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "link_radii",
+             "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
               "constraints", "posture"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
@@ -124,6 +130,7 @@ _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "sphere": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
+    "point_cloud": ({"points", "radius"}, {"id", "kind", "flexible", "max_impact_speed", "label"}),
 }
 _LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits", "along_links",
              "link_weight"}
@@ -206,6 +213,7 @@ class Scenario:
         duration, dt: simulated time and control period, s.
         tracking_gain: ``K``, 1/s.
         link_radius: m.
+        link_radii: segment name -> capsule radius, m, instead of ``link_radius`` (may be empty).
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
@@ -234,6 +242,7 @@ class Scenario:
     dt: float
     tracking_gain: float
     link_radius: float = 0.0
+    link_radii: Mapping[str, float] = field(default_factory=dict)
     obstacles: tuple[Obstacle, ...] = ()
     reference_source: str = "none"
     explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
@@ -322,11 +331,12 @@ class Scenario:
     def with_constraints(self, options: ConstraintOptions | None) -> "Scenario":
         """The same scenario with ``options`` as its ``[constraints]`` (``None``: none).
 
-        ``dt`` and ``link_radius`` of ``options`` are replaced by the scenario's.
+        ``dt``, ``link_radius`` and ``link_radii`` of ``options`` are replaced by the scenario's.
         """
         if options is None:
             return replace(self, constraints=None)
-        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius))
+        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius,
+                                                 link_radii=self.link_radii))
 
     def sweep(self) -> list[tuple[str, float, "Scenario"]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
@@ -407,6 +417,7 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
 
     robot_spec = dict(_table(data["robot"], "robot"))
     robot = load_robot(robot_spec, base_dir=base_dir)
+    link_radii = _link_radii(data.get("link_radii", {}), robot)
     q0 = _initial(_table(data["initial"], "initial"), robot)
     path = _path(_table(data["path"], "path"), robot, duration, q0)
     obstacles = _obstacles(data.get("obstacles", []), robot)
@@ -421,14 +432,16 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     posture = _posture(_table(data["posture"], "posture"), robot, q0) if "posture" in data else None
     constraints = None
     if "constraints" in data:
-        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius)
+        constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius,
+                                   link_radii)
         constraints.per_joint("qddot_max", robot.dof)  # one value or one per joint
 
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
-                    link_radius=link_radius, obstacles=obstacles, reference_source=source,
-                    explicit=explicit, law=law, law_points=law_points, along_links=along_links,
-                    link_weight=link_weight, posture=posture, weights=weights,
+                    link_radius=link_radius, link_radii=link_radii, obstacles=obstacles,
+                    reference_source=source, explicit=explicit, law=law, law_points=law_points,
+                    along_links=along_links, link_weight=link_weight, posture=posture,
+                    weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
                     source_path=source_path, constraints=constraints)
@@ -553,6 +566,9 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
                 obstacle: Obstacle = Circle(_vector(entry["center"], f"{key}.center", 2), **common)
             elif kind == "sphere":
                 obstacle = Sphere(_vector(entry["center"], f"{key}.center", 3), **common)
+            elif kind == "point_cloud":
+                obstacle = PointCloud(entry["points"], label=_text(entry.get("label", ""),
+                                                                   f"{key}.label"), **common)
             else:
                 obstacle = Capsule(_vector(entry["a"], f"{key}.a", dim),
                                    _vector(entry["b"], f"{key}.b", dim), **common)
@@ -563,6 +579,48 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
                 f"{key}.kind: a {kind} is {obstacle.dim}-D but robot {robot.name!r} works in {dim}-D")
         obstacles.append(obstacle)
     return tuple(obstacles)
+
+
+def parse_obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
+    """The obstacles of an ``[[obstacles]]`` array (the file format above) for ``robot``."""
+    return _obstacles(value, robot)
+
+
+def obstacle_table(obstacle: Obstacle) -> dict[str, Any]:
+    """One ``[[obstacles]]`` entry of the file format for ``obstacle``: the inverse of
+    :func:`parse_obstacles` (lists of floats, JSON- and TOML-ready)."""
+    table: dict[str, Any] = {"id": obstacle.id, "radius": float(obstacle.radius),
+                             "flexible": bool(obstacle.flexible),
+                             "max_impact_speed": float(obstacle.max_impact_speed)}
+    if isinstance(obstacle, Capsule):
+        table.update(kind="capsule", a=obstacle.a.tolist(), b=obstacle.b.tolist())
+    elif isinstance(obstacle, PointCloud):
+        table.update(kind="point_cloud", points=obstacle.points.tolist(), label=obstacle.label)
+    else:
+        table.update(kind="circle" if isinstance(obstacle, Circle) else "sphere",
+                     center=obstacle.center.tolist())
+    return table
+
+
+def scene_table(scenario: Scenario) -> dict[str, Any]:
+    """What a viewer needs to redraw a run of ``scenario`` without its file: ``robot`` (the
+    ``[robot]`` table, relative file paths, ``path``, ``srdf`` and ``package_dirs``, made
+    absolute), ``link_radius`` (m), ``obstacles`` (``[[obstacles]]`` entries) and the end-effector
+    ``path`` waypoints (m)."""
+    robot = dict(scenario.robot_spec)
+    if scenario.source_path is not None:
+        def absolute(value: Any) -> str:
+            path = Path(str(value)).expanduser()
+            return str(path if path.is_absolute() else (scenario.source_path.parent / path).resolve())
+
+        for key in ("path", "srdf"):
+            if key in robot:
+                robot[key] = absolute(robot[key])
+        if isinstance(robot.get("package_dirs"), list):
+            robot["package_dirs"] = [absolute(folder) for folder in robot["package_dirs"]]
+    return {"robot": robot, "link_radius": scenario.link_radius,
+            "obstacles": [obstacle_table(o) for o in scenario.obstacles],
+            "waypoints": np.asarray(scenario.path.waypoints, dtype=np.float64).tolist()}
 
 
 def _references(table: Mapping[str, Any], robot: Robot):
@@ -685,14 +743,27 @@ def _limits(table: Mapping[str, Any], robot: Robot):
 
 
 _CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "damper_gain",
-                    "position_limits", "position_gain", "recovery_fraction", "qddot_max"}
+                    "position_limits", "position_gain", "recovery_fraction", "qddot_max",
+                    "self_collision"}
 
 
-def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> ConstraintOptions:
-    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt``, ``link_radius``."""
+def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
+    """``link_radii``: segment name -> radius (m, >= 0), every name one of the robot's segments."""
+    radii = constraint_link_radii(_table(value, "link_radii"))
+    known = segment_names(robot)
+    for name in radii:
+        if name not in known:
+            raise InvalidScenario(f"link_radii.{name}: not a link segment of robot {robot.name!r} "
+                                  f"(segments: {', '.join(known)})")
+    return radii
+
+
+def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
+                 link_radii: Mapping[str, float]) -> ConstraintOptions:
+    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt`` and the radii."""
     _check_keys(table, "constraints", _CONSTRAINT_KEYS)
     values = dict(table)
-    for key in ("collision", "position_limits"):
+    for key in ("collision", "position_limits", "self_collision"):
         if key in values:
             values[key] = _bool(values[key], f"constraints.{key}")
     for key in ("influence_distance", "safety_distance", "damper_gain", "position_gain",
@@ -704,7 +775,7 @@ def _constraints(table: Mapping[str, Any], dt: float, link_radius: float) -> Con
         values["qddot_max"] = (_number(value, "constraints.qddot_max")
                                if isinstance(value, (int, float)) and not isinstance(value, bool)
                                else _vector(value, "constraints.qddot_max"))
-    return ConstraintOptions(dt=dt, link_radius=link_radius, **values)
+    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **values)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:

@@ -7,9 +7,9 @@ a ``[constraints]`` table (or any scenario given :func:`default_constraints`) is
 run               old name    method        what bounds ``qd``
 ================  ==========  ============  ================================================================
 ``closed-form``   ``eq21``    closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
-``qp+limits``     ``qp-       qp, OSQP      velocity bounds, position and acceleration limits of
+``qp+limits``     ``qp-       qp, DAQP      velocity bounds, position and acceleration limits of
                   limits``                  ``[constraints]`` (no collision rows)
-``qp+collision``  ``qp-       qp, OSQP      the same plus the damper rows (rigid obstacles) and the impact rows
+``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact rows
                   constrained``             (flexible obstacles) of :mod:`qpredund.constraints`
 ``qp+collision``  (same)      qp, ProxSuite the same, the other solver
 ================  ==========  ============  ================================================================
@@ -28,7 +28,11 @@ Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
   rows bound, and ``max_impact_speed_step_mps``: the same contacts measured over the whole step,
   ``(d_k - d_{k+1}) / dt`` (which adds the step's curvature error); ``impacts_over_limit``: contact
   steps whose instantaneous speed exceeds the obstacle's ``max_impact_speed`` (by > 1e-6 m/s);
-* ``max_ee_error_m``, ``final_ee_error_m``: tracking error over the run and at its end (m);
+* ``max_ee_error_m``, ``final_ee_error_m``: tracking error over the run and at its end (m),
+  against the path clock's target; ``max_time_lag_error_m`` against the nominal-time target,
+  ``max_path_distance_m`` from the path's geometry, ``duration_s`` / ``nominal_duration_s`` /
+  ``path_done`` and ``max_qdot_jump`` (largest ``|qd_k - qd_{k-1}|``, rad/s): the keys of
+  :func:`qpredund.compare.row`;
 * ``exceeds_velocity_limit``, ``max_position_excess_rad`` (how far a joint went beyond its position
   limits), ``max_acceleration_ratio`` (largest ``|qd_k - qd_{k-1}| / (qddot_max dt)``; ``null``
   without acceleration limits): the limit violations;
@@ -55,7 +59,7 @@ import numpy as np
 from .cli.table import format_table
 from .constraints import (ConstraintOptions, acceleration_velocity_interval,
                           position_velocity_interval)
-from .result import Method, Solver, Status
+from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
 
@@ -89,8 +93,8 @@ def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
     constrained = scenario.with_constraints(replace(options, collision=True))
     return (SceneRun("closed-form", Method.CLOSED_FORM, None, "none",
                      scenario.with_constraints(None), "eq21"),
-            SceneRun("qp+limits", Method.QP, Solver.OSQP, "limits", limits, "qp-limits"),
-            SceneRun("qp+collision", Method.QP, Solver.OSQP, "collision+limits", constrained,
+            SceneRun("qp+limits", Method.QP, DEFAULT_SOLVER, "limits", limits, "qp-limits"),
+            SceneRun("qp+collision", Method.QP, DEFAULT_SOLVER, "collision+limits", constrained,
                      "qp-constrained"),
             SceneRun("qp+collision", Method.QP, Solver.PROXSUITE, "collision+limits",
                      constrained, "qp-constrained"))
@@ -173,9 +177,13 @@ def acceleration_intervals(trace: Trace, scenario: Scenario
                 trace.q[k], np.asarray(robot.q_min), np.asarray(robot.q_max), v_lo, v_hi,
                 dt=options.dt, gain=options.position_gain,
                 recovery_fraction=options.recovery_fraction)
-        lows[k], highs[k] = acceleration_velocity_interval(previous, limit, options.dt, lo, hi)
         step = limit * options.dt
-        relaxed[k] = bool(np.any((previous + step < lo) | (previous - step > hi)))
+        # The controller's reported relaxation sigma widens every acceleration interval by
+        # sigma qddot_max dt (only on steps where even rest was infeasible within them).
+        sigma = float(trace.acceleration_relaxation[k]) if trace.acceleration_relaxation.size else 0.0
+        widened = np.where(np.isfinite(limit), (1.0 + sigma) * limit, limit)
+        lows[k], highs[k] = acceleration_velocity_interval(previous, widened, options.dt, lo, hi)
+        relaxed[k] = bool(np.any((previous + step < lo) | (previous - step > hi))) or sigma > 0.0
         previous = trace.qdot[k]
     return lows, highs, relaxed
 
@@ -271,10 +279,12 @@ def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:
 
 def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of a constraint scene (``qpredund compare`` on a ``[constraints]`` scene)."""
+    from .compare import path_cells
+
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
-               "(over step)", "max ee err mm", "final ee err mm", "|qd| > limit",
-               "q beyond limit rad", "max acc/limit", "scaled/no qd", "violations",
-               "mean solve us", "trouble")
+               "(over step)", "max ee err mm", "final ee err mm", "lag mm", "off path mm",
+               "time s", "|qd| > limit", "q beyond limit rad", "max acc/limit", "max jump",
+               "scaled/no qd", "violations", "mean solve us", "trouble")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -283,9 +293,9 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      _fmt(r["max_impact_speed_mps"], "{:.3f}"),
                      _fmt(r["max_impact_speed_step_mps"], "{:.3f}"),
                      f"{r['max_ee_error_m'] * 1e3:.2f}", f"{r['final_ee_error_m'] * 1e3:.3f}",
-                     "YES" if r["exceeds_velocity_limit"] else "no",
+                     *path_cells(r), "YES" if r["exceeds_velocity_limit"] else "no",
                      f"{r['max_position_excess_rad']:.3g}",
-                     _fmt(r["max_acceleration_ratio"], "{:.2f}"),
+                     _fmt(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}", "; ".join(r["trouble"]) or "-"))

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="DIR", help="write the plots (and profiles) into DIR")
     parser.add_argument("--only", metavar="LIST",
                         help="comma-separated sections: steps, pink, scaling, roundtrip, memory, "
-                             "pointcloud")
+                             "pointcloud, restarts, harvest")
     parser.add_argument("--profile", action="store_true",
                         help="profile the qpredund side of every missed in-process target "
                              "(cProfile + pyinstrument; text files in --out)")

@@ -10,7 +10,8 @@ DESCRIPTION = """\
 Simulate a scenario with one method and write to DIR:
   trace.csv    one row per state: t, q, qd, ee position/desired/error, clearance of every link to
                every obstacle, status, solve/step time, bound activity, |qd - qd21| (QP runs)
-  trace.json   the summary and every recorded array
+  trace.json   the summary, every recorded array, the references per step and the scene (robot,
+               obstacles, path): what `qpredund view --trace` plays back
   arm.png      stroboscopic arm configurations with the obstacles, the path and the contacts
   timeseries.png  joint velocities, end-effector error and clearances over time
 and print the summary. Exit codes: 0 done, 2 invalid scenario or arguments."""
@@ -25,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         choices=["closed-form", "closed-form-particular", "moore-penrose",
                                  "moore-penrose-particular", "qp"],
                         help="how qd is computed (default: closed-form, Eq. (21))")
-    parser.add_argument("--solver", default="osqp", choices=["osqp", "proxsuite"],
+    parser.add_argument("--solver", default="daqp", choices=["daqp", "proxsuite", "osqp"],
                         help="QP solver (method qp only; default osqp)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     parser.add_argument("--no-plots", action="store_true", help="write the trace only")

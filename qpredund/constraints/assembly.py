@@ -5,6 +5,8 @@
 1. ``damper:<segment>/<obstacle>`` rows for every (link segment, rigid obstacle) pair
    (:mod:`.collision`), and ``impact:<segment>/<obstacle>`` rows for every (link segment, flexible
    obstacle) pair (:mod:`.impact`), in ``robot.segments`` order, obstacle by obstacle;
+   then ``self:<segment>/<segment>`` rows for the checked pairs of the arm's own segments when
+   ``self_collision`` is on (:mod:`.self_collision`);
 2. ``position:<joint>/upper|lower`` rows (:mod:`.position_limits`);
 3. ``acceleration:<joint>/upper|lower`` rows (:mod:`.acceleration`).
 
@@ -39,6 +41,7 @@ from .impact import impact_rows
 from .options import ConstraintOptions
 from .position_limits import position_velocity_interval
 from .rows import InequalityRows, joint_bound_rows
+from .self_collision import self_collision_pairs, self_collision_rows
 
 
 def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
@@ -49,12 +52,15 @@ def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Ite
     dof = robot.dof
     parts = []
     if options.collision and obstacles:
-        found = clearances(robot, q_checked, obstacles, options.link_radius)
+        found = clearances(robot, q_checked, obstacles, options.link_radius, options.link_radii)
         indexed = [(k % len(obstacles), c) for k, c in enumerate(found)]
         parts.append(damper_rows(robot, q_checked, [p for p in indexed if not p[1].obstacle.flexible],
                                  options))
         parts.append(impact_rows(robot, q_checked, [p for p in indexed if p[1].obstacle.flexible],
                                  options))
+    if options.self_collision:
+        parts.append(self_collision_rows(robot, q_checked, self_collision_pairs(robot, options),
+                                         options))
     velocity_lower, velocity_upper = problem.lower_bounds(), problem.upper_bounds()
     lower, upper = velocity_lower, velocity_upper
     if options.position_limits:
@@ -70,8 +76,12 @@ def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Ite
         previous = np.zeros(dof) if previous is None else previous
         acc_lower, acc_upper = acceleration_velocity_interval(previous, qddot_max, options.dt,
                                                               lower, upper)
-        parts.append(joint_bound_rows("acceleration", robot.joint_names, acc_lower, acc_upper,
-                                      lower, upper))
+        rows = joint_bound_rows("acceleration", robot.joint_names, acc_lower, acc_upper,
+                                lower, upper)
+        # sigma widens both sides of joint j by qddot_max_j dt (0 where there is no limit).
+        with np.errstate(invalid="ignore"):
+            widening = np.where(np.isfinite(qddot_max), qddot_max * options.dt, 0.0)
+        parts.append(replace(rows, relaxation=np.repeat(widening, 2)))
     return InequalityRows.stack(parts, dof)
 
 
@@ -91,15 +101,21 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
     if not rows.count:
         return problem
     own = problem.inequality_count
+    relaxation = rows.relaxation
     if own:
         labels = problem.inequality_labels or tuple(f"row{i}" for i in range(own))
         matrix = np.vstack([problem.inequality_matrix, rows.matrix])
         bound = np.concatenate([problem.inequality_bound, rows.bound])
         labels = labels + rows.labels
+        if relaxation is not None or problem.inequality_relaxation is not None:
+            relaxation = np.concatenate([
+                np.zeros(own) if problem.inequality_relaxation is None
+                else problem.inequality_relaxation,
+                np.zeros(rows.count) if relaxation is None else relaxation])
     else:
         matrix, bound, labels = rows.matrix, rows.bound, rows.labels
     return replace(problem, inequality_matrix=matrix, inequality_bound=bound,
-                   inequality_labels=labels)
+                   inequality_labels=labels, inequality_relaxation=relaxation)
 
 
 def build_constrained_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike],

@@ -17,7 +17,9 @@ speed and is the user's to choose.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,6 +71,18 @@ def _per_joint(value: ArrayLike, name: str, *, positive: bool) -> FloatArray:
     return array
 
 
+def link_radii(value: Any) -> Mapping[str, float]:
+    """Per-link capsule radii, segment name -> m (finite, >= 0), read-only (raises InvalidScenario)."""
+    if not isinstance(value, Mapping):
+        raise InvalidScenario(f"constraints.link_radii: expected a table of link = radius (m), got {value!r}")
+    radii = {}
+    for name, radius in value.items():
+        if not isinstance(name, str) or not name:
+            raise InvalidScenario(f"constraints.link_radii: a link name must be a non-empty string, got {name!r}")
+        radii[name] = _number(radius, f"link_radii.{name}")
+    return MappingProxyType(radii)
+
+
 @dataclass(frozen=True, eq=False)
 class ConstraintOptions:
     """The constraint set of :func:`~qpredund.constraints.apply_constraints`.
@@ -80,6 +94,10 @@ class ConstraintOptions:
         safety_distance: ``d_s``, m (``0 <= d_s < d_i``): the clearance the damper converges to.
         damper_gain: ``xi``, m/s (> 0): the approach speed the damper allows at ``d = d_i``.
         link_radius: m (>= 0): links are capsules of this radius about their segments.
+        link_radii: segment name -> radius, m (>= 0): that link's capsule radius instead of
+            ``link_radius`` (names are checked against the robot's segments where rows are built).
+        self_collision: add the rows of :mod:`.self_collision` (pairs of the arm's own segments,
+            capsules of the radii above, with ``d_i``, ``d_s``, ``xi``).
         position_limits: add the rows of :mod:`.position_limits` (needs the robot's ``q_min``,
             ``q_max``).
         position_gain: ``g`` in (0, 1]: the fraction of the remaining range a joint may cover in
@@ -97,6 +115,8 @@ class ConstraintOptions:
     safety_distance: float = 0.02
     damper_gain: float = 0.5
     link_radius: float = 0.0
+    link_radii: Mapping[str, float] = field(default_factory=dict)
+    self_collision: bool = False
     position_limits: bool = True
     position_gain: float = 0.5
     recovery_fraction: float = 0.5
@@ -108,6 +128,7 @@ class ConstraintOptions:
         set_ = object.__setattr__
         set_(self, "collision", _flag(self.collision, "collision"))
         set_(self, "position_limits", _flag(self.position_limits, "position_limits"))
+        set_(self, "self_collision", _flag(self.self_collision, "self_collision"))
         influence = _number(self.influence_distance, "influence_distance", positive=True)
         safety = _number(self.safety_distance, "safety_distance")
         if not safety < influence:
@@ -126,6 +147,7 @@ class ConstraintOptions:
         set_(self, "damper_gain", gain)
         set_(self, "dt", dt)
         set_(self, "link_radius", _number(self.link_radius, "link_radius"))
+        set_(self, "link_radii", link_radii(self.link_radii))
         set_(self, "position_gain", _number(self.position_gain, "position_gain", positive=True,
                                             maximum=1.0))
         set_(self, "recovery_fraction", _number(self.recovery_fraction, "recovery_fraction",
@@ -139,7 +161,8 @@ class ConstraintOptions:
     @property
     def any_enabled(self) -> bool:
         """Whether applying these options can add a row at all."""
-        return self.collision or self.position_limits or self.qddot_max is not None
+        return (self.collision or self.self_collision or self.position_limits
+                or self.qddot_max is not None)
 
     def with_previous(self, qdot: ArrayLike) -> "ConstraintOptions":
         """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop."""

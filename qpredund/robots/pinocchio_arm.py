@@ -21,6 +21,11 @@ are left out. The Jacobian of a world point ``x`` attached to joint ``j``'s body
 
 with ``(J_v,j; J_w,j)`` joint ``j``'s Jacobian in ``LOCAL_WORLD_ALIGNED`` and ``o_j`` its origin.
 
+With a collision geometry (``collision_model``), a zero-length segment is kept when its body carries
+geometry; ``collision_mode = "exact"`` measures clearances from that geometry with coal
+(:mod:`.collision_bodies`), ``"capsules"`` replaces each such segment by the axis of a capsule fitted
+to the body's shapes and sets ``link_radii`` to the fitted radii.
+
 Everything structural (model, data, frame ids, segment table) is built once in ``__init__``. A call
 at a new ``q`` runs ``computeJointJacobians`` (which includes the forward kinematics) and
 ``updateFramePlacements`` once; further calls at the same ``q`` reuse them. A lock makes the shared
@@ -30,9 +35,9 @@ Pinocchio ``Data`` safe to use from several threads.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -40,13 +45,20 @@ from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem, InvalidScenario
 from ..problem import FloatArray
+from ..geometry.distance import Clearance
+from ..geometry.obstacles import Obstacle
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
+from .collision_bodies import CollisionBodies
+from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
+                          merge_frames)
 
 #: End-effector task kinds and their number of rows. ``axis-x|y|z``: the position plus the direction
 #: of that tool-frame axis (5 rows, the roll about the axis left free; see ``ee_jacobian``).
 EE_TASK_ROWS = {"position": 3, "pose": 6, "axis-x": 5, "axis-y": 5, "axis-z": 5}
 #: A URDF limit beyond this magnitude (Pinocchio's "no limit" sentinel) is treated as infinite.
 UNLIMITED = 1e30
+#: How a loaded collision geometry is used: exact distances (coal) or capsules fitted to it.
+COLLISION_MODES = ("exact", "capsules")
 #: A segment shorter than this (m) joins coincident joint origins and is left out.
 MIN_SEGMENT_LENGTH = 1e-9
 
@@ -59,6 +71,7 @@ class _Segment:
     start_joint: int
     end_joint: int | None
     end_frame: int | None
+    local: tuple[FloatArray, FloatArray] | None = None   # fitted capsule axis, joint frame, m
 
 
 def _skew(vector: FloatArray) -> FloatArray:
@@ -67,27 +80,51 @@ def _skew(vector: FloatArray) -> FloatArray:
 
 
 class PinocchioArm:
-    """Serial arm read from a URDF; see the module docstring for the kinematics.
+    """Serial arm from a URDF or a Pinocchio model; see the module docstring for the kinematics.
 
     Args:
-        urdf_path: the URDF file (kinematics only; meshes are not loaded).
-        ee_frame: the end-effector frame's name (a link of the URDF).
+        source: the URDF file (kinematics only; meshes are not loaded) or a ``pin.Model``.
+        ee_frame: the end-effector frame's name (a link of the URDF or an added frame).
         control_frames: frames that become control points, in order; ``"ee"`` is added as the alias
             of ``ee_frame``.
         ee_task: ``"position"`` (3 rows) or ``"pose"`` (6 rows).
-        name: the robot's name; default the URDF's robot name.
+        name: the robot's name; default the model's name.
+        frames: frames to add to the model (:class:`~qpredund.robots.model_build.FrameSpec`).
+        locked_joints: joint name -> fixed position (m or rad): those joints are removed.
+        collision_model, collision_mode: the URDF's collision geometry and how it is used
+            (``"exact"``: coal clearances; ``"capsules"``: capsules fitted to it).
+        disabled_link_pairs: link pairs never checked for self-collision (an SRDF's).
+        link_radii: segment name -> capsule radius (m): the robot's own radii (``link_radii``,
+            over fitted ones), used unless a request's or scenario's ``link_radii`` names the link.
 
-    Joint limits ``q_min``, ``q_max`` (rad) and ``qdot_max`` (rad/s) are the URDF's.
+    ``q`` holds one value per velocity DoF: the angle (rad) of a continuous joint, mapped to
+    Pinocchio's ``(cos, sin)`` inside. ``continuous_joints`` flags those joints; their position
+    limits are infinite. Other limits ``q_min``, ``q_max`` (rad) and ``qdot_max`` (rad/s) are the
+    URDF's; ``joint_names`` lists the active (not locked) joints.
 
     Raises:
-        InvalidScenario: unreadable URDF, a joint that is not a 1-DoF revolute/prismatic joint, an
-            unknown frame, an unknown ``ee_task``, missing or inconsistent limits.
+        InvalidScenario: unreadable URDF, a joint that is not 1-DoF revolute, prismatic or
+            continuous, an unknown frame, an unknown ``ee_task``, missing or inconsistent limits, a
+            bad added frame or locked joint.
     """
 
-    def __init__(self, urdf_path: str | Path, ee_frame: str, control_frames: Sequence[str] = (),
-                 ee_task: str = "position", name: str | None = None) -> None:
-        model = self._load_model(Path(urdf_path))
+    def __init__(self, source: str | Path | pin.Model, ee_frame: str,
+                 control_frames: Sequence[str] = (), ee_task: str = "position",
+                 name: str | None = None, *, frames: Sequence[FrameSpec] = (),
+                 locked_joints: Mapping[str, float] | None = None,
+                 collision_model: pin.GeometryModel | None = None,
+                 collision_mode: str = "exact",
+                 disabled_link_pairs: Sequence[tuple[str, str]] = (),
+                 link_radii: Mapping[str, float] | None = None) -> None:
+        model = source if isinstance(source, pin.Model) else self._load_model(Path(source))
         self.name: str = str(model.name if name is None else name)
+        owner = f"robot {self.name!r}"
+        check_joints(model, owner)
+        model, collision_model = lock_joints(add_frames(model, frames, owner),
+                                             dict(locked_joints or {}), owner, collision_model)
+        self.continuous_joints: tuple[bool, ...] = check_joints(model, owner)
+        self.locked_joints: dict[str, float] = {
+            key: float(value) for key, value in (locked_joints or {}).items()}
         self._model = model
         self._data = model.createData()
         self.dof: int = int(model.nv)
@@ -111,12 +148,43 @@ class PinocchioArm:
             for index, frame in enumerate(control_frames))
         self.control_points: tuple[str, ...] = control_frames + (EE_POINT,)
         self.q_min, self.q_max, self.qdot_max = self._limits(model)
-        self._segments = self._segment_table(model)
-        self._segment_by_name = {segment.name: segment for segment in self._segments}
-        for segment in self._segments:  # the earlier names (the start body's first link)
-            self._segment_by_name.setdefault(self._body_name(model, segment.start_joint), segment)
+        carriers = (frozenset() if collision_model is None
+                    else frozenset(int(g.parentJoint) for g in collision_model.geometryObjects))
+        self._segments = self._segment_table(model, carriers)
+        self._segment_by_name = self._segment_index(model)
+        if collision_mode not in COLLISION_MODES:
+            raise InvalidScenario(f"{owner}.collision_geometry: unknown mode {collision_mode!r} "
+                                  f"(known: {', '.join(COLLISION_MODES)})")
+        bodies = None if collision_model is None else CollisionBodies(
+            collision_model, [(s.name, s.start_joint) for s in self._segments], owner)
+        #: Per-segment capsule radii fitted to the collision geometry ("capsules" mode), m: the
+        #: default radius of those links (an explicit link_radii entry still wins).
+        self.link_radii: dict[str, float] = {}
+        if bodies is not None and collision_mode == "capsules":
+            fitted = bodies.fitted_capsules()
+            self._segments = tuple(
+                replace(s, local=fitted[s.name][:2]) if s.name in fitted else s
+                for s in self._segments)
+            self._segment_by_name = self._segment_index(model)
+            self.link_radii = {name: radius for name, (_, _, radius) in fitted.items()}
+        self.link_radii.update(self._checked_radii(link_radii or {}))
+        self._collision = bodies if collision_mode == "exact" else None
+        self.disabled_collision_pairs: tuple[tuple[str, str], ...] = self._disabled_segment_pairs(
+            model, disabled_link_pairs)
         self._lock = threading.Lock()
         self._q_loaded = np.full(self.dof, np.nan)
+        self._has_continuous = any(self.continuous_joints)
+
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model (frames added, joints locked); its ``nq`` exceeds ``dof`` by one
+        per continuous joint."""
+        return self._model
+
+    def configuration(self, q: ArrayLike) -> FloatArray:
+        """Pinocchio's configuration vector (model.nq,) of joint positions ``q`` (dof,), rad or m."""
+        q_checked = joint_positions(self, q)
+        return configuration(self._model, q_checked) if self._has_continuous else q_checked
 
     # -- construction -----------------------------------------------------------------------------
 
@@ -125,33 +193,59 @@ class PinocchioArm:
         if not path.is_file():
             raise InvalidScenario(f"urdf path: no such file {str(path)!r}")
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            return pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             raise InvalidScenario(f"urdf path {str(path)!r}: cannot be parsed ({exc})") from None
-        if model.nv < 1:
-            raise InvalidScenario(f"urdf path {str(path)!r}: the model has no moving joint")
-        for joint_id in range(1, model.njoints):
-            joint = model.joints[joint_id]
-            if joint.nq != 1 or joint.nv != 1:
-                raise InvalidScenario(
-                    f"urdf path {str(path)!r}: joint {model.names[joint_id]!r} of type "
-                    f"{joint.shortname()} is not a 1-DoF revolute or prismatic joint")
-        return model
 
     def _frame_id(self, frame: str, field_name: str) -> int:
-        if not self._model.existFrame(frame):
-            known = ", ".join(sorted({f.name for f in self._model.frames if f.name != "universe"}))
-            raise InvalidScenario(
-                f"robot {self.name!r}.{field_name}: unknown frame {frame!r} (known: {known})")
-        return int(self._model.getFrameId(frame))
+        return frame_id(self._model, frame, f"robot {self.name!r}.{field_name}")
 
     def _limits(self, model: pin.Model) -> tuple[FloatArray, FloatArray, FloatArray]:
-        lower = np.array(model.lowerPositionLimit, dtype=np.float64)
-        upper = np.array(model.upperPositionLimit, dtype=np.float64)
-        lower[lower <= -UNLIMITED] = -np.inf
-        upper[upper >= UNLIMITED] = np.inf
+        index_q = [int(model.joints[j].idx_q) for j in range(1, model.njoints)]
+        lower = np.array(model.lowerPositionLimit, dtype=np.float64)[index_q]
+        upper = np.array(model.upperPositionLimit, dtype=np.float64)[index_q]
+        continuous = np.array(self.continuous_joints, dtype=bool)
+        lower[(lower <= -UNLIMITED) | continuous] = -np.inf
+        upper[(upper >= UNLIMITED) | continuous] = np.inf
         speed = np.array(model.velocityLimit, dtype=np.float64)
+        for j in np.flatnonzero(~((speed > 0.0) & (speed < UNLIMITED))):
+            raise InvalidScenario(
+                f"robot {self.name!r}: joint {self.joint_names[j]!r} has no velocity limit "
+                f"(got {float(speed[j])!r} rad/s; give <limit velocity=...> in the URDF)")
         return joint_limits(lower, upper, speed, dof=self.dof, owner=f"robot {self.name!r}")
+
+    def _checked_radii(self, radii: Mapping[str, float]) -> dict[str, float]:
+        names = [segment.name for segment in self._segments]
+        checked = {}
+        for link, radius in radii.items():
+            where = f"robot {self.name!r}.link_radii.{link}"
+            if link not in self._segment_by_name:  # a segment name or an earlier alias of one
+                raise InvalidScenario(f"{where}: not a link segment (segments: {', '.join(names)})")
+            if (isinstance(radius, bool) or not isinstance(radius, (int, float))
+                    or not np.isfinite(radius) or radius < 0.0):
+                raise InvalidScenario(f"{where}: must be a finite number >= 0 m, got {radius!r}")
+            checked[self._segment_by_name[link].name] = float(radius)
+        return checked
+
+    def _disabled_segment_pairs(self, model: pin.Model, link_pairs: Sequence[tuple[str, str]]
+                                ) -> tuple[tuple[str, str], ...]:
+        """Segment pairs every link pair of which is disabled (an SRDF's ``disable_collisions``).
+
+        A segment's links are the bodies fixed to the joint it starts at (after locking, a locked
+        finger is one of the hand's links), so two segments are skipped for self-collision only
+        when no pair of their links may collide.
+        """
+        disabled = {frozenset(pair) for pair in link_pairs}
+        if not disabled:
+            return ()
+        links = {segment.name: [str(f.name) for f in model.frames
+                                if f.type == pin.FrameType.BODY
+                                and int(f.parentJoint) == segment.start_joint]
+                 for segment in self._segments}
+        names = [segment.name for segment in self._segments]
+        return tuple((a, b) for i, a in enumerate(names) for b in names[i + 1:]
+                     if links[a] and links[b]
+                     and all(frozenset((la, lb)) in disabled for la in links[a] for lb in links[b]))
 
     def _body_name(self, model: pin.Model, joint_id: int) -> str:
         for frame in model.frames:
@@ -170,14 +264,26 @@ class PinocchioArm:
         return str(frame.name) if frame.type == pin.FrameType.BODY else self._body_name(
             model, int(model.parents[joint_id]))
 
-    def _segment_table(self, model: pin.Model) -> tuple[_Segment, ...]:
+    def _segment_index(self, model: pin.Model) -> dict[str, _Segment]:
+        """Segment name -> segment, with the earlier names (the start body's first link, e.g. a
+        URDF's root ``world``) as aliases."""
+        index = {segment.name: segment for segment in self._segments}
+        for segment in self._segments:
+            index.setdefault(self._body_name(model, segment.start_joint), segment)
+        return index
+
+    def _segment_table(self, model: pin.Model, carriers: frozenset[int]) -> tuple[_Segment, ...]:
+        """Segments along the chain; a zero-length one is kept when its body carries collision
+        geometry (joint ids in ``carriers``), so that the geometry has a segment."""
         ee_joint = int(model.frames[self._ee_frame_id].parentJoint)
         chain = [int(j) for j in model.supports[ee_joint]]  # universe (0) ... ee_joint
         segments = []
         for start, end in zip(chain[:-1], chain[1:]):
-            if np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH:
+            if (np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH
+                    or start in carriers):
                 segments.append(_Segment(self._mount_link(model, end), start, end, None))
-        if np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH:
+        if (np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH
+                or ee_joint in carriers):
             segments.append(_Segment(self._body_name(model, ee_joint), ee_joint, None,
                                      self._ee_frame_id))
         return tuple(segments)
@@ -193,7 +299,7 @@ class PinocchioArm:
         """Validate ``q`` and bring the Pinocchio data up to date with it (caller holds the lock)."""
         q_checked = joint_positions(self, q)
         if not np.array_equal(q_checked, self._q_loaded):
-            pin.computeJointJacobians(self._model, self._data, q_checked)
+            pin.computeJointJacobians(self._model, self._data, self.configuration(q_checked))
             pin.updateFramePlacements(self._model, self._data)
             self._q_loaded[:] = q_checked
         return q_checked
@@ -274,10 +380,18 @@ class PinocchioArm:
             self._load(q)
             joints = self._data.oMi
             frames = self._data.oMf
-            return [(segment.name, np.array(joints[segment.start_joint].translation),
-                     np.array(joints[segment.end_joint].translation if segment.end_frame is None
-                              else frames[segment.end_frame].translation))
+            return [(segment.name, *self._segment_ends(segment, joints, frames))
                     for segment in self._segments]
+
+    @staticmethod
+    def _segment_ends(segment: _Segment, joints, frames) -> tuple[FloatArray, FloatArray]:
+        """World ends of a segment: its joint origins (or frame), or its fitted capsule axis."""
+        if segment.local is not None:
+            placement = joints[segment.start_joint]
+            return placement.act(segment.local[0]), placement.act(segment.local[1])
+        return (np.array(joints[segment.start_joint].translation),
+                np.array(joints[segment.end_joint].translation if segment.end_frame is None
+                         else frames[segment.end_frame].translation))
 
     def segment_point_jacobian(self, q: ArrayLike, segment_name: str,
                                point: ArrayLike) -> FloatArray:
@@ -293,30 +407,74 @@ class PinocchioArm:
             return np.zeros((3, self.dof))
         with self._lock:
             self._load(q)
-            jacobian = pin.getJointJacobian(self._model, self._data, segment.start_joint,
-                                            pin.LOCAL_WORLD_ALIGNED)
+            jacobian = np.reshape(pin.getJointJacobian(self._model, self._data, segment.start_joint,
+                                                       pin.LOCAL_WORLD_ALIGNED), (6, self.dof))
             offset = x - self._data.oMi[segment.start_joint].translation
         return jacobian[:3] - _skew(offset) @ jacobian[3:]
+
+    @property
+    def has_collision_geometry(self) -> bool:
+        """Whether clearances come from the URDF's collision geometry (coal) instead of capsules."""
+        return self._collision is not None
+
+    def exact_clearances(self, q: ArrayLike, obstacles: Sequence[Obstacle], link_radius: float,
+                         link_radii: Mapping[str, float]) -> list[Clearance]:
+        """Clearances of the collision geometry to ``obstacles`` (:mod:`.collision_bodies`),
+        segment by segment then obstacle by obstacle; the radii inflate the geometry (m)."""
+        if self._collision is None:
+            raise InvalidProblem(f"robot {self.name!r} was loaded without collision geometry")
+        segments = self.segments(q)
+        with self._lock:
+            self._load(q)
+            placements = [pin.SE3(placement) for placement in self._data.oMi]
+        return self._collision.clearances(placements, segments, obstacles, link_radius, link_radii)
+
+    def exact_pair(self, q: ArrayLike, index_a: int, index_b: int
+                   ) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
+        """Exact ``(d, x, y, n)`` between the collision geometry of segments ``index_a`` and
+        ``index_b`` (``n`` from B to A), or ``None`` without geometry on both."""
+        if self._collision is None:
+            return None
+        with self._lock:
+            self._load(q)
+            placements = [pin.SE3(placement) for placement in self._data.oMi]
+        return self._collision.pair(placements, index_a, index_b)
 
     def _frame_jacobian(self, frame_id: int, rows: int) -> FloatArray:
         """First ``rows`` rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian (v; omega), C order."""
         jacobian = pin.getFrameJacobian(self._model, self._data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return np.ascontiguousarray(jacobian[:rows])
+        # reshape: eigenpy hands a one-column (1-DoF) matrix back as a vector
+        return np.ascontiguousarray(np.reshape(jacobian, (6, self.dof))[:rows])
 
 
 #: The bundled kinematic model of the Franka Emika Panda (see the comment in the file).
 PANDA_URDF = Path(__file__).resolve().parent / "data" / "panda.urdf"
 #: The Panda's end-effector: the hand's tool centre point, 0.2104 m beyond the wrist flange axis.
 PANDA_EE_FRAME = "panda_hand_tcp"
+#: Fingertip frames of the open gripper, 0.04 m either side of the tool centre point along the hand's
+#: y axis (the real gripper opens to 0.08 m): every other Panda frame lies on joint 7's axis, so
+#: without a point off that axis joint 7 moves no control point and ``Sigma1^`` of Eq. (21) is
+#: singular with point references only.
+PANDA_FINGERTIPS = (FrameSpec("panda_leftfinger_tip", "panda_hand", (0.0, 0.04, 0.1034)),
+                    FrameSpec("panda_rightfinger_tip", "panda_hand", (0.0, -0.04, 0.1034)))
 #: The Panda's default control points: the link origins that move (shoulder ``panda_link3``, elbow
-#: ``panda_link4``, forearm ``panda_link5``, wrist ``panda_link7``) and the flange ``panda_link8``.
+#: ``panda_link4``, forearm ``panda_link5``, wrist ``panda_link7``), the flange ``panda_link8`` and
+#: the two fingertips (:data:`PANDA_FINGERTIPS`, which make every joint seen).
 #: ``panda_link1``/``panda_link2`` sit on joint 1's axis at a fixed height (zero Jacobian) and
 #: ``panda_link6`` coincides with ``panda_link5``, so they are left out.
-PANDA_CONTROL_FRAMES = ("panda_link3", "panda_link4", "panda_link5", "panda_link7", "panda_link8")
+PANDA_CONTROL_FRAMES = ("panda_link3", "panda_link4", "panda_link5", "panda_link7", "panda_link8",
+                        "panda_leftfinger_tip", "panda_rightfinger_tip")
 
 
 def panda_arm(ee_task: str = "position", control_frames: Sequence[str] = PANDA_CONTROL_FRAMES,
-              ee_frame: str = PANDA_EE_FRAME, name: str = "panda") -> PinocchioArm:
-    """The bundled 7-DoF Franka Panda (position task by default: 4 redundant DoF; pose: 1)."""
+              ee_frame: str = PANDA_EE_FRAME, name: str = "panda",
+              frames: Sequence[FrameSpec] = (),
+              locked_joints: Mapping[str, float] | None = None,
+              link_radii: Mapping[str, float] | None = None) -> PinocchioArm:
+    """The bundled 7-DoF Franka Panda (position task by default: 4 redundant DoF; pose: 1).
+
+    ``frames`` are added to :data:`PANDA_FINGERTIPS` (one with a fingertip's name replaces it).
+    """
     return PinocchioArm(PANDA_URDF, ee_frame=ee_frame, control_frames=control_frames,
-                        ee_task=ee_task, name=name)
+                        ee_task=ee_task, name=name, frames=merge_frames(PANDA_FINGERTIPS, frames),
+                        locked_joints=locked_joints, link_radii=link_radii)

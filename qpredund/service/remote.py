@@ -45,7 +45,7 @@ from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..client import Client, model_request
 from ..errors import InvalidScenario, QpredundError
 from ..problem import Problem
-from ..result import Method, Solver, Status
+from ..result import DEFAULT_SOLVER, Method, Solver, Status
 from ..scenario import Scenario
 from ..simulation import StepOutcome, Trace, run_closed_loop
 from ..wire import constraints_to_proto, obstacle_to_proto
@@ -117,7 +117,7 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
     if references not in REFERENCE_SIDES:
         raise ValueError(f"references: {references!r} is not one of {', '.join(REFERENCE_SIDES)}")
     method = Method(method)
-    solver_enum = (Solver(solver) if solver is not None else Solver.OSQP) \
+    solver_enum = (Solver(solver) if solver is not None else DEFAULT_SOLVER) \
         if method is Method.QP else None
     check = method is Method.QP if cross_check is None else cross_check
     dof = scenario.robot.dof
@@ -139,7 +139,7 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
         terms = None if server_side else scenario.references(q)
         request = model_request(robot, q.tolist(), ee_velocity.tolist(), terms, weights,
                                 qdot_min=lower, qdot_max=upper, method=method,
-                                solver=solver_enum or Solver.OSQP, ee_weight=scenario.ee_weight,
+                                solver=solver_enum or DEFAULT_SOLVER, ee_weight=scenario.ee_weight,
                                 posture=scenario.posture, client_id=client_id, seq=k + 1)
         request.obstacles.extend(obstacles)
         if world and uses_obstacles:
@@ -155,7 +155,8 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
             qdot=qdot, status=STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
             solve_time_s=response.solve_time_us * 1e-6, task_scale=response.task_scale,
             bound_active=len(response.active_bounds) > 0,
-            active_constraints=tuple(response.active_constraints))
+            active_constraints=tuple(response.active_constraints),
+            acceleration_relaxation=response.acceleration_relaxation)
         problem = scenario.build_problem(q, ee_velocity, terms) if check else None
         return outcome, problem
 
@@ -189,8 +190,18 @@ def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scena
             lines.append(f"frame = {json.dumps(worlds.frame)}")
     for table in tables:
         lines.append("\n[[robots]]")
-        lines.extend(f"{key} = {json.dumps(value)}" for key, value in table.items())
+        lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items())
     return "\n".join(lines) + "\n"
+
+
+def toml_value(value: Any) -> str:
+    """``value`` as a TOML value: tables inline (``[[robot.frames]]`` become a list of them),
+    strings as JSON-quoted basic strings, booleans lower case."""
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return json.dumps(value)
 
 
 def compare_table(traces: list[Trace]) -> str:

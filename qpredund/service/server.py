@@ -1,10 +1,23 @@
 """The Zenoh server: queryables, worker threads, the liveliness token, clean shutdown.
 
-Threads: Zenoh runs each queryable's callback on its own thread. The solve callbacks only put the
-query on one shared queue (a bounded number may wait: beyond ``max_pending`` a query is refused at
-once with an error reply); ``workers`` threads take queries from it, each with its own Controllers,
-so one slow request holds one worker and no other request. ``info`` replies and the answers about
-unknown robots are constant-time and sent from the callback itself.
+Threads:
+
+* Zenoh's own threads (Rust) receive queries and send replies; zenoh-python runs each queryable's
+  Python callback on a thread of its own, fed by a channel, one query at a time.
+* A solve queryable's thread solves a cheap request itself, with Controllers of its own, and
+  replies (:mod:`.routing`: the expected handler time of the request's key and size class is at
+  most ``INLINE_BUDGET_S``). An expensive one (or one whose ``client_id`` session another thread
+  is solving in) it puts on one shared queue (a bounded number may wait: beyond ``max_pending``
+  a query is refused at once with a "server busy" error reply).
+* ``workers`` threads take queries from that queue, each with its own Controllers, so one slow
+  request holds one worker and neither another worker nor the queryable threads: a fast client
+  on the same key keeps being answered while it runs.
+* ``info`` replies and the answers about unknown robots are constant-time and sent from the
+  callback itself.
+
+While serving, the interpreter's switch interval is ``SWITCH_INTERVAL_S`` (restored on close),
+so that a queryable thread waiting for the GIL behind a worker gets it within a fraction of a
+millisecond.
 
 Queryables (``complete=True``, so that with several replicas on a key one of them answers):
 
@@ -19,29 +32,65 @@ Queryables (``complete=True``, so that with several replicas on a key one of the
   that gets both an error and a normal reply keeps the normal one (:mod:`qpredund.client` does).
 
 Every query is finalised (``with query:``), so a client never waits for its timeout after a reply.
+
+Stopping (:meth:`Server.close`, on SIGTERM/SIGINT) hands the service over to the other replicas
+before the session ends, without a query left unanswered:
+
+1. withdraw the liveliness tokens (``<prefix>/servers/<id>``: this replica is leaving; and its
+   worlds');
+2. for each complete queryable declare an incomplete twin on the same key with the same callback,
+   undeclare the complete one, then declare a second, silent incomplete twin. Every Zenoh node
+   recomputes its query routes of a key when a queryable is *declared* on it, so after step 2 each
+   node routes the key to a remaining complete queryable (another replica) when there is one, and
+   to this replica's answering twin when there is none;
+3. drain: keep answering until no query arrived for ``DRAIN_QUIET_S`` and the queue is empty
+   (at most ``DRAIN_MAX_S``);
+4. refuse what still arrives with an error reply ("server stopping"), let the workers finish the
+   queue, and close the session *without undeclaring*: the other nodes then remove this replica's
+   queryables with its connection, which also recomputes their routes.
+
+Why not undeclare and close, as Zenoh's examples do: with eclipse-zenoh 1.10.2 a peer (and a
+router's client and peer faces) does not recompute its routes when one of two complete queryables
+on a key is undeclared (the merged queryable information is unchanged), so it keeps sending the
+key's queries to the undeclared one, and, once that replica's session is closed, into a closed
+connection: no reply until the client's timeout, for every query, until some other declaration on
+the key (eclipse-zenoh/zenoh#2660 fixed this for routers only; the peer and broker hats still
+return ``Noop``). docs/restarts.md has the measurements.
 """
 
 from __future__ import annotations
 
 import logging
 import queue
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from .config import ServeConfig, server_zenoh_config
+from .config import ServeConfig, default_server_id, server_zenoh_config
 from ..robots.observability import describe_unseen
-from .handlers import PoolCache, RequestHandler, ServedRobot, forward_kinematics
+from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy, forward_kinematics
+from .routing import SWITCH_INTERVAL_S, CostModel
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
 from .keys import (FK_ENCODING, INFO_ENCODING, RESPONSE_ENCODING, robot_fk_key, robot_info_key,
                    robot_solve_key, robots_root, server_token_key, solve_key)
+from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
 
+#: The error reply to a solve query that reaches a replica after its drain.
+STOPPING_MESSAGE = "server stopping: retry (another replica serves the key, if one is up)"
+
 #: Longest wait for the workers to finish their current solve at shutdown, s.
 JOIN_TIMEOUT_S = 10.0
+#: The drain ends once no query arrived for this long (queries already on the wire when the
+#: other nodes rerouted have arrived by then; loopback and LAN latencies are far below), s.
+DRAIN_QUIET_S = 0.2
+#: ... or after this long in any case (clients that can only reach this replica, e.g. client-mode
+#: sessions attached to it, keep sending to it until its session closes), s.
+DRAIN_MAX_S = 3.0
 
 
 @dataclass
@@ -61,8 +110,10 @@ class Server:
     Usable as a context manager (``with Server(config) as server: ...``), which starts and closes.
     """
 
-    def __init__(self, config: ServeConfig) -> None:
+    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None) -> None:
         self.config = config
+        self.publish = publish          # --publish-state: StepState per solved step (publish.py)
+        self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
         for served in self.robots.values():
             if served.unseen_joints:
@@ -75,8 +126,15 @@ class Server:
         self.stats = ServerStats()
         self.server_id: str | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.costs = CostModel(budget_s=config.inline_budget_ms * 1e-3)
+        self._switch_interval: float | None = None
         self._workers: list[threading.Thread] = []
-        self._declared: list = []
+        self._declared: list = []                      # referenced until the session closes
+        self._complete: list = []                      # the complete queryables, until hand-over
+        self._complete_specs: list[tuple[str, Callable]] = []
+        self._token = None
+        self._refusing = False
+        self._last_query_at = time.monotonic()
         self._session = None
         self._stop = threading.Event()
         self._closed = False
@@ -93,12 +151,17 @@ class Server:
         self._info_encoding = zenoh.Encoding(INFO_ENCODING)
         zconfig = server_zenoh_config(config)
         self._session = zenoh.open(zconfig)
-        self.server_id = config.server_id or str(self._session.zid())
-        log.info("started id=%s mode=%s listen=%s connect=%s prefix=%s robots=%s workers=%d",
-                 self.server_id, _json_or(zconfig, "mode", "peer"),
+        self.server_id = config.server_id or default_server_id()
+        if self.publish is not None:
+            self.publisher = StatePublisher(self._session, config.prefix, self.publish).start()
+        log.info("started id=%s zid=%s mode=%s listen=%s connect=%s prefix=%s robots=%s "
+                 "workers=%d inline_budget_ms=%g", self.server_id, self._session.zid(),
+                 _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
                  ",".join(_endpoints(zconfig, "connect")) or "-", config.prefix,
-                 ",".join(self.robots), config.workers)
+                 ",".join(self.robots), config.workers, config.inline_budget_ms)
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         for index in range(config.workers):
             pools = PoolCache()
             self.handler.warm_up(pools)
@@ -108,19 +171,18 @@ class Server:
             self._workers.append(thread)
         prefix = config.prefix
         session = self._session
-        self._declared.append(session.declare_queryable(
-            solve_key(prefix), self._enqueuer(solve_key(prefix), None), complete=True))
+        specs = [(solve_key(prefix), self._tracked(self._enqueuer(solve_key(prefix), None)))]
         for name, served in self.robots.items():
             key = robot_solve_key(name, prefix)
-            self._declared.append(session.declare_queryable(
-                key, self._enqueuer(key, served), complete=True))
+            specs.append((key, self._tracked(self._enqueuer(key, served))))
             info_key = robot_info_key(name, prefix)
-            self._declared.append(session.declare_queryable(
-                info_key, self._info_replier(info_key, served.info().SerializeToString()),
-                complete=True))
+            specs.append((info_key, self._tracked(
+                self._info_replier(info_key, served.info().SerializeToString()), refuse=False)))
             fk_key = robot_fk_key(name, prefix)
-            self._declared.append(session.declare_queryable(
-                fk_key, self._fk_replier(fk_key, served), complete=True))
+            specs.append((fk_key, self._tracked(self._fk_replier(fk_key, served), refuse=False)))
+        for key, callback in specs:
+            self._complete.append(session.declare_queryable(key, callback, complete=True))
+            self._complete_specs.append((key, callback))
         self._declared.append(session.declare_queryable(
             f"{robots_root(prefix)}/**", self._unknown_robot, complete=False))
         self._declared.append(session.declare_subscriber(worlds_selector(prefix),
@@ -145,30 +207,74 @@ class Server:
         return True
 
     def close(self, reason: str = "stopped") -> None:
-        """Undeclare everything, let the workers finish what is queued, close the session."""
+        """Hand the keys over to the other replicas, drain, close (see the module docstring)."""
         if self._closed:
             return
         self._closed = True
-        for entity in reversed(self._declared):
-            _quietly(entity.undeclare)
-        token = getattr(self, "_token", None)
-        if token is not None:
-            _quietly(token.undeclare)
-        with self._world_lock:
+        began = time.monotonic()
+        with self._world_lock:  # liveliness only: withdrawn at once, like the server's token
             for world_token in self._world_tokens.values():
                 _quietly(world_token.undeclare)
             self._world_tokens.clear()
+        if self._session is not None and self._token is not None:
+            _quietly(self._token.undeclare)
+            self._hand_over()
+            drained = self._drain()
+            log.info("stopping (%s): token withdrawn, queries handed over, drained in %.2f s%s",
+                     reason, time.monotonic() - began, "" if drained else
+                     f" (queries still arriving after {DRAIN_MAX_S:g} s: the rest are refused)")
+        self._refusing = True
         for _ in self._workers:
             self._queue.put(None)
         deadline = time.monotonic() + JOIN_TIMEOUT_S
         for thread in self._workers:
             thread.join(max(0.0, deadline - time.monotonic()))
+        self._refuse_queued()
+        if self.publisher is not None:
+            self.publisher.close()
         if self._session is not None:
+            # Not undeclared first: see the module docstring (the other nodes drop this
+            # replica's queryables with its connection, and recompute their routes).
             _quietly(self._session.close)
+        if self._switch_interval is not None:
+            sys.setswitchinterval(self._switch_interval)
         stats = self.stats
         log.info("stopped (%s): %d solved, %d invalid, %d refused, %d internal errors, up %.1f s",
                  reason, stats.solved, stats.invalid, stats.refused, stats.internal_errors,
                  time.monotonic() - stats.started_at)
+
+    def _hand_over(self) -> None:
+        """Step 2 of the module docstring: every node reroutes this replica's keys."""
+        session = self._session
+        for key, callback in self._complete_specs:  # answers while the routes still lead here
+            self._declared.append(session.declare_queryable(key, callback, complete=False))
+        for queryable in self._complete:
+            _quietly(queryable.undeclare)
+        self._complete.clear()
+        for key, _callback in self._complete_specs:  # a declaration on the key: nodes reroute
+            self._declared.append(session.declare_queryable(key, _finalise, complete=False))
+
+    def _drain(self) -> bool:
+        """Step 3: wait for quiet (True) or ``DRAIN_MAX_S`` (False)."""
+        self._last_query_at = time.monotonic()
+        deadline = self._last_query_at + DRAIN_MAX_S
+        while True:
+            now = time.monotonic()
+            if now - self._last_query_at >= DRAIN_QUIET_S and self._queue.qsize() == 0:
+                return True
+            if now >= deadline:
+                return False
+            time.sleep(0.01)
+
+    def _refuse_queued(self) -> None:
+        """Queries enqueued after the workers' stop marks (a callback racing the stop)."""
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if item is not None:
+                self._refuse(item[3], STOPPING_MESSAGE)  # (key_expr, key, served, query, data)
 
     def __enter__(self) -> "Server":
         return self.start()
@@ -176,24 +282,43 @@ class Server:
     def __exit__(self, *exc_info) -> None:
         self.close()
 
-    # -- callbacks (Zenoh threads: hand over, never block) ------------------------------------
+    # -- callbacks (each queryable's thread: solve what is cheap, hand over the rest) -------
+
+    def _tracked(self, callback: Callable, refuse: bool = True) -> Callable:
+        """``callback`` behind the life cycle: notes the arrival (for the drain) and, once the
+        server stops taking queries, refuses solve queries with an error reply."""
+        def on_query(query) -> None:
+            self._last_query_at = time.monotonic()
+            if refuse and self._refusing:
+                self._refuse(query, STOPPING_MESSAGE)
+            else:
+                callback(query)
+        return on_query
 
     def _enqueuer(self, key: str, served: ServedRobot | None) -> Callable:
+        """The solve callback of ``key``: cheap requests answered here, the rest queued."""
         put, size, limit = self._queue.put, self._queue.qsize, self.config.max_pending
         key_expr = self._zenoh.KeyExpr(key)  # parsed once, not per reply
+        inline, answer = self.costs.inline, self._answer
+        pools = PoolCache()  # this queryable thread's own Controllers
+        self.handler.warm_up(pools)
 
-        def enqueue(query) -> None:
+        def serve(query) -> None:
+            payload = query.payload
+            data = b"" if payload is None else payload.to_bytes()
+            if inline(key, len(data)) and answer(key_expr, key, served, query, data, pools,
+                                                 block=False):
+                return
             if size() >= limit:
-                self._refuse(query)
+                self._refuse(query, f"server busy: {limit} requests queued; retry later")
             else:
-                put((key_expr, served, query))
-        return enqueue
+                put((key_expr, key, served, query, data))
+        return serve
 
-    def _refuse(self, query) -> None:
+    def _refuse(self, query, message: str) -> None:
         self.stats.refused += 1
-        response = pb.SolveResponse(
-            status=pb.STATUS_SOLVER_FAILED,
-            message=f"server busy: {self.config.max_pending} requests queued; retry later")
+        response = pb.SolveResponse(status=pb.STATUS_SOLVER_FAILED, message=message,
+                                    server_id=self.server_id)
         try:
             with query:
                 query.reply_err(response.SerializeToString(), encoding=self._response_encoding)
@@ -224,8 +349,10 @@ class Server:
                                                   served)
                     if ok:
                         query.reply(key, body, encoding=encoding)
-                    else:
-                        query.reply_err(body, encoding=error_encoding)
+                    else:  # a SolveResponse naming the field, and this server (as every reply)
+                        response = pb.SolveResponse.FromString(body)
+                        response.server_id = self.server_id or ""
+                        query.reply_err(response.SerializeToString(), encoding=error_encoding)
             except Exception as exc:  # noqa: BLE001
                 log.debug("fk reply failed: %s", exc)
         return reply
@@ -245,8 +372,8 @@ class Server:
                 else:
                     message = (f"robot: unknown robot {rest[0]!r} (this server serves "
                                f"{', '.join(self.robots)})")
-                query.reply_err(pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST,
-                                                 message=message).SerializeToString(),
+                query.reply_err(pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=message,
+                                                 server_id=self.server_id).SerializeToString(),
                                 encoding=self._response_encoding)
         except Exception as exc:  # noqa: BLE001
             log.debug("unknown-robot reply failed: %s", exc)
@@ -277,37 +404,55 @@ class Server:
     # -- workers ------------------------------------------------------------------------------
 
     def _work(self, pools: PoolCache) -> None:
-        get, handle, stats = self._queue.get, self.handler.solve, self.stats
-        encoding = self._response_encoding
+        get, answer = self._queue.get, self._answer
         while True:
             item = get()
             if item is None:
                 return
-            key, served, query = item
-            try:
-                with query:
-                    try:
-                        payload = query.payload
-                        data = b"" if payload is None else payload.to_bytes()
-                        response, ok = handle(data, served, pools)
-                    except Exception as exc:  # noqa: BLE001 - a bug must not kill the worker
-                        stats.internal_errors += 1
-                        log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
-                                  exc_info=log.isEnabledFor(logging.DEBUG))
-                        response, ok = pb.SolveResponse(
-                            status=pb.STATUS_SOLVER_FAILED,
-                            message=f"internal error: {type(exc).__name__}: {exc}"), False
-                    body = response.SerializeToString()
-                    if ok:
-                        stats.solved += 1
-                        query.reply(key, body, encoding=encoding)
-                    else:
-                        stats.invalid += 1
-                        if log.isEnabledFor(logging.DEBUG):
-                            log.debug("invalid request on %s: %s", key, response.message)
-                        query.reply_err(body, encoding=encoding)
-            except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
-                log.debug("reply on %s failed: %s", key, exc)
+            key_expr, key, served, query, data = item
+            answer(key_expr, key, served, query, data, pools, block=True)
+
+    def _answer(self, key_expr, key: str, served: ServedRobot | None, query, data: bytes,
+                pools: PoolCache, *, block: bool) -> bool:
+        """Solve ``data`` and reply to ``query``; False (nothing sent) when ``block`` is False
+        and the request's session is in use on another thread."""
+        stats = self.stats
+        started = time.thread_time()  # this thread's CPU time: waits for the GIL do not count
+        try:
+            response, ok = self.handler.solve(data, served, pools, block=block)
+        except SessionBusy:
+            return False
+        except Exception as exc:  # noqa: BLE001 - a bug must not kill the thread
+            stats.internal_errors += 1
+            log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
+                      exc_info=log.isEnabledFor(logging.DEBUG))
+            response, ok = pb.SolveResponse(
+                status=pb.STATUS_SOLVER_FAILED,
+                message=f"internal error: {type(exc).__name__}: {exc}"), False
+        self.costs.record(key, len(data), time.thread_time() - started)
+        response.server_id = self.server_id
+        body = response.SerializeToString()
+        try:
+            with query:
+                if ok:
+                    stats.solved += 1
+                    query.reply(key_expr, body, encoding=self._response_encoding)
+                    if self.publisher is not None:  # after the reply: never delays it
+                        self.publisher.offer(served.name if served else "", data, response)
+                else:
+                    stats.invalid += 1
+                    if log.isEnabledFor(logging.DEBUG):
+                        log.debug("invalid request on %s: %s", key, response.message)
+                    query.reply_err(body, encoding=self._response_encoding)
+        except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
+            log.debug("reply on %s failed: %s", key, exc)
+        return True
+
+
+def _finalise(query) -> None:
+    """The silent twin's callback: no reply (the answering twin replies)."""
+    with query:
+        pass
 
 
 def _quietly(action: Callable[[], object]) -> None:

@@ -122,7 +122,8 @@ async fn raw_benchmark(client: &Client, o: &Options) -> bool {
     let total = o.warmup + o.requests;
     for i in 0..total {
         let measured = i >= o.warmup;
-        let request = check::raw_request(&mut rng, i + 1);
+        let mut request = check::raw_request(&mut rng, i + 1);
+        request.solver = o.solver as i32;
         let started = Instant::now();
         let outcome = client.solve(&request, o.timeout).await;
         let rtt = started.elapsed();
@@ -253,6 +254,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
     let mut late = 0u64;
     let mut rtts = Vec::with_capacity(o.requests as usize);
     let mut worst_limit = 0.0f64;
+    let mut answering = String::new(); // SolveResponse.server_id of the latest reply
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     println!(
@@ -260,9 +262,12 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
         client.prefix(),
         o.requests
     );
+    // The circle's clock: it advances by s dt, s the reply's task scale (0 without a command),
+    // so a scaled step slows the circle down instead of leaving the arm behind it (issue 11).
+    let mut clock = 0.0f64;
     for k in 0..o.requests {
         ticker.tick().await;
-        let t = k as f64 * dt;
+        let t = clock;
         // A circle of 5 cm/s in the task's first two rows; zero in the others.
         let w = std::f64::consts::TAU * 0.25;
         let mut ee_velocity = vec![0.0; m];
@@ -290,22 +295,34 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
             qdot_max,
             client_id: client_id.clone(),
             seq: k + 1,
+            solver: o.solver as i32,
             ..Default::default()
         };
         let started = Instant::now();
         let outcome = tokio::time::timeout(period, client.solve(&request, period)).await;
         let rtt = started.elapsed();
         let mut qdot = vec![0.0; n]; // what is commanded unless a good reply came in time
+        let mut scale = 0.0f64;
         match outcome {
             Err(_) | Ok(Err(Error::Timeout(_))) => late += 1,
             Ok(Err(e)) => tally.fail(&format!("step {}: {e}", k + 1)),
             Ok(Ok(reply)) => match check::check_reply(&request, &reply, Tolerance::default()) {
                 Ok(()) => {
+                    if reply.server_id != answering {
+                        // The first reply, or another replica took over: say which, once.
+                        println!(
+                            "qpredund-client: answered by {} from step {}",
+                            reply.server_id,
+                            k + 1
+                        );
+                        answering = reply.server_id.clone();
+                    }
                     tally.ok += 1;
                     if reply.status == qpredund_client::Status::Scaled as i32 {
                         tally.scaled += 1;
                     }
                     rtts.push(rtt.as_secs_f64() * 1e6);
+                    scale = reply.task_scale.clamp(0.0, 1.0);
                     referenced_points = reply.references.len();
                     for term in &reply.references {
                         let speed = term.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -316,6 +333,7 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
                 Err(why) => tally.fail(&format!("step {}: {why}", k + 1)),
             },
         }
+        clock += scale * dt;
         for i in 0..n {
             q[i] += qdot[i] * dt;
             let over = (info.q_min[i] - q[i]).max(q[i] - info.q_max[i]);
@@ -373,6 +391,15 @@ mod tests {
             ee_point: "ee".into(),
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn continuous_joints_start_bent_without_limits() {
+        let mut continuous = info();
+        continuous.continuous = vec![true, false, true];
+        continuous.q_min = vec![f64::NEG_INFINITY, -2.0, f64::NEG_INFINITY];
+        continuous.q_max = vec![f64::INFINITY, 2.0, f64::INFINITY];
+        assert_eq!(start_q(&continuous), vec![0.4, -0.4, 0.4]);
     }
 
     #[test]
