@@ -240,7 +240,7 @@ def test_a_recorded_scene_finds_the_urdf_files_from_anywhere(tmp_path: Path) -> 
             "robot": {"kind": "urdf", "path": "stick.urdf", "ee_frame": "tip", "srdf": "stick.srdf",
                       "collision_geometry": "capsules", "package_dirs": ["meshes"]},
             "initial": {"q0": [0.1, 0.2]},
-            "path": {"waypoints": [[0.0, 0.0, 0.0]], "times": [0.0]}}
+            "path": {"waypoints": ["start"], "times": [0.0]}}
     source = tmp_path / "scene.toml"
     scenario = parse_scenario(data, base_dir=tmp_path, source_path=source)
     robot = scene_table(scenario)["robot"]
