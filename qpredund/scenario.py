@@ -1,12 +1,12 @@
 """Scenarios: a robot, a start, an end-effector path, obstacles and reference velocities, from TOML.
 
-NOTE to the robots/references owner: ``PlanarArm`` lists ``linkN`` (the last link's end) as a control
-point although it *is* the end-effector, and ``ReferenceLaw`` returns a reference for it. Under the
-constraint ``J_n qd = Xd_n`` such a term is constant (no effect on Eq. (21) or the QP), but it does
-enter ``Sigma2`` of the Moore-Penrose variant. This module therefore treats every control point that
-coincides with ``ee`` (same position and Jacobian at two configurations) as the end-effector: it
-cannot be referenced here, and the obstacle law's output for it is dropped. Consider excluding
-such aliases in ``ReferenceLaw`` (and/or a ``Robot.reference_points`` attribute).
+Every key, its units and an example per robot kind: ``docs/scenarios.md``.
+
+A control point that coincides with the end-effector (same position and Jacobian at two generic
+configurations, e.g. :class:`~qpredund.robots.PlanarArm`'s ``linkN``, :func:`ee_aliases`) is treated
+as the end-effector: it cannot carry a reference, and the obstacle law's output for it is dropped
+(under ``J_n qd = Xd_n`` its term would be constant, but it would enter the Moore-Penrose
+variant's ``Sigma2``).
 
 A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the seed paper's case)::
 
@@ -27,7 +27,8 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     q0_deg = [180.0, -90.0, 0.0]    # or q0 = [...] in rad (exactly one of the two)
 
     [path]                          # the end-effector (task-space) path
-    waypoints = [[-1.0, 2.0], [1.0, 2.0]]
+    waypoints = [[-1.0, 2.0], [1.0, 2.0]]  # the first may be "start" (= the end-effector at q0);
+                                    #  a numeric first one must lie within 1 mm of it
     times = [0.0, 5.0]              # optional, s; default: spread over `duration` by length
     time_law = "quintic"            # optional; the only law (rest to rest on every segment)
 
@@ -46,7 +47,9 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     direction = [-1.0, 1.0]
     magnitude = 0.2
     # source = "obstacles": d_influence, d_safe, v_max, profile, point_speed_limits (the
-    # parameters of qpredund.references.ReferenceLaw) and optionally points = ["link1", ...]
+    # parameters of qpredund.references.ReferenceLaw) and optionally points = ["link1", ...],
+    # along_links = true (also at each link's point closest to its nearest obstacle) and
+    # link_weight (k of those terms, default 1)
 
     [weights]                       # k_i per control point (default 1), and "ee" = k_n
     link1 = 1.0
@@ -68,6 +71,11 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     qddot_max = 10.0                # optional, rad/s^2 (scalar or per joint): acceleration rows
     # dt and link_radius are the scenario's; the QP runs get the rows at every step (the closed
     # forms ignore them), with the previous step's command as qdot_previous.
+
+    [posture]                       # optional: keep the joints near a posture (qpredund.posture)
+    q_nominal = "start"             # rad, or "start" (= q0); or q_nominal_deg = [...]
+    weight = 0.01                   # k_p, small against the control points' k_i
+    gain = 1.0                      # 1/s: Xd_p = gain (q_nominal - q)
 
     [sweep]                         # optional: the Figs. 6-7 family (explicit references only)
     reference_magnitudes = [0.05, 0.2, 0.5, 1.5]
@@ -94,21 +102,29 @@ from .constraints import ConstraintOptions
 from .constraints.options import link_radii as constraint_link_radii
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
-from .problem import FloatArray, Problem
-from .references import ReferenceLaw, explicit_references
+from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
+from .problem import FloatArray, Problem, Term
+from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
-from .robots.base import segment_names
+from .robots.base import is_ee_name, segment_names
+from .robots.observability import generic_configurations
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
 REFERENCE_SOURCES = ("explicit", "obstacles", "none")
 #: Largest number of simulation steps a scenario may ask for (duration / dt).
 MAX_STEPS = 1_000_000
+#: The first waypoint written as this string is the end-effector at ``q0`` (forward kinematics).
+START_WAYPOINT = "start"
+#: Largest distance (m) of a numeric first waypoint from the end-effector at ``q0``.
+START_TOLERANCE_M = 1e-3
+#: Largest rotation-vector difference (rad) of a pose task's first waypoint from the one at ``q0``.
+START_TOLERANCE_RAD = 1e-3
 
 _TOP_KEYS = {"name", "description", "duration", "dt", "tracking_gain", "link_radius", "link_radii",
              "robot",
              "initial", "path", "obstacles", "references", "weights", "limits", "sweep",
-              "constraints"}
+              "constraints", "posture"}
 _REQUIRED_TOP = ("duration", "dt", "tracking_gain", "robot", "initial", "path")
 _OBSTACLE_KEYS = {
     "circle": ({"center", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
@@ -116,7 +132,8 @@ _OBSTACLE_KEYS = {
     "capsule": ({"a", "b", "radius"}, {"id", "kind", "flexible", "max_impact_speed"}),
     "point_cloud": ({"points", "radius"}, {"id", "kind", "flexible", "max_impact_speed", "label"}),
 }
-_LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits"}
+_LAW_KEYS = {"d_influence", "d_safe", "v_max", "profile", "point_speed_limits", "along_links",
+             "link_weight"}
 
 
 # -- small validators -------------------------------------------------------------------------------
@@ -200,6 +217,10 @@ class Scenario:
         obstacles: the obstacles.
         reference_source: ``"explicit"``, ``"obstacles"`` or ``"none"``.
         explicit: point -> :class:`ExplicitReference` (explicit source).
+        posture: the :class:`~qpredund.posture.Posture` term of ``[posture]``, or ``None``.
+        along_links, link_weight: also a reference at the closest point of every link segment
+            (:func:`~qpredund.references.link_references`, terms ``link:<segment>``, weight
+            ``k_s = link_weight``), obstacles source only.
         law: the :class:`~qpredund.references.ReferenceLaw` (obstacles source) and ``law_points``,
             the control points it applies to (default all but the end-effector).
         weights: ``k_i`` per referenced point (default 1); ``ee_weight``: ``k_n``.
@@ -227,6 +248,9 @@ class Scenario:
     explicit: Mapping[str, ExplicitReference] = field(default_factory=dict)
     law: ReferenceLaw | None = None
     law_points: tuple[str, ...] = ()
+    along_links: bool = False
+    link_weight: float = 1.0
+    posture: Posture | None = None
     weights: Mapping[str, float] = field(default_factory=dict)
     ee_weight: float = 1.0
     use_velocity_limits: bool = True
@@ -277,11 +301,22 @@ class Scenario:
                       references: Mapping[str, ArrayLike] | None = None) -> Problem:
         """The problem of cost (3) at ``q`` for end-effector velocity ``ee_velocity`` (m/s)."""
         refs = self.references(q) if references is None else references
-        return build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
-                             ee_velocity, qdot_min=self.qdot_min if self.use_velocity_limits else None,
-                             qdot_max=self.qdot_max if self.use_velocity_limits else None,
-                             ee_weight=self.ee_weight,
-                             use_velocity_limits=self.use_velocity_limits)
+        problem = build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
+                                ee_velocity,
+                                qdot_min=self.qdot_min if self.use_velocity_limits else None,
+                                qdot_max=self.qdot_max if self.use_velocity_limits else None,
+                                ee_weight=self.ee_weight,
+                                use_velocity_limits=self.use_velocity_limits)
+        extra: tuple[Term, ...] = ()
+        if self.along_links and self.reference_source == "obstacles" and references is None:
+            assert self.law is not None
+            extra = tuple(Term(jacobian=r.jacobian, velocity=r.velocity, weight=self.link_weight,
+                               point=r.name)
+                          for r in link_references(self.law, self.robot, q, self.obstacles,
+                                                   self.link_radius))
+        if self.posture is not None:
+            extra += (self.posture.term(q),)
+        return replace(problem, terms=tuple(problem.terms) + extra) if extra else problem
 
     def with_reference_magnitude(self, magnitude: float) -> "Scenario":
         """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""
@@ -384,14 +419,17 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
     robot = load_robot(robot_spec, base_dir=base_dir)
     link_radii = _link_radii(data.get("link_radii", {}), robot)
     q0 = _initial(_table(data["initial"], "initial"), robot)
-    path = _path(_table(data["path"], "path"), robot, duration)
+    path = _path(_table(data["path"], "path"), robot, duration, q0)
     obstacles = _obstacles(data.get("obstacles", []), robot)
 
     references = _table(data.get("references", {"source": "none"}), "references")
     source, explicit, law, law_points = _references(references, robot)
+    along_links = _bool(references.get("along_links", False), "references.along_links")
+    link_weight = _number(references.get("link_weight", 1.0), "references.link_weight", minimum=0.0)
     weights, ee_weight = _weights(_table(data.get("weights", {}), "weights"), robot)
     use_limits, qdot_min, qdot_max = _limits(_table(data.get("limits", {}), "limits"), robot)
     magnitudes, labels = _sweep(data.get("sweep"), source)
+    posture = _posture(_table(data["posture"], "posture"), robot, q0) if "posture" in data else None
     constraints = None
     if "constraints" in data:
         constraints = _constraints(_table(data["constraints"], "constraints"), dt, link_radius,
@@ -400,8 +438,10 @@ def parse_scenario(data: Mapping[str, Any], *, default_name: str = "scenario",
 
     return Scenario(name=name, description=description, robot_spec=robot_spec, robot=robot,
                     q0=q0, path=path, duration=duration, dt=dt, tracking_gain=gain,
-                    link_radius=link_radius, link_radii=link_radii, obstacles=obstacles, reference_source=source,
-                    explicit=explicit, law=law, law_points=law_points, weights=weights,
+                    link_radius=link_radius, link_radii=link_radii, obstacles=obstacles,
+                    reference_source=source, explicit=explicit, law=law, law_points=law_points,
+                    along_links=along_links, link_weight=link_weight, posture=posture,
+                    weights=weights,
                     ee_weight=ee_weight, use_velocity_limits=use_limits, qdot_min=qdot_min,
                     qdot_max=qdot_max, sweep_magnitudes=magnitudes, sweep_labels=labels,
                     source_path=source_path, constraints=constraints)
@@ -426,7 +466,7 @@ def _initial(table: Mapping[str, Any], robot: Robot) -> FloatArray:
     return q0
 
 
-def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory:
+def _path(table: Mapping[str, Any], robot: Robot, duration: float, q0: FloatArray) -> Trajectory:
     _check_keys(table, "path", {"waypoints", "times", "time_law"}, ("waypoints",))
     law = _text(table.get("time_law", "quintic"), "path.time_law")
     if law not in TIME_LAWS:
@@ -434,8 +474,26 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory
     points = table["waypoints"]
     if isinstance(points, (str, bytes)) or not isinstance(points, Sequence) or not points:
         raise InvalidScenario(f"path.waypoints: expected a non-empty list of points, got {points!r}")
-    waypoints = np.array([_vector(p, f"path.waypoints[{i}]", robot.ee_task_size)
-                          for i, p in enumerate(points)])
+    start = np.asarray(robot.ee_pose(q0), dtype=np.float64)
+    if start.size != robot.ee_task_size:
+        raise InvalidScenario(
+            f"robot.ee_task: a {robot.ee_task_size}-row task whose pose has {start.size} values "
+            f"(a tool-axis task) cannot follow a scenario path yet; use \"position\" or \"pose\" "
+            f"here, and the tool-axis task through the API or the server")
+    for i, point in enumerate(points[1:], start=1):
+        if isinstance(point, str):
+            raise InvalidScenario(f"path.waypoints[{i}]: {point!r}: only the first waypoint may be "
+                                  f"{START_WAYPOINT!r} (the end-effector at q0)")
+    if isinstance(points[0], str):
+        if points[0] != START_WAYPOINT:
+            raise InvalidScenario(f"path.waypoints[0]: expected a point or {START_WAYPOINT!r} "
+                                  f"(the end-effector at q0), got {points[0]!r}")
+        first = start
+    else:
+        first = _vector(points[0], "path.waypoints[0]", robot.ee_task_size)
+        _check_start(first, start, robot)
+    waypoints = np.array([first] + [_vector(p, f"path.waypoints[{i}]", robot.ee_task_size)
+                                    for i, p in enumerate(points[1:], start=1)])
     times = None
     if "times" in table:
         times = _vector(table["times"], "path.times", len(points))
@@ -445,6 +503,39 @@ def _path(table: Mapping[str, Any], robot: Robot, duration: float) -> Trajectory
             f"path.times: the last waypoint time {trajectory.end_time!r} s is after "
             f"duration = {duration!r} s")
     return trajectory
+
+
+def _posture(table: Mapping[str, Any], robot: Robot, q0: FloatArray) -> Posture:
+    """``[posture]``: ``q_nominal`` (rad, or ``"start"`` = q0) or ``q_nominal_deg``, ``weight``,
+    ``gain`` (1/s)."""
+    _check_keys(table, "posture", {"q_nominal", "q_nominal_deg", "weight", "gain"})
+    if ("q_nominal" in table) == ("q_nominal_deg" in table):
+        raise InvalidScenario("posture.q_nominal: give exactly one of q_nominal (rad, or \"start\" "
+                              "for q0) and q_nominal_deg (degrees)")
+    if "q_nominal_deg" in table:
+        nominal = np.radians(_vector(table["q_nominal_deg"], "posture.q_nominal_deg", robot.dof))
+    elif table["q_nominal"] == START_WAYPOINT:
+        nominal = np.array(q0)
+    else:
+        nominal = np.array(_vector(table["q_nominal"], "posture.q_nominal", robot.dof))
+    return Posture(nominal, _number(table.get("weight", DEFAULT_WEIGHT), "posture.weight",
+                                    minimum=0.0),
+                   _number(table.get("gain", DEFAULT_GAIN), "posture.gain", minimum=0.0))
+
+
+def _check_start(first: FloatArray, start: FloatArray, robot: Robot) -> None:
+    """A first waypoint must be where the end-effector is at ``q0``: within
+    :data:`START_TOLERANCE_M` (position rows, m) and :data:`START_TOLERANCE_RAD` (rotation rows)."""
+    dim = robot.workspace_dim
+    gap = float(np.linalg.norm(first[:dim] - start[:dim]))
+    turn = float(np.linalg.norm(first[dim:] - start[dim:])) if first.size > dim else 0.0
+    if gap > START_TOLERANCE_M or turn > START_TOLERANCE_RAD:
+        where = ", ".join(f"{v:.6g}" for v in start)
+        detail = f"{gap * 1e3:.3g} mm" + (f" and {turn:.3g} rad" if first.size > dim else "")
+        raise InvalidScenario(
+            f"path.waypoints[0]: is {detail} from the end-effector at q0, which is at [{where}] "
+            f"(the tolerance is {START_TOLERANCE_M * 1e3:g} mm): write \"start\" for that point, "
+            f"or fix initial.q0")
 
 
 def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
@@ -582,10 +673,7 @@ def ee_aliases(robot: Robot) -> tuple[str, ...]:
 
     Decided by position and Jacobian at two generic configurations (mid-range and offset).
     """
-    low = np.where(np.isfinite(robot.q_min), robot.q_min, -math.pi)
-    high = np.where(np.isfinite(robot.q_max), robot.q_max, math.pi)
-    mid = 0.5 * (low + high)
-    samples = (mid + 0.3137 * (high - mid), mid - 0.2718 * (high - mid))
+    samples = generic_configurations(robot)
     candidates = [p for p in robot.control_points if p != robot.ee_point]
     same = {p: True for p in candidates}
     for q in samples:
@@ -599,7 +687,7 @@ def ee_aliases(robot: Robot) -> tuple[str, ...]:
 
 
 def _check_point(point: str, key: str, robot: Robot, referencable: Sequence[str]) -> None:
-    if point == robot.ee_point or point not in referencable and point in robot.control_points:
+    if is_ee_name(robot, point) or point not in referencable and point in robot.control_points:
         raise InvalidScenario(
             f"{key}: {point!r} is the end-effector, whose velocity is the constraint (the path)")
     if point not in referencable:
@@ -613,12 +701,12 @@ def _weights(table: Mapping[str, Any], robot: Robot) -> tuple[dict[str, float], 
     ee_weight = 1.0
     for point, value in table.items():
         key = f"weights.{point}"
-        if point not in robot.control_points:
+        if point not in robot.control_points and not is_ee_name(robot, point):
             raise InvalidScenario(
                 f"{key}: unknown control point {point!r} of robot {robot.name!r} "
                 f"(known: {', '.join(robot.control_points)})")
         number = _number(value, key, minimum=0.0)
-        if point == robot.ee_point:
+        if is_ee_name(robot, point):
             ee_weight = number
         else:
             weights[point] = number

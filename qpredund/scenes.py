@@ -3,16 +3,19 @@
 The paper keeps the links away from obstacles only through the reference velocities; a scene with
 a ``[constraints]`` table (or any scenario given :func:`default_constraints`) is run four ways:
 
-==================  ============  ==================================================================
-run                 method        what bounds ``qd``
-==================  ============  ==================================================================
-``eq21``            closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
-``qp-limits``       qp, OSQP      velocity bounds, position and acceleration limits of
-                                  ``[constraints]`` (no collision rows)
-``qp-constrained``  qp, OSQP      the same plus the damper rows (rigid obstacles) and the impact rows
-                                  (flexible obstacles) of :mod:`qpredund.constraints`
-``qp-constrained``  qp, ProxSuite the same, the other solver
-==================  ============  ==================================================================
+================  ==========  ============  ================================================================
+run               old name    method        what bounds ``qd``
+================  ==========  ============  ================================================================
+``closed-form``   ``eq21``    closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
+``qp+limits``     ``qp-       qp, DAQP      velocity bounds, position and acceleration limits of
+                  limits``                  ``[constraints]`` (no collision rows)
+``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact rows
+                  constrained``             (flexible obstacles) of :mod:`qpredund.constraints`
+``qp+collision``  (same)      qp, ProxSuite the same, the other solver
+================  ==========  ============  ================================================================
+
+A run is named after its method and what it adds (``run`` in the rows); ``run_alias`` keeps the
+name it had before (``eq21``, ``qp-limits``, ``qp-constrained``) for scripts that select on it.
 
 Every run uses the same references, weights, path and tracking law (:mod:`qpredund.simulation`).
 
@@ -75,6 +78,7 @@ class SceneRun:
     solver: Solver | None
     constraints: str              # "none", "limits" or "collision+limits"
     scenario: Scenario
+    alias: str = ""               # the run's earlier name (eq21, qp-limits, qp-constrained)
 
 
 def default_constraints(scenario: Scenario) -> ConstraintOptions:
@@ -87,11 +91,13 @@ def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
     options = scenario.constraints or default_constraints(scenario)
     limits = scenario.with_constraints(replace(options, collision=False))
     constrained = scenario.with_constraints(replace(options, collision=True))
-    return (SceneRun("eq21", Method.CLOSED_FORM, None, "none", scenario.with_constraints(None)),
-            SceneRun("qp-limits", Method.QP, DEFAULT_SOLVER, "limits", limits),
-            SceneRun("qp-constrained", Method.QP, DEFAULT_SOLVER, "collision+limits", constrained),
-            SceneRun("qp-constrained", Method.QP, Solver.PROXSUITE, "collision+limits",
-                     constrained))
+    return (SceneRun("closed-form", Method.CLOSED_FORM, None, "none",
+                     scenario.with_constraints(None), "eq21"),
+            SceneRun("qp+limits", Method.QP, DEFAULT_SOLVER, "limits", limits, "qp-limits"),
+            SceneRun("qp+collision", Method.QP, DEFAULT_SOLVER, "collision+limits", constrained,
+                     "qp-constrained"),
+            SceneRun("qp+collision", Method.QP, Solver.PROXSUITE, "collision+limits",
+                     constrained, "qp-constrained"))
 
 
 def run_scene(scenario: Scenario, runs: Sequence[SceneRun] | None = None, *,
@@ -242,6 +248,7 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
     base = row(trace)
     base.update({
         "run": run.name,
+        "run_alias": run.alias,
         "constraints": run.constraints,
         "rigid_contacts": len(rigid),
         "max_impact_speed_mps": trace.max_impact_speed(),
@@ -253,7 +260,6 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         "mean_solve_us": trace.mean_solve_us,
         "max_solve_us": float(np.max(trace.solve_time_s, initial=0.0) * 1e6),
         "scaled_steps": int(sum(s is Status.SCALED for s in trace.status)),
-        "unanswered_steps": int(sum(s not in (Status.OK, Status.SCALED) for s in trace.status)),
         "acceleration_relaxed_steps": None if intervals is None else int(np.sum(intervals[2])),
         "constraint_steps": trace.constraint_steps(),
         "constraint_violations": len(constraint_violations(trace, run.scenario))
@@ -278,7 +284,7 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
                "(over step)", "max ee err mm", "final ee err mm", "lag mm", "off path mm",
                "time s", "|qd| > limit", "q beyond limit rad", "max acc/limit", "max jump",
-               "scaled/no qd", "violations", "mean solve us")
+               "scaled/no qd", "violations", "mean solve us", "trouble")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -292,5 +298,5 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      _fmt(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
-                     f"{r['mean_solve_us']:.0f}"))
+                     f"{r['mean_solve_us']:.0f}", "; ".join(r["trouble"]) or "-"))
     return format_table(headers, body)

@@ -10,6 +10,10 @@ from the call to the decoded reply:
 
 * ``python-client/serve``: ``qpredund.client.Client.solve(problem)``, what a Python user calls
   (request built and serialised, query, reply parsed and its ``seq`` checked);
+* ``python-client/serve-model``: the same steps in model mode, as a robot client sends them:
+  ``Client.solve(model_request("panda-pose", q, ee_velocity, references, weights, bounds))`` (the
+  request built in the call), to a Panda with the sequence's pose task that the server is configured
+  with for this run, so the server computes the Jacobians of the same problems;
 * ``zenoh-get/serve``: a bare Zenoh querier sending the prebuilt payload to the server;
 * ``zenoh-get/serve+publish``: the same to a second server started with ``--publish-state``, with a
   subscriber (a viewer) receiving its ``StepState`` messages: what publishing costs the requests
@@ -65,6 +69,16 @@ P99_LIMIT = 2.0
 THROUGHPUT_LIMIT = 3.0
 #: Publishing the step states may cost the round trip at most this factor (p50).
 PUBLISH_LIMIT = 1.1
+#: The model-mode robot of ``python-client/serve-model``: the bundled Panda with the pose task of
+#: :func:`~qpredund.bench.sequences.panda_sequence`, unbounded by default (the requests send bounds).
+MODEL_ROBOT = "panda-pose"
+MODEL_CONFIG = f"""
+[[robots]]
+name = "{MODEL_ROBOT}"
+kind = "panda"
+ee_task = "pose"
+use_velocity_limits = false
+"""
 CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
 ROOT = Path(__file__).resolve().parents[2]
@@ -243,13 +257,16 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
         ) -> dict[str, Any]:
     """Benchmark 4; returns the JSON section."""
     from .._generated.qpredund.v1 import controller_pb2 as pb
-    from ..client import Client
+    from ..client import Client, model_request
     from ..service.keys import solve_key
 
     key = solve_key()
     problems, payloads = payloads_of(sequence, 200)
     say("round trip: starting qpredund serve and the echo")
-    server = start_server()
+    config_folder = tempfile.TemporaryDirectory(prefix="qpredund-bench-config-")
+    config = Path(config_folder.name) / "serve.toml"
+    config.write_text(MODEL_CONFIG)
+    server = start_server("--config", str(config))
     workers_only = start_server("--inline-budget-ms", "0")
     publishing = start_server("--publish-state")
     echo = start_echo(key)
@@ -285,7 +302,20 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                                    f"{response.message}")
             server_times.append(response.solve_time_us)
 
+        inputs = sequence.inputs[:n]
+
+        def python_client_model(i: int) -> None:
+            q, ee_velocity, references = inputs[i % n]
+            request = model_request(MODEL_ROBOT, q, ee_velocity, references, sequence.weights,
+                                    qdot_min=-sequence.bound, qdot_max=sequence.bound,
+                                    client_id=CLIENT_ID + "-model", seq=i + 1)
+            response = client.solve(request)
+            if response.status not in (pb.STATUS_OK, pb.STATUS_SCALED):
+                raise RuntimeError(f"server answered {pb.Status.Name(response.status)}: "
+                                   f"{response.message}")
+
         paths = {"python-client/serve": python_client,
+                 "python-client/serve-model": python_client_model,
                  "zenoh-get/serve": lambda i: to_server(payloads[i % n]),
                  "zenoh-get/serve-workers": lambda i: to_workers(payloads[i % n]),
                  "zenoh-get/serve+publish": lambda i: to_publishing(payloads[i % n]),
@@ -408,6 +438,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
             for name, endpoint in (("serve", server.endpoint),
                                    ("serve-workers", workers_only.endpoint))}
     finally:
+        config_folder.cleanup()
         section["server"]["exit_code"] = server.stop()
         section["server_workers_only"]["exit_code"] = workers_only.stop()
         section["publishing_server"]["exit_code"] = publishing.stop()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_scenario_arguments
+from .options import add_scenario_arguments, warn_unseen_joints
 
 DESCRIPTION = """\
 Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         if args.sweep and (args.constraints or args.magnitude is not None or args.variant):
             raise InvalidScenario("--sweep: runs every magnitude; give no --magnitude, --variant "
                                   "or --constraints with it")
+        warn_unseen_joints(scenario, "compare")
         rows = compare_sweep(scenario) if args.sweep else compare(scenario)
     except InvalidScenario as exc:
         print(f"qpredund compare: {exc}", file=sys.stderr)

@@ -1,6 +1,9 @@
 """``qpredund demo`` (``make demo``): the main job end to end, through the service.
 
-1. starts ``qpredund serve`` in the background on a free loopback port (scouting off);
+1. starts ``qpredund serve`` in the background on a free loopback port (scouting off), with
+   ``--config FILE`` when given (to serve your own robot: ``--robot`` names one of its
+   ``[[robots]]``, ``--scenario`` a scenario on that robot; ``--scene`` then runs only when the file
+   serves a robot under the scene's name);
 2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
    every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
    closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
@@ -35,6 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML file")
     parser.add_argument("--robot", default="planar3", help="served robot the scenario runs on")
+    parser.add_argument("--config", metavar="FILE",
+                        help="run the server with this configuration (`qpredund serve --config`),"
+                             " e.g. one that serves your robot; --robot names one of its robots")
     parser.add_argument("--scene", default="harvest_panda",
                         help="a scene run whole through the server after the scenario (obstacles, "
                              "server-side references, constraints); 'none' skips it")
@@ -62,9 +68,20 @@ def run(args: argparse.Namespace) -> int:
     from ..service.remote import check_robot, compare_table, serve_config_text, simulate_remote
     from ..simulation import simulate
 
+    from ..errors import InvalidScenario
+    from ..service import load_config
+
+    scenario = load_scenario(args.scenario)
+    # the served robots are known before the server starts: an unknown --robot is a usage error
+    user_config = load_config(args.config) if args.config else None
+    served = [entry.name for entry in (user_config.robots if user_config else default_robots())]
+    if args.robot not in served:
+        where = f"--config {args.config}" if args.config else "the default configuration"
+        raise InvalidScenario(
+            f"--robot: {args.robot!r} is not served by {where} (served: {', '.join(served)}; "
+            f"give --config FILE with a [[robots]] table named {args.robot!r})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = load_scenario(args.scenario)
     everything = [(m.value, s.value if s else None) for m, s in RUNS]  # compare's six runs
     runs = (("closed-form", None), ("qp", "daqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
@@ -86,11 +103,18 @@ def run(args: argparse.Namespace) -> int:
     scenes = {}
     if args.scene != "none":
         scene = load_scenario(args.scene)
-        scenes[scene.name] = scene
-        variants.append((f"{scene.name}, whole through the server (obstacles, server-side "
-                         f"references, constraints)", scene, runs[:2], scene.name))
-    config.write_text(serve_config_text(scenes, [{"name": e.name, **e.spec}
-                                                 for e in default_robots()]))
+        if user_config is None or scene.name in served:
+            scenes[scene.name] = scene
+            variants.append((f"{scene.name}, whole through the server (obstacles, server-side "
+                             f"references, constraints)", scene, runs[:2], scene.name))
+        else:
+            print(f"demo: --scene {scene.name}: skipped, --config {args.config} serves no robot "
+                  f"named {scene.name!r} (--scene none silences this)", flush=True)
+    if user_config is None:
+        config.write_text(serve_config_text(scenes, [{"name": e.name, **e.spec}
+                                                     for e in default_robots()]))
+    else:  # the user's file as it is (its relative URDF paths resolve against its folder)
+        config = Path(args.config)
     tables: dict[str, list] = {}
 
     started = time.monotonic()

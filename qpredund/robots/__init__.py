@@ -5,7 +5,7 @@ the server configuration)::
 
     {"kind": "planar", "link_lengths": [1, 1, 1]}                # + q_min, q_max, qdot_max, name
     {"kind": "urdf", "path": "arm.urdf", "ee_frame": "tool",
-     "control_frames": ["link3", "link5"], "ee_task": "position"}  # or "pose"; + name
+     "control_frames": ["link3", "link5"], "ee_task": "position"}  # or "pose", "axis-z"; + name
     {"kind": "panda"}                                           # + ee_task, control_frames, ee_frame, name
     {"kind": "example-robot-data", "model": "ur5"}              # + the keys of "panda"; see catalog.ARMS
 

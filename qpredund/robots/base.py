@@ -1,9 +1,9 @@
 """The robot interface every kinematic model offers, and the one place a :class:`Problem` is built.
 
-Interface notes (all additions to the agreed interface, nothing renamed): ``build_problem`` rejects a
-reference on ``ee_point`` (it is the constraint) and gives ``k_i = 1`` to a point missing from
-``weights``; ``load_robot`` takes an optional ``base_dir`` for relative URDF paths; the pose task's
-``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)`` (below).
+``build_problem`` rejects a reference on ``ee_point`` (it is the constraint) and gives ``k_i = 1``
+to a point missing from ``weights``; ``load_robot`` takes an optional ``base_dir`` for relative URDF
+paths; the pose task's ``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)``
+(below).
 
 A robot here is kinematics only: joint positions ``q`` (rad) in, positions (m) and linear-velocity
 Jacobians (m/rad) of named *control points* out. The paper's Eq. (2) ``Xd_i = J_i qd`` relates the
@@ -18,7 +18,8 @@ Conventions shared by every implementation:
   with the last link's end, ``linkN``).
 * ``point_positions``/``point_jacobians`` are in the world frame, ``workspace_dim`` rows
   (2 planar, 3 spatial); the Jacobian of a point is its *linear* velocity Jacobian.
-* ``ee_task_size`` is 2 (planar position), 3 (spatial position) or 6 (spatial pose). For a pose task
+* ``ee_task_size`` is 2 (planar position), 3 (spatial position), 5 (position and the direction of
+  one tool axis, :class:`~qpredund.robots.PinocchioArm`'s ``axis-x|y|z``) or 6 (spatial pose). For a pose task
   ``ee_jacobian`` stacks the linear velocity of the end-effector point over the angular velocity of
   its frame, both in world axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``), so the task velocity
   ``Xd_n = (v, omega)`` is in m/s and rad/s; ``ee_pose`` then returns ``(p, r)`` with ``r`` the
@@ -61,7 +62,7 @@ class Robot(Protocol):
         qdot_max: symmetric joint-velocity limit (dof,), rad/s: ``|qd_j| <= qdot_max_j``.
         control_points: every named point with a Jacobian, including ``ee_point``.
         ee_point: ``"ee"``.
-        ee_task_size: rows of the end-effector task (2 planar, 3 position, 6 pose).
+        ee_task_size: rows of the end-effector task (2 planar, 3 position, 5 tool axis, 6 pose).
         workspace_dim: 2 (planar) or 3 (spatial): rows of point positions and point Jacobians.
     """
 
@@ -102,6 +103,12 @@ class Robot(Protocol):
         ...
 
 
+def is_ee_name(robot: Robot, name: str) -> bool:
+    """``name`` is the end-effector: ``robot.ee_point`` (``"ee"``) or its frame name (``ee_frame``,
+    e.g. ``tool0``, for robots that have one), accepted wherever a point name is."""
+    return name == robot.ee_point or (bool(name) and name == getattr(robot, "ee_frame", None))
+
+
 def joint_positions(robot: Robot, q: ArrayLike) -> FloatArray:
     """Validate ``q`` as a finite (dof,) vector of joint positions, rad (raises InvalidProblem)."""
     return as_vector(q, "q", size=robot.dof)
@@ -134,9 +141,14 @@ def build_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike
             end-effector point, a wrong-sized or non-finite ``q``, velocity or bound, a negative weight.
     """
     known = set(robot.control_points)
+    for point in references:
+        if is_ee_name(robot, point):
+            raise InvalidProblem(
+                f"references: {point!r} is the end-effector, whose velocity is the constraint "
+                f"(give it as ee_velocity)")
     for mapping_name, mapping in (("references", references), ("weights", weights)):
         for point in mapping:
-            if point not in known:
+            if point not in known and not is_ee_name(robot, point):
                 raise InvalidProblem(
                     f"{mapping_name}: unknown control point {point!r} of robot {robot.name!r} "
                     f"(known: {', '.join(robot.control_points)})")

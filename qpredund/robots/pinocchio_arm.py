@@ -10,8 +10,12 @@ rotation.
 Segments (for collision distances) run along the kinematic chain from the world origin to the
 end-effector frame: from each joint origin on that chain to the next, and from the last joint to the
 end-effector frame. A segment is rigidly attached to the body of the joint it starts at and is named
-after that body's link (``panda_link4`` runs from joint 4 to joint 5); zero-length ones (coincident
-joint origins) are left out. The Jacobian of a world point ``x`` attached to joint ``j``'s body is
+after the URDF link the next joint is mounted on, which is the link it lies in (``panda_link4`` runs
+from joint 4 to joint 5; a UR5's ``forearm_link`` from ``elbow_joint`` to ``wrist_1_joint``, as the
+forearm does; its fixed first segment is ``base_link``, the link ``shoulder_pan_joint`` sits on, not
+the URDF's root ``world``, the name it had before and still accepted as an alias); the last one,
+to the end-effector frame, after the last joint's link. Zero-length ones (coincident joint origins)
+are left out. The Jacobian of a world point ``x`` attached to joint ``j``'s body is
 
     J_x = J_v,j - [x - o_j]_x J_w,j                                                   [m/rad]
 
@@ -48,8 +52,9 @@ from .collision_bodies import CollisionBodies
 from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
                           merge_frames)
 
-#: End-effector task kinds and their number of rows.
-EE_TASK_ROWS = {"position": 3, "pose": 6}
+#: End-effector task kinds and their number of rows. ``axis-x|y|z``: the position plus the direction
+#: of that tool-frame axis (5 rows, the roll about the axis left free; see ``ee_jacobian``).
+EE_TASK_ROWS = {"position": 3, "pose": 6, "axis-x": 5, "axis-y": 5, "axis-z": 5}
 #: A URDF limit beyond this magnitude (Pinocchio's "no limit" sentinel) is treated as infinite.
 UNLIMITED = 1e30
 #: How a loaded collision geometry is used: exact distances (coal) or capsules fitted to it.
@@ -126,7 +131,8 @@ class PinocchioArm:
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         if ee_task not in EE_TASK_ROWS:
             raise InvalidScenario(
-                f"robot {self.name!r}.ee_task: unknown task {ee_task!r} (known: position, pose)")
+                f"robot {self.name!r}.ee_task: unknown task {ee_task!r} "
+                f"(known: {', '.join(EE_TASK_ROWS)})")
         self.ee_task: str = ee_task
         self.ee_task_size: int = EE_TASK_ROWS[ee_task]
         self.workspace_dim: int = 3
@@ -145,7 +151,7 @@ class PinocchioArm:
         carriers = (frozenset() if collision_model is None
                     else frozenset(int(g.parentJoint) for g in collision_model.geometryObjects))
         self._segments = self._segment_table(model, carriers)
-        self._segment_by_name = {segment.name: segment for segment in self._segments}
+        self._segment_by_name = self._segment_index(model)
         if collision_mode not in COLLISION_MODES:
             raise InvalidScenario(f"{owner}.collision_geometry: unknown mode {collision_mode!r} "
                                   f"(known: {', '.join(COLLISION_MODES)})")
@@ -159,7 +165,7 @@ class PinocchioArm:
             self._segments = tuple(
                 replace(s, local=fitted[s.name][:2]) if s.name in fitted else s
                 for s in self._segments)
-            self._segment_by_name = {segment.name: segment for segment in self._segments}
+            self._segment_by_name = self._segment_index(model)
             self.link_radii = {name: radius for name, (_, _, radius) in fitted.items()}
         self.link_radii.update(self._checked_radii(link_radii or {}))
         self._collision = bodies if collision_mode == "exact" else None
@@ -213,12 +219,12 @@ class PinocchioArm:
         checked = {}
         for link, radius in radii.items():
             where = f"robot {self.name!r}.link_radii.{link}"
-            if link not in names:
+            if link not in self._segment_by_name:  # a segment name or an earlier alias of one
                 raise InvalidScenario(f"{where}: not a link segment (segments: {', '.join(names)})")
             if (isinstance(radius, bool) or not isinstance(radius, (int, float))
                     or not np.isfinite(radius) or radius < 0.0):
                 raise InvalidScenario(f"{where}: must be a finite number >= 0 m, got {radius!r}")
-            checked[link] = float(radius)
+            checked[self._segment_by_name[link].name] = float(radius)
         return checked
 
     def _disabled_segment_pairs(self, model: pin.Model, link_pairs: Sequence[tuple[str, str]]
@@ -247,6 +253,25 @@ class PinocchioArm:
                 return str(frame.name)
         return str(model.names[joint_id])
 
+    def _mount_link(self, model: pin.Model, joint_id: int) -> str:
+        """The URDF link joint ``joint_id`` is mounted on (its parent link)."""
+        frame = model.frames[model.getFrameId(model.names[joint_id], pin.FrameType.JOINT)]
+        while frame.type != pin.FrameType.BODY and frame.parentFrame < len(model.frames):
+            parent = model.frames[frame.parentFrame]
+            if parent is frame or parent.name == frame.name:
+                break
+            frame = parent
+        return str(frame.name) if frame.type == pin.FrameType.BODY else self._body_name(
+            model, int(model.parents[joint_id]))
+
+    def _segment_index(self, model: pin.Model) -> dict[str, _Segment]:
+        """Segment name -> segment, with the earlier names (the start body's first link, e.g. a
+        URDF's root ``world``) as aliases."""
+        index = {segment.name: segment for segment in self._segments}
+        for segment in self._segments:
+            index.setdefault(self._body_name(model, segment.start_joint), segment)
+        return index
+
     def _segment_table(self, model: pin.Model, carriers: frozenset[int]) -> tuple[_Segment, ...]:
         """Segments along the chain; a zero-length one is kept when its body carries collision
         geometry (joint ids in ``carriers``), so that the geometry has a segment."""
@@ -256,7 +281,7 @@ class PinocchioArm:
         for start, end in zip(chain[:-1], chain[1:]):
             if (np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH
                     or start in carriers):
-                segments.append(_Segment(self._body_name(model, start), start, end, None))
+                segments.append(_Segment(self._mount_link(model, end), start, end, None))
         if (np.linalg.norm(model.frames[self._ee_frame_id].placement.translation) > MIN_SEGMENT_LENGTH
                 or ee_joint in carriers):
             segments.append(_Segment(self._body_name(model, ee_joint), ee_joint, None,
@@ -299,18 +324,54 @@ class PinocchioArm:
         return jacobians
 
     def ee_jacobian(self, q: ArrayLike) -> FloatArray:
-        """``J_n``: 3 x dof (position task, m/rad) or 6 x dof (pose task, rows (v; omega))."""
+        """``J_n``: 3 x dof (position task, m/rad), 6 x dof (pose task, rows (v; omega)) or 5 x dof
+        (tool-axis task ``axis-k``: ``v`` over ``e_i' omega`` for the two tool-frame axes ``e_i``
+        other than ``e_k``, in world coordinates: the turn rates that tilt axis ``k``; the roll
+        about it is free)."""
         with self._lock:
             self._load(q)
-            return self._frame_jacobian(self._ee_frame_id, self.ee_task_size)
+            if not self.ee_task.startswith("axis-"):
+                return self._frame_jacobian(self._ee_frame_id, self.ee_task_size)
+            jacobian = self._frame_jacobian(self._ee_frame_id, 6)
+            rotation = self._data.oMf[self._ee_frame_id].rotation
+            tilt = rotation[:, self._tilt_axes].T @ jacobian[3:]
+            return np.ascontiguousarray(np.vstack([jacobian[:3], tilt]))
+
+    @property
+    def _tilt_axes(self) -> list[int]:
+        axis = "xyz".index(self.ee_task[-1])
+        return [i for i in range(3) if i != axis]
+
+    def axis_task_velocity(self, q: ArrayLike, velocity: ArrayLike, axis_desired: ArrayLike,
+                           gain: float) -> FloatArray:
+        """``Xd_n`` (5,) of a tool-axis task: the linear ``velocity`` (m/s) and the tilt rates
+        ``e_i' omega`` (rad/s) of ``omega = gain (a x a_d)``, which turns the tool axis ``a``
+        towards the unit direction ``axis_desired`` (``gain`` 1/s)."""
+        if not self.ee_task.startswith("axis-"):
+            raise InvalidProblem(f"ee_task: {self.ee_task!r} is not a tool-axis task")
+        target = workspace_point(self, axis_desired, "axis_desired")
+        length = float(np.linalg.norm(target))
+        if not length > 0.0:
+            raise InvalidProblem("axis_desired: zero vector (a direction is needed)")
+        linear = workspace_point(self, velocity, "velocity")
+        with self._lock:
+            self._load(q)
+            rotation = np.array(self._data.oMf[self._ee_frame_id].rotation)
+        axis = rotation[:, "xyz".index(self.ee_task[-1])]
+        omega = float(gain) * np.cross(axis, target / length)
+        return np.concatenate([linear, rotation[:, self._tilt_axes].T @ omega])
 
     def ee_pose(self, q: ArrayLike) -> FloatArray:
-        """Position (3,), m; for a pose task ``(p, log3(R))`` (6,), m and rad, world frame."""
+        """Position (3,), m; for a pose task ``(p, log3(R))`` (6,), m and rad; for a tool-axis task
+        ``(p, a)`` (6,), ``a`` the unit tool axis; world frame."""
         with self._lock:
             self._load(q)
             placement = self._data.oMf[self._ee_frame_id]
             if self.ee_task == "position":
                 return np.array(placement.translation)
+            if self.ee_task.startswith("axis-"):
+                axis = placement.rotation[:, "xyz".index(self.ee_task[-1])]
+                return np.concatenate([placement.translation, axis])
             return np.concatenate([placement.translation, pin.log3(placement.rotation)])
 
     def segments(self, q: ArrayLike) -> list[tuple[str, FloatArray, FloatArray]]:

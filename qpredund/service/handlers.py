@@ -34,8 +34,9 @@ from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
-from ..robots.base import continuous_joints, locked_joints, segment_names
-from ..robots.base import Robot, build_problem
+from ..robots.base import (Robot, build_problem, continuous_joints, is_ee_name, locked_joints,
+                           segment_names)
+from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
 from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
                     ee_weight_from_request, invalid_response, parse_request, problem_from_request)
 from .config import Defaults, RobotEntry
@@ -45,6 +46,8 @@ from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
+#: Largest accepted ``FkRequest`` (a 512-DoF ``q`` is 4 KiB).
+MAX_FK_REQUEST_BYTES = 64 * 1024
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,7 @@ class ServedRobot:
     qdot_limit: FloatArray        # robot.qdot_max * velocity_scale, rad/s
     control_points: frozenset[str]
     reference_points: tuple[str, ...] = ()   # may carry a reference: not ee, not an alias of it
+    unseen_joints: tuple[str, ...] = ()   # joints no control point sees (observability.py)
 
     @classmethod
     def load(cls, entry: RobotEntry) -> "ServedRobot":
@@ -66,7 +70,8 @@ class ServedRobot:
         limit = np.asarray(robot.qdot_max, dtype=np.float64) * entry.defaults.velocity_scale
         limit.setflags(write=False)
         return cls(entry.name, robot, entry.defaults, limit, frozenset(robot.control_points),
-                   referencable_points(robot))
+                   reference_points=referencable_points(robot),
+                   unseen_joints=unseen_joints(robot))
 
     def info(self) -> pb.RobotInfo:
         """The ``RobotInfo`` message; ``qdot_max`` is the limit model mode applies by default."""
@@ -77,12 +82,42 @@ class ServedRobot:
             q_max=np.asarray(robot.q_max, dtype=np.float64).tolist(),
             qdot_max=self.qdot_limit.tolist(), control_points=list(robot.control_points),
             ee_task_size=robot.ee_task_size, ee_point=robot.ee_point,
+            unseen_joints=list(self.unseen_joints), ee_frame=getattr(robot, "ee_frame", ""),
             continuous=list(continuous_joints(robot)),
             locked_joints=[pb.LockedJoint(name=name, position=position)
                            for name, position in locked_joints(robot).items()],
             segments=list(segment_names(robot)),
             link_radii=[pb.LinkRadius(link=link, radius=radius)
                         for link, radius in getattr(robot, "link_radii", {}).items()])
+
+
+def forward_kinematics(payload: bytes, served: ServedRobot) -> tuple[bool, bytes]:
+    """``(ok, reply bytes)`` of an ``FkRequest`` payload: an ``FkResponse`` with every control
+    point's position, the link segments and the end-effector pose at ``q``; or ``(False,
+    SolveResponse bytes)`` with ``STATUS_INVALID_REQUEST`` and a message naming the field."""
+    request = pb.FkRequest()
+    try:
+        if len(payload) > MAX_FK_REQUEST_BYTES:
+            raise InvalidRequest(f"payload: {len(payload)} bytes exceed the limit of "
+                                 f"{MAX_FK_REQUEST_BYTES} for an FkRequest")
+        try:
+            request.ParseFromString(payload)
+        except Exception as exc:  # noqa: BLE001 - DecodeError and friends
+            raise InvalidRequest(f"payload: not a qpredund.v1.FkRequest ({exc})") from None
+        robot = served.robot
+        if not request.q:
+            raise InvalidRequest(f"q: missing (the {robot.dof} joint positions, rad)")
+        q = list(request.q)
+        positions = robot.point_positions(q)
+        response = pb.FkResponse(seq=request.seq, ee_pose=np.asarray(robot.ee_pose(q)).tolist())
+        for point in robot.control_points:
+            response.points.add(name=point, position=np.asarray(positions[point]).tolist())
+        for name, start, end in robot.segments(q):
+            response.segments.add(name=name, start=np.asarray(start).tolist(),
+                                  end=np.asarray(end).tolist())
+    except InvalidProblem as exc:
+        return False, invalid_response(str(exc), request.seq).SerializeToString()
+    return True, response.SerializeToString()
 
 
 def model_problem(request: pb.SolveRequest, served: ServedRobot,
@@ -113,12 +148,12 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if not point:
             raise InvalidRequest(f"{label}.point: empty (model-mode terms name a control point: "
                                  f"{', '.join(robot.control_points)})")
+        if is_ee_name(robot, point):
+            raise InvalidRequest(f"{label}.point: {point!r} is the end-effector, whose velocity is "
+                                 "the constraint (give it as ee_velocity)")
         if point not in served.control_points:
             raise InvalidRequest(f"{label}.point: unknown control point {point!r} of robot "
                                  f"{served.name!r} (known: {', '.join(robot.control_points)})")
-        if point == robot.ee_point:
-            raise InvalidRequest(f"{label}.point: {point!r} is the end-effector, whose velocity is "
-                                 "the constraint (give it as ee_velocity)")
         if point in references:
             raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
         if term.HasField("jacobian"):
@@ -148,9 +183,29 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
                                 use_velocity_limits=False)
     except InvalidProblem as exc:
         raise InvalidRequest(str(exc)) from None
+    if request.HasField("posture"):
+        problem = _with_posture(problem, request)
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
     return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles)
+
+
+def _with_posture(problem: Problem, request: pb.SolveRequest) -> Problem:
+    """``problem`` with the request's posture term (:mod:`qpredund.posture`)."""
+    from dataclasses import replace
+
+    from ..posture import DEFAULT_GAIN, Posture
+
+    message = request.posture
+    if len(message.q_nominal) != problem.dof:
+        raise InvalidRequest(f"posture.q_nominal: has {len(message.q_nominal)} values, expected "
+                             f"{problem.dof} (one per joint, rad)")
+    try:
+        posture = Posture(list(message.q_nominal), message.weight,
+                          message.gain if message.HasField("gain") else DEFAULT_GAIN)
+        return replace(problem, terms=tuple(problem.terms) + (posture.term(list(request.q)),))
+    except InvalidProblem as exc:
+        raise InvalidRequest(str(exc)) from None
 
 
 class SessionBusy(Exception):
@@ -306,14 +361,26 @@ class RequestHandler:
             assert self.worlds is not None
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
         server_side = request.HasField("references")
+
+        def finish(response: pb.SolveResponse, problem: Problem) -> None:
+            if response.status == pb.STATUS_SINGULAR:
+                response.message = _name_unseen(response.message, problem, served)
+            describe_scene(response, scene, problem, server_side)
+
         defaults = served.defaults
         return answer_request(
             request, run, lambda r: model_problem(r, served, scene), method=defaults.method,
             solver=defaults.solver,
-            finish=lambda response, problem: describe_scene(response, scene, problem, server_side))
+            finish=finish)
 
 
 def _raw_problem(request: pb.SolveRequest) -> Problem:
     """The problem of a raw-mode request (a world or server-side references are errors there)."""
     reject_in_raw_mode(request)
     return problem_from_request(request)
+
+
+def _name_unseen(message: str, problem: Problem, served: ServedRobot) -> str:
+    """The ``singular`` message with the names of the joints that no term of this request moves."""
+    sentence = describe_unseen(problem_unseen_joints(problem, served.robot.joint_names))
+    return f"{message}; robot {served.name!r}: {sentence}" if sentence else message

@@ -43,6 +43,7 @@ import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..client import Client, model_request
+from ..errors import InvalidScenario, QpredundError
 from ..problem import Problem
 from ..result import DEFAULT_SOLVER, Method, Solver, Status
 from ..scenario import Scenario
@@ -60,7 +61,7 @@ STATUS_FROM_PROTO = {
 REFERENCE_SIDES = ("server", "client")
 
 
-class RobotMismatch(ValueError):
+class RobotMismatch(QpredundError, ValueError):
     """The served robot is not the scenario's robot (DoF or control points differ)."""
 
 
@@ -104,7 +105,15 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
         references: ``"server"`` (obstacle references computed by the server) or ``"client"``.
         world: the name of a world the server holds with the scenario's obstacles (then none are
             sent); empty: the obstacles travel in every request that uses them.
+
+    Raises:
+        InvalidScenario: the scenario asks for references along the links, whose terms carry
+            their own Jacobians and cannot travel in a model-mode request yet.
     """
+    if scenario.along_links:
+        raise InvalidScenario(
+            f"{scenario.name}: references.along_links: the link terms carry their own Jacobians, "
+            "which a model-mode request cannot send yet; run this scenario locally")
     if references not in REFERENCE_SIDES:
         raise ValueError(f"references: {references!r} is not one of {', '.join(REFERENCE_SIDES)}")
     method = Method(method)
@@ -131,7 +140,7 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
         request = model_request(robot, q.tolist(), ee_velocity.tolist(), terms, weights,
                                 qdot_min=lower, qdot_max=upper, method=method,
                                 solver=solver_enum or DEFAULT_SOLVER, ee_weight=scenario.ee_weight,
-                                client_id=client_id, seq=k + 1)
+                                posture=scenario.posture, client_id=client_id, seq=k + 1)
         request.obstacles.extend(obstacles)
         if world and uses_obstacles:
             request.world = world

@@ -70,11 +70,12 @@ from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from .config import ServeConfig, default_server_id, server_zenoh_config
-from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy
+from ..robots.observability import describe_unseen
+from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy, forward_kinematics
 from .routing import SWITCH_INTERVAL_S, CostModel
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
-from .keys import (INFO_ENCODING, RESPONSE_ENCODING, robot_info_key, robot_solve_key,
-                   robots_root, server_token_key, solve_key)
+from .keys import (FK_ENCODING, INFO_ENCODING, RESPONSE_ENCODING, robot_fk_key, robot_info_key,
+                   robot_solve_key, robots_root, server_token_key, solve_key)
 from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
@@ -114,6 +115,9 @@ class Server:
         self.publish = publish          # --publish-state: StepState per solved step (publish.py)
         self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
+        for served in self.robots.values():
+            if served.unseen_joints:
+                log.warning("robot %r: %s", served.name, describe_unseen(served.unseen_joints))
         self.worlds = WorldStore(config.worlds, on_held=self._world_held)
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions,
                                       self.worlds)
@@ -174,6 +178,8 @@ class Server:
             info_key = robot_info_key(name, prefix)
             specs.append((info_key, self._tracked(
                 self._info_replier(info_key, served.info().SerializeToString()), refuse=False)))
+            fk_key = robot_fk_key(name, prefix)
+            specs.append((fk_key, self._tracked(self._fk_replier(fk_key, served), refuse=False)))
         for key, callback in specs:
             self._complete.append(session.declare_queryable(key, callback, complete=True))
             self._complete_specs.append((key, callback))
@@ -182,7 +188,7 @@ class Server:
         self._declared.append(session.declare_subscriber(worlds_selector(prefix),
                                                          self._on_world))
         self._token = session.liveliness().declare_token(server_token_key(self.server_id, prefix))
-        log.info("ready: %s, %s/robots/{%s}/{solve,info}, token %s", solve_key(prefix),
+        log.info("ready: %s, %s/robots/{%s}/{solve,info,fk}, token %s", solve_key(prefix),
                  prefix, ",".join(self.robots), server_token_key(self.server_id, prefix))
         return self
 
@@ -330,6 +336,27 @@ class Server:
                 log.debug("info reply failed: %s", exc)
         return reply
 
+    def _fk_replier(self, key: str, served: ServedRobot) -> Callable:
+        """Forward kinematics in the callback: a few tens of µs, not worth a worker hand-over."""
+        encoding = self._zenoh.Encoding(FK_ENCODING)
+        error_encoding = self._response_encoding
+
+        def reply(query) -> None:
+            try:
+                with query:
+                    payload = query.payload
+                    ok, body = forward_kinematics(b"" if payload is None else payload.to_bytes(),
+                                                  served)
+                    if ok:
+                        query.reply(key, body, encoding=encoding)
+                    else:  # a SolveResponse naming the field, and this server (as every reply)
+                        response = pb.SolveResponse.FromString(body)
+                        response.server_id = self.server_id or ""
+                        query.reply_err(response.SerializeToString(), encoding=error_encoding)
+            except Exception as exc:  # noqa: BLE001
+                log.debug("fk reply failed: %s", exc)
+        return reply
+
     def _unknown_robot(self, query) -> None:
         try:
             with query:
@@ -337,11 +364,11 @@ class Server:
                 if any(c in key for c in "*$"):
                     return  # a wildcard query (e.g. robots/*/info): the robots' own queryables answer
                 rest = key[len(robots_root(self.config.prefix)) + 1:].split("/")
-                if len(rest) == 2 and rest[0] in self.robots and rest[1] in ("solve", "info"):
+                if len(rest) == 2 and rest[0] in self.robots and rest[1] in ("solve", "info", "fk"):
                     return  # served here: its own queryable answers
                 if rest[0] in self.robots:
                     message = (f"key: {key!r} is not a service key (expected "
-                               f"{robot_solve_key(rest[0], self.config.prefix)} or .../info)")
+                               f"{robot_solve_key(rest[0], self.config.prefix)}, .../info or .../fk)")
                 else:
                     message = (f"robot: unknown robot {rest[0]!r} (this server serves "
                                f"{', '.join(self.robots)})")
