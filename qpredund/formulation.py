@@ -56,14 +56,22 @@ exist)::
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from .errors import InvalidProblem
 from .problem import FloatArray, Problem
+from .terms.base import CostTerm, Objective
+from .terms.reference import reference_objective
+from .terms.regularisation import EIGENVALUE_FLOOR, floored_hessian
+from .terms.task import task_objective
+
+if TYPE_CHECKING:   # the limits and the state import the robots (Pinocchio): loaded when used
+    from .limits.base import Limit
+    from .state import StepState
 
 
-#: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
-EIGENVALUE_FLOOR = 1e-6
 #: ``w`` and ``w1`` of the task-scale penalty ``w (1 - s)^2 + w1 (1 - s)``, in units of
 #: :func:`cost_unit`.
 TASK_WEIGHT = 1e4
@@ -120,6 +128,11 @@ class QuadraticProgram(DenseQP):
     relaxation: FloatArray | None = None
     #: ``k_n`` of the end-effector term.
     ee_weight: float = 1.0
+    #: One name per row of ``G`` (empty: unnamed), reported when the row is active.
+    labels: tuple[str, ...] = ()
+    #: The eigenvalue floor :func:`scaled_task_program` applies to ``P``
+    #: (:mod:`qpredund.terms.regularisation`; 0: none).
+    eigenvalue_floor: float = EIGENVALUE_FLOOR
 
     def with_task_scale(self, scale: float) -> "QuadraticProgram":
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
@@ -146,55 +159,100 @@ class QuadraticProgram(DenseQP):
         return "\n".join(parts)
 
 
-def formulate(problem: Problem) -> QuadraticProgram:
-    """Build the QP of cost (3) for ``problem`` (Eqs. (9), (12)-(15)); see the module docstring."""
-    n = problem.dof
-    jacobian = problem.reference_jacobian
-    weighted = jacobian.T * (2.0 * problem.reference_weight)   # sum_i 2 k_i J_i' as one block
-    sigma1 = weighted @ jacobian
-    sigma2 = weighted @ problem.reference_velocity
-    ee_weighted = problem.ee_jacobian.T * (2.0 * problem.ee_weight)
-    hessian = sigma1 + ee_weighted @ problem.ee_jacobian
+def formulate(source: "Problem | StepState", terms: Sequence[CostTerm] = (),
+              limits: "Sequence[Limit]" = ()) -> QuadraticProgram:
+    """The QP of cost (3) (Eqs. (9), (12)-(15)); see the module docstring.
+
+    ``formulate(problem)``: a :class:`~qpredund.Problem` that carries its Jacobians, bounds and
+    rows (raw mode). ``formulate(state, terms, limits)``: the objective parts of ``terms``
+    (:mod:`qpredund.terms`; exactly one of them, the end-effector task, gives the equality) and
+    the rows and bounds of ``limits`` (:mod:`qpredund.limits`, in row order) at ``state``. Both
+    go through one numeric core (:func:`assemble`), so a problem built from the same robot,
+    references and limits gives the same QP either way.
+    """
+    if isinstance(source, Problem):
+        if terms or limits:
+            raise TypeError("formulate(problem) takes no terms or limits (they are in the problem)")
+        return _problem_program(source)
+    return _step_program(source, terms, limits)
+
+
+def _problem_program(problem: Problem) -> QuadraticProgram:
+    objectives = [reference_objective(problem.reference_jacobian, problem.reference_velocity,
+                                      problem.reference_weight),
+                  task_objective(problem.ee_jacobian, problem.ee_velocity, problem.ee_weight)]
+    if problem.inequality_matrix is None or problem.inequality_bound is None:
+        G, h = np.zeros((0, problem.dof)), np.zeros(0)
+    else:
+        G, h = problem.inequality_matrix, problem.inequality_bound
+    return assemble(objectives, problem.ee_jacobian, problem.ee_velocity, problem.ee_weight,
+                    problem.lower_bounds(), problem.upper_bounds(), G, h,
+                    problem.inequality_labels, problem.inequality_relaxation)
+
+
+def _step_program(state: "StepState", terms: Sequence[CostTerm],
+                  limits: "Sequence[Limit]") -> QuadraticProgram:
+    from .limits.base import assemble_limits
+
+    tasks = [(term, found) for term in terms
+             if (found := term.equality(state)) is not None]
+    if len(tasks) != 1:
+        raise InvalidProblem(f"terms: expected exactly one task (an EndEffectorTask), got "
+                             f"{len(tasks)}")
+    task, (A, b) = tasks[0]
+    objectives = [part for term in terms if (part := term.objective(state)) is not None]
+    floors = [floor for term in terms if (floor := term.regularisation()) is not None]
+    lower, upper, rows = assemble_limits(state, limits)
+    return assemble(objectives, A, b, float(getattr(task, "weight", 0.0)), lower, upper,
+                    rows.matrix, rows.bound, rows.labels, rows.relaxation,
+                    eigenvalue_floor=max(floors, default=0.0))
+
+
+def assemble(objectives: Sequence[Objective], A: FloatArray, b: FloatArray, ee_weight: float,
+             lower: FloatArray, upper: FloatArray, G: FloatArray, h: FloatArray,
+             labels: tuple[str, ...], relaxation: FloatArray | None, *,
+             eigenvalue_floor: float = EIGENVALUE_FLOOR) -> QuadraticProgram:
+    """The one numeric core of :func:`formulate`: the objective parts summed (``P`` symmetrised),
+    the task ``A x = b``, the bounds ``lower <= x <= upper`` and the rows ``G x <= h`` (one label
+    each, or none; ``relaxation`` as :attr:`QuadraticProgram.relaxation`) as a
+    :class:`QuadraticProgram`.
+
+    ``sigma1``/``sigma2`` and the stacked reference rows are those of the parts that are
+    reference terms (:attr:`Objective.rows`).
+    """
+    n = int(A.shape[1])
+    references = [part for part in objectives if part.rows is not None]
+    if references:
+        sigma1 = references[0].hessian.copy()
+        minus_sigma2 = references[0].linear.copy()
+        for part in references[1:]:
+            sigma1 += part.hessian
+            minus_sigma2 += part.linear
+        stacked = [part.rows for part in references if part.rows is not None]
+        jacobian = (stacked[0][0] if len(stacked) == 1
+                    else np.concatenate([r[0] for r in stacked]))
+        velocity = stacked[0][1] if len(stacked) == 1 else np.concatenate([r[1] for r in stacked])
+        weight = stacked[0][2] if len(stacked) == 1 else np.concatenate([r[2] for r in stacked])
+    else:
+        sigma1, minus_sigma2 = np.zeros((n, n)), np.zeros(n)
+        jacobian, velocity, weight = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+    hessian = sigma1.copy()
+    linear = minus_sigma2.copy()
+    for part in objectives:
+        if part.rows is None:
+            hessian += part.hessian
+            linear += part.linear
     # Symmetrise: the products are symmetric only up to rounding, and ProxQP reads the whole
     # matrix.
     hessian += hessian.T
     hessian *= 0.5
-    linear = -(sigma2 + ee_weighted @ problem.ee_velocity)
-    if problem.inequality_matrix is None:
-        G, h = np.zeros((0, n)), np.zeros(0)
-    else:
-        G, h = problem.inequality_matrix, problem.inequality_bound
-    return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
-                            lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
-                            sigma1=sigma1, sigma2=sigma2, reference_jacobian=jacobian,
-                            reference_velocity=problem.reference_velocity,
-                            reference_weight=problem.reference_weight,
-                            relaxation=_relaxation(problem), ee_weight=problem.ee_weight)
-
-
-def _relaxation(problem: Problem) -> FloatArray | None:
-    relaxation = getattr(problem, "inequality_relaxation", None)
-    if relaxation is None or not np.any(relaxation > 0.0):
-        return None
-    return relaxation
-
-
-def floored_hessian(P: FloatArray) -> FloatArray:
-    """``Sigma1^`` with eigenvalues below ``EIGENVALUE_FLOOR * lambda_max`` lifted to that floor.
-
-    ``P`` itself (not a reconstruction) when no eigenvalue is below the floor, so well-posed
-    problems are solved exactly as posed.
-    """
-    if P.shape[0] == 0:
-        return P
-    eigenvalues, vectors = np.linalg.eigh(P)
-    floor = EIGENVALUE_FLOOR * max(float(eigenvalues[-1]), 1.0e-12)
-    if eigenvalues[0] >= floor:
-        return P
-    lifted = (vectors * np.maximum(eigenvalues, floor)) @ vectors.T
-    lifted += lifted.T
-    lifted *= 0.5
-    return lifted
+    if relaxation is not None and not np.any(relaxation > 0.0):
+        relaxation = None
+    return QuadraticProgram(P=hessian, q=linear, A=A, b=b, lb=lower, ub=upper,
+                            G=G, h=h, sigma1=sigma1, sigma2=-minus_sigma2,
+                            reference_jacobian=jacobian, reference_velocity=velocity,
+                            reference_weight=weight, relaxation=relaxation, ee_weight=ee_weight,
+                            labels=labels, eigenvalue_floor=eigenvalue_floor)
 
 
 def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
@@ -261,7 +319,7 @@ def scaled_task_program(qp: QuadraticProgram) -> ScaledTaskProgram:
     n = qp.n
     relaxation = qp.relaxation
     size = n + 1 + (relaxation is not None)
-    hessian = floored_hessian(qp.P)
+    hessian = floored_hessian(qp.P, qp.eigenvalue_floor)
     unit = cost_unit(qp, hessian)
     weight, linear = TASK_WEIGHT * unit, TASK_LINEAR_WEIGHT * unit
     slope = 2.0 * weight + linear              # w (1 - s)^2 + w1 (1 - s) = w s^2 - slope s + c

@@ -100,6 +100,7 @@ from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
 from .constraints.options import link_radii as constraint_link_radii
+from .limits.registry import scenario_option_names
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
@@ -335,8 +336,8 @@ class Scenario:
         """
         if options is None:
             return replace(self, constraints=None)
-        return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius,
-                                                 link_radii=self.link_radii))
+        return replace(self, constraints=options.replace(dt=self.dt, link_radius=self.link_radius,
+                                                         link_radii=self.link_radii))
 
     def sweep(self) -> list[tuple[str, float, "Scenario"]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
@@ -742,11 +743,6 @@ def _limits(table: Mapping[str, Any], robot: Robot):
     return use, lower, upper
 
 
-_CONSTRAINT_KEYS = {"collision", "influence_distance", "safety_distance", "damper_gain",
-                    "position_limits", "position_gain", "recovery_fraction", "qddot_max",
-                    "self_collision"}
-
-
 def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
     """``link_radii``: segment name -> radius (m, >= 0), every name one of the robot's segments."""
     radii = constraint_link_radii(_table(value, "link_radii"))
@@ -760,22 +756,10 @@ def _link_radii(value: Any, robot: Robot) -> Mapping[str, float]:
 
 def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
                  link_radii: Mapping[str, float]) -> ConstraintOptions:
-    """``[constraints]``: the options of :class:`ConstraintOptions` but ``dt`` and the radii."""
-    _check_keys(table, "constraints", _CONSTRAINT_KEYS)
-    values = dict(table)
-    for key in ("collision", "position_limits", "self_collision"):
-        if key in values:
-            values[key] = _bool(values[key], f"constraints.{key}")
-    for key in ("influence_distance", "safety_distance", "damper_gain", "position_gain",
-                "recovery_fraction"):
-        if key in values:
-            values[key] = _number(values[key], f"constraints.{key}")
-    if "qddot_max" in values:
-        value = values["qddot_max"]
-        values["qddot_max"] = (_number(value, "constraints.qddot_max")
-                               if isinstance(value, (int, float)) and not isinstance(value, bool)
-                               else _vector(value, "constraints.qddot_max"))
-    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **values)
+    """``[constraints]``: the registered limits' options (:mod:`qpredund.limits.registry`) but
+    ``dt`` and the radii, which are the scenario's own keys."""
+    _check_keys(table, "constraints", set(scenario_option_names()))
+    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **table)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:

@@ -89,8 +89,8 @@ def default_constraints(scenario: Scenario) -> ConstraintOptions:
 def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
     """The four runs of the module docstring (``[constraints]``, or the defaults without one)."""
     options = scenario.constraints or default_constraints(scenario)
-    limits = scenario.with_constraints(replace(options, collision=False))
-    constrained = scenario.with_constraints(replace(options, collision=True))
+    limits = scenario.with_constraints(options.replace(collision=False))
+    constrained = scenario.with_constraints(options.replace(collision=True))
     return (SceneRun("closed-form", Method.CLOSED_FORM, None, "none",
                      scenario.with_constraints(None), "eq21"),
             SceneRun("qp+limits", Method.QP, DEFAULT_SOLVER, "limits", limits, "qp-limits"),

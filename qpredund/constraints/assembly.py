@@ -1,25 +1,30 @@
-"""Putting the constraint rows into a :class:`~qpredund.Problem`.
+"""Putting the limits' rows into a :class:`~qpredund.Problem` (the model-mode path of a request).
 
-:func:`apply_constraints` appends, after any rows the problem already has, in this order:
+:func:`apply_constraints` appends, after any rows the problem already has, the rows of the
+options' limits (:attr:`ConstraintOptions.limits`, built by :mod:`qpredund.limits.registry`) in
+their registry order:
 
 1. ``damper:<segment>/<obstacle>`` rows for every (link segment, rigid obstacle) pair
-   (:mod:`.collision`), and ``impact:<segment>/<obstacle>`` rows for every (link segment, flexible
-   obstacle) pair (:mod:`.impact`), in ``robot.segments`` order, obstacle by obstacle;
-   then ``self:<segment>/<segment>`` rows for the checked pairs of the arm's own segments when
-   ``self_collision`` is on (:mod:`.self_collision`);
-2. ``position:<joint>/upper|lower`` rows (:mod:`.position_limits`);
-3. ``acceleration:<joint>/upper|lower`` rows (:mod:`.acceleration`).
+   (:mod:`qpredund.limits.collision`), and ``impact:<segment>/<obstacle>`` rows for every (link
+   segment, flexible obstacle) pair (:mod:`qpredund.limits.impact`), in ``robot.segments``
+   order, obstacle by obstacle; then ``self:<segment>/<segment>`` rows for the checked pairs of
+   the arm's own segments when ``self_collision`` is on (:mod:`qpredund.limits.self_collision`);
+2. ``position:<joint>/upper|lower`` rows (:mod:`qpredund.limits.position`);
+3. ``acceleration:<joint>/upper|lower`` rows (:mod:`qpredund.limits.acceleration`).
 
-The row count depends only on the robot, the obstacle list and which constraints are on, never on
-``q``; rows that do not bind by construction carry ``h = +inf`` (:mod:`.rows`). The joint-velocity
-box ``qdot_min <= qd <= qdot_max`` of the problem is left as it is: the position and acceleration
-rows are the *intersected* intervals ``[lo, hi] subset [qdot_min, qdot_max]`` of those modules,
-active only where tighter than the interval they were intersected with, so that a binding limit is
-reported by its label in ``Result.active_constraints`` (and a binding velocity bound by its joint in
-``active_bounds``). Every joint's interval is non-empty by construction (velocity bounds win over
-position limits, both win over the acceleration limit); only collision rows, the task and each
-other can conflict, and then the controller scales the end-effector speed or reports
+The row count depends only on the robot, the obstacle list and which limits are on, never on
+``q``; rows that do not bind by construction carry ``h = +inf`` (:mod:`qpredund.limits.rows`). The
+joint-velocity box ``qdot_min <= qd <= qdot_max`` of the problem is left as it is: the position
+and acceleration rows are the *intersected* intervals ``[lo, hi] subset [qdot_min, qdot_max]``,
+active only where tighter than the interval they were intersected with, so that a binding limit
+is reported by its label in ``Result.active_constraints`` (and a binding velocity bound by its
+joint in ``active_bounds``). Every joint's interval is non-empty by construction (velocity bounds
+win over position limits, both win over the acceleration limit); only collision rows, the task
+and each other can conflict, and then the controller scales the end-effector speed or reports
 ``infeasible`` as without constraints.
+
+The same QP comes from ``formulate(state, terms, limits)`` (:mod:`qpredund.formulation`) with the
+problem's box as a :class:`~qpredund.limits.VelocityLimit` in front of the limits.
 """
 
 from __future__ import annotations
@@ -31,58 +36,19 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem
-from ..geometry.distance import clearances
 from ..geometry.obstacles import Obstacle
+from ..limits import InequalityRows, assemble_limits
 from ..problem import Problem
-from ..robots.base import Robot, build_problem, joint_positions
-from .acceleration import acceleration_velocity_interval
-from .collision import damper_rows
-from .impact import impact_rows
+from ..robots.base import Robot, build_problem
 from .options import ConstraintOptions
-from .position_limits import position_velocity_interval
-from .rows import InequalityRows, joint_bound_rows
-from .self_collision import self_collision_pairs, self_collision_rows
 
 
 def constraint_rows(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
                     options: ConstraintOptions) -> InequalityRows:
     """The rows :func:`apply_constraints` adds (not including the problem's own)."""
-    q_checked = joint_positions(robot, q)
-    obstacles = tuple(obstacles)
-    dof = robot.dof
-    parts = []
-    if options.collision and obstacles:
-        found = clearances(robot, q_checked, obstacles, options.link_radius, options.link_radii)
-        indexed = [(k % len(obstacles), c) for k, c in enumerate(found)]
-        parts.append(damper_rows(robot, q_checked, [p for p in indexed if not p[1].obstacle.flexible],
-                                 options))
-        parts.append(impact_rows(robot, q_checked, [p for p in indexed if p[1].obstacle.flexible],
-                                 options))
-    if options.self_collision:
-        parts.append(self_collision_rows(robot, q_checked, self_collision_pairs(robot, options),
-                                         options))
-    velocity_lower, velocity_upper = problem.lower_bounds(), problem.upper_bounds()
-    lower, upper = velocity_lower, velocity_upper
-    if options.position_limits:
-        lower, upper = position_velocity_interval(
-            q_checked, np.asarray(robot.q_min), np.asarray(robot.q_max), velocity_lower,
-            velocity_upper, dt=options.dt, gain=options.position_gain,
-            recovery_fraction=options.recovery_fraction)
-        parts.append(joint_bound_rows("position", robot.joint_names, lower, upper,
-                                      velocity_lower, velocity_upper))
-    qddot_max = options.per_joint("qddot_max", dof)
-    if qddot_max is not None:
-        previous = options.per_joint("qdot_previous", dof)
-        previous = np.zeros(dof) if previous is None else previous
-        acc_lower, acc_upper = acceleration_velocity_interval(previous, qddot_max, options.dt,
-                                                              lower, upper)
-        rows = joint_bound_rows("acceleration", robot.joint_names, acc_lower, acc_upper,
-                                lower, upper)
-        # sigma widens both sides of joint j by qddot_max_j dt (0 where there is no limit).
-        with np.errstate(invalid="ignore"):
-            widening = np.where(np.isfinite(qddot_max), qddot_max * options.dt, 0.0)
-        parts.append(replace(rows, relaxation=np.repeat(widening, 2)))
-    return InequalityRows.stack(parts, dof)
+    state = options.state(robot, q, tuple(obstacles))
+    state = state.within(problem.lower_bounds(), problem.upper_bounds())
+    return assemble_limits(state, options.limits)[2]
 
 
 def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: Iterable[Obstacle],
@@ -103,6 +69,7 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
     own = problem.inequality_count
     relaxation = rows.relaxation
     if own:
+        assert problem.inequality_matrix is not None and problem.inequality_bound is not None
         labels = problem.inequality_labels or tuple(f"row{i}" for i in range(own))
         matrix = np.vstack([problem.inequality_matrix, rows.matrix])
         bound = np.concatenate([problem.inequality_bound, rows.bound])

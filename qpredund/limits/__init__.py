@@ -1,0 +1,39 @@
+"""Limits: labelled inequality rows ``G qd <= h`` of the QP, one class per module (mink's shape).
+
+* :mod:`.velocity`: the joint-velocity box (the QP's variable bounds);
+* :mod:`.collision`: rigid obstacles, the velocity damper;
+* :mod:`.impact`: flexible obstacles, the impact-speed limit;
+* :mod:`.self_collision`: the damper between the arm's own segments;
+* :mod:`.position`: ``q_min <= q + qd dt <= q_max`` as velocity bounds;
+* :mod:`.acceleration`: ``|qd - qd_prev| <= qddot_max dt`` (the only relaxable rows).
+
+Each is a frozen dataclass of its own parameters (:mod:`.base`); :mod:`.clearance` holds the
+parameters the collision limits share. :func:`build_limits` turns the flat options of the
+scenario's ``[constraints]``, the request's ``Constraints`` and
+:class:`~qpredund.constraints.ConstraintOptions` into the list, through :mod:`.registry`; every
+module here with an ``ENTRY`` is registered on import, in the entries' ``order``.
+"""
+
+from __future__ import annotations
+
+from . import acceleration, clearance, collision, impact, position, self_collision
+from .acceleration import AccelerationLimit
+from .base import JointIntervalLimit, Limit, assemble_limits
+from .clearance import ClearanceParameters
+from .collision import DamperLimit
+from .impact import ImpactLimit
+from .position import PositionLimit
+from .registry import (STEP_ENTRY, LimitEntry, Option, build_limits, entries, normalise, options,
+                       register, unregister)
+from .rows import InequalityRows
+from .self_collision import SelfCollisionLimit
+from .velocity import VelocityLimit
+
+for _module in (clearance, collision, impact, self_collision, position, acceleration):
+    register(_module.ENTRY)
+register(STEP_ENTRY)
+
+__all__ = ["AccelerationLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
+           "InequalityRows", "JointIntervalLimit", "Limit", "LimitEntry", "Option",
+           "PositionLimit", "SelfCollisionLimit", "VelocityLimit", "assemble_limits",
+           "build_limits", "entries", "normalise", "options", "register", "unregister"]

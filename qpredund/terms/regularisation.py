@@ -1,0 +1,67 @@
+"""The regularisation: an eigenvalue floor on ``Sigma1^`` for unique, minimum-norm answers.
+
+Where ``Sigma1^`` is singular (a joint that moves no control point, ``k_n = 0``), cost (3) is flat
+along its null space ``N`` and has many optima. Lifting the eigenvalues below ``floor`` times the
+largest to that floor adds ``floor/2 |P_N qd|^2``: the answer is the optimum with no component in
+``N`` (the minimum-norm optimum) whatever the solver or its warm start. Where no eigenvalue is below
+the floor the Hessian is returned as it is (no bias). Applied by the controller's QP
+(:func:`qpredund.formulation.scaled_task_program`); the closed forms keep reporting ``singular``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..problem import FloatArray
+from .base import CostTerm, Objective
+
+if TYPE_CHECKING:
+    from ..state import StepState
+
+#: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
+EIGENVALUE_FLOOR = 1e-6
+
+
+def floored_hessian(P: FloatArray, fraction: float = EIGENVALUE_FLOOR) -> FloatArray:
+    """``P`` with eigenvalues below ``fraction * lambda_max`` lifted to that floor.
+
+    ``P`` itself (not a reconstruction) when no eigenvalue is below the floor, so well-posed
+    problems are solved exactly as posed.
+    """
+    if P.shape[0] == 0 or fraction <= 0.0:
+        return P
+    eigenvalues, vectors = np.linalg.eigh(P)
+    floor = fraction * max(float(eigenvalues[-1]), 1.0e-12)
+    if eigenvalues[0] >= floor:
+        return P
+    lifted = (vectors * np.maximum(eigenvalues, floor)) @ vectors.T
+    lifted += lifted.T
+    lifted *= 0.5
+    return lifted
+
+
+@dataclass(frozen=True)
+class EigenvalueFloor(CostTerm):
+    """Lift the Hessian's eigenvalues below ``fraction`` of the largest (module docstring)."""
+
+    fraction: float = EIGENVALUE_FLOOR
+
+    def __post_init__(self) -> None:
+        fraction = float(self.fraction)
+        if not (np.isfinite(fraction) and 0.0 <= fraction < 1.0):
+            from ..errors import InvalidProblem
+            raise InvalidProblem(f"eigenvalue_floor: must be in [0, 1), got {self.fraction!r}")
+        object.__setattr__(self, "fraction", fraction)
+
+    def objective(self, state: "StepState") -> Objective | None:
+        return None  # it acts on the summed Hessian (regularisation), not as an added part
+
+    def regularisation(self) -> float:
+        return self.fraction
+
+    def lift(self, hessian: FloatArray) -> FloatArray:
+        """The part this term adds to ``hessian``: ``floored - hessian`` (zero when none is lifted)."""
+        return floored_hessian(hessian, self.fraction) - hessian

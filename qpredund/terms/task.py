@@ -1,0 +1,60 @@
+"""The end-effector task: the equality ``J_n qd = Xd_n`` and the term of Eq. (12).
+
+The end-effector velocity ``Xd_n`` (m/s, or rad/s rows of a pose task) is the constraint of
+Eqs. (7)/(11). The paper adds ``k_n |Xd_n - J_n qd|^2`` to cost (3) (Eq. (12)) to make
+``Sigma1^ = Sigma1 + 2 k_n J_n' J_n`` invertible; on ``J_n qd = s Xd_n`` it is a constant plus
+``k_n |Xd_n|^2 (1 - s)^2``, so it never changes the constrained optimum.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..problem import FloatArray, as_vector, as_weight
+from .base import CostTerm, Objective
+
+if TYPE_CHECKING:
+    from ..state import StepState
+
+
+def task_objective(jacobian: FloatArray, velocity: FloatArray, weight: float) -> Objective:
+    """``(2 k_n J_n' J_n, -2 k_n J_n' Xd_n)``: the end-effector part of Eq. (12)."""
+    weighted = jacobian.T * (2.0 * weight)
+    return Objective(weighted @ jacobian, -(weighted @ velocity))
+
+
+@dataclass(frozen=True)
+class EndEffectorTask(CostTerm):
+    """``J_n qd = Xd_n`` with the weight ``k_n`` of Eq. (12) (module docstring).
+
+    Attributes:
+        velocity: ``Xd_n`` (ee_task_size,), m/s (rad/s for the angular rows of a pose task).
+        weight: ``k_n >= 0``.
+    """
+
+    velocity: FloatArray
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", as_vector(self.velocity, "ee_velocity"))
+        object.__setattr__(self, "weight", as_weight(self.weight, "ee_weight"))
+
+    @classmethod
+    def of(cls, velocity: ArrayLike, weight: float = 1.0) -> "EndEffectorTask":
+        return cls(np.asarray(velocity, dtype=np.float64), weight)
+
+    def equality(self, state: "StepState") -> tuple[FloatArray, FloatArray]:
+        jacobian = state.ee_jacobian
+        if jacobian.shape[0] != self.velocity.size:
+            from ..errors import InvalidProblem
+            raise InvalidProblem(f"ee_velocity: has {self.velocity.size} values, expected "
+                                 f"{jacobian.shape[0]}")
+        return jacobian, self.velocity
+
+    def objective(self, state: "StepState") -> Objective:
+        jacobian, velocity = self.equality(state)
+        return task_objective(jacobian, velocity, self.weight)
