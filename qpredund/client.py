@@ -224,11 +224,10 @@ def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any
         message.CopyFrom(constraints)
         constraint_options_from_proto(message)  # validates
     else:
-        from dataclasses import fields
-
         from .constraints import ConstraintOptions
+        from .limits import options as registered_options
         if not isinstance(constraints, ConstraintOptions):
-            known = sorted(f.name for f in fields(ConstraintOptions) if f.init)
+            known = sorted(registered_options())
             for name in constraints:
                 if name not in known:
                     raise InvalidRequest(f"constraints.{name}: unknown option (known: "

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -30,6 +31,11 @@ from .formulation import DenseQP, QuadraticProgram, ScaledTaskProgram, formulate
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
+
+if TYPE_CHECKING:
+    from .limits.base import Limit
+    from .state import StepState
+    from .terms.base import CostTerm
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -103,7 +109,19 @@ class Controller:
               cross_check: bool | None = None) -> Result:
         """Joint velocities for ``problem``; see the module docstring."""
         started = time.perf_counter()
-        qp = formulate(problem)
+        return self._solve(formulate(problem), started, strict, cross_check)
+
+    def solve_step(self, state: "StepState", terms: "Sequence[CostTerm]",
+                   limits: "Sequence[Limit]", *, strict: bool | None = None,
+                   cross_check: bool | None = None) -> Result:
+        """Joint velocities for ``formulate(state, terms, limits)``
+        (:func:`~qpredund.formulation.formulate`): the same answer as :meth:`solve` of the
+        problem built from the same robot, references and limits."""
+        started = time.perf_counter()
+        return self._solve(formulate(state, terms, limits), started, strict, cross_check)
+
+    def _solve(self, qp: QuadraticProgram, started: float, strict: bool | None,
+               cross_check: bool | None) -> Result:
         if self.method is Method.QP:
             answer = self._solve_qp(qp, self.strict if strict is None else strict)
         else:
@@ -116,7 +134,7 @@ class Controller:
             except closed_form.NotPositiveDefinite:
                 difference = None
         elapsed = time.perf_counter() - started
-        return self._result(problem, qp, answer, elapsed, difference)
+        return self._result(qp, answer, elapsed, difference)
 
     # -- the QP ------------------------------------------------------------------------------
 
@@ -173,7 +191,7 @@ class Controller:
             return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)
         return _Answer(qdot, Status.OK, "", 1.0)
 
-    def _result(self, problem: Problem, qp: QuadraticProgram, answer: _Answer, elapsed: float,
+    def _result(self, qp: QuadraticProgram, answer: _Answer, elapsed: float,
                 difference: float | None) -> Result:
         qdot = answer.qdot
         if qdot is None:
@@ -185,7 +203,7 @@ class Controller:
         task_error = qp.A @ qdot - answer.task_scale * qp.b
         message = answer.message
         at_bound: tuple[int, ...] = ()
-        if problem.has_bounds:
+        if np.isfinite(qp.lb).any() or np.isfinite(qp.ub).any():
             at_bound = _active_bounds(qp, qdot)
             if self.method is not Method.QP:
                 beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
@@ -196,8 +214,7 @@ class Controller:
                       message=message, task_scale=answer.task_scale,
                       ee_residual=math.sqrt(float(task_error @ task_error)),
                       cost=qp.reference_cost(qdot), active_bounds=at_bound,
-                      active_constraints=_active_inequalities(problem, qp, qdot,
-                                                              answer.relaxation),
+                      active_constraints=_active_inequalities(qp, qdot, answer.relaxation),
                       solve_time_s=elapsed, cross_check_max_diff=difference,
                       iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
 
@@ -234,7 +251,7 @@ def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
     return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
 
 
-def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,
+def _active_inequalities(qp: QuadraticProgram, qdot: FloatArray,
                          relaxation: float) -> tuple[str, ...]:
     if not qp.n_in:
         return ()
@@ -244,7 +261,7 @@ def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArra
     # A row with h = +inf is absent (an inactive constraint row); it is never active.
     active = np.flatnonzero(np.isfinite(qp.h)
                             & (slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h))))
-    labels = problem.inequality_labels or tuple(f"row{i}" for i in range(qp.n_in))
+    labels = qp.labels or tuple(f"row{i}" for i in range(qp.n_in))
     return tuple(labels[i] for i in active)
 
 

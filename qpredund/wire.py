@@ -30,6 +30,7 @@ from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used
     from .constraints import ConstraintOptions
+    from .limits.registry import Option
     from .robots.base import Robot
 
 #: Largest accepted request, bytes (a 512-DoF problem with a few terms fits well within it).
@@ -337,11 +338,6 @@ def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...
     return tuple(obstacles)
 
 
-#: ``Constraints`` fields that are ``optional`` on the wire; an unset one keeps the default.
-_OPTIONAL_CONSTRAINT_FIELDS = ("influence_distance", "safety_distance", "damper_gain",
-                               "link_radius", "position_gain", "recovery_fraction", "dt")
-
-
 def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     """The ``Obstacle`` message of ``obstacle`` (the inverse of :func:`obstacles_from_proto`)."""
     message = pb.Obstacle(id=obstacle.id, flexible=obstacle.flexible,
@@ -364,51 +360,91 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     return message
 
 
+def _is_default(value: object, default: object) -> bool:
+    if default is None or value is None:
+        return value is default
+    if isinstance(value, np.ndarray):
+        return bool(np.array_equal(value, np.asarray(default)))
+    return bool(value == default)
+
+
+def _constraint_fields() -> "dict[str, Option]":
+    """The registered constraint options (:mod:`qpredund.limits.registry`) that the
+    ``Constraints`` message carries: a field of the option's name (its schema entry)."""
+    from .limits import options
+
+    carried = pb.Constraints.DESCRIPTOR.fields_by_name
+    return {name: option for name, option in options().items() if name in carried}
+
+
 def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
-    """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
-    message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
-                             self_collision=options.self_collision,
-                             **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
-    if options.qddot_max is not None:
-        message.qddot_max[:] = options.qddot_max.tolist()
-    if options.qdot_previous is not None:
-        message.qdot_previous[:] = options.qdot_previous.tolist()
-    for link, radius in options.link_radii.items():
-        message.link_radii.add(link=link, radius=radius)
+    """The ``Constraints`` message of ``options`` (every optional field set explicitly).
+
+    Raises:
+        InvalidRequest: an option set away from its default that has no ``Constraints`` field
+            (a limit registered in this process only: the server would not know it).
+    """
+    from .limits import options as registered
+
+    carried = _constraint_fields()
+    message = pb.Constraints()
+    for name, option in registered().items():
+        value = options.values[name]
+        if name not in carried:
+            if not _is_default(value, option.default):
+                raise InvalidRequest(f"constraints.{name}: not a field of the Constraints "
+                                     f"message (a limit of this process only)")
+            continue
+        if option.kind == "per_joint":
+            if value is not None:
+                getattr(message, name)[:] = value.tolist()
+        elif option.kind == "radii":
+            for link, radius in value.items():
+                getattr(message, name).add(link=link, radius=radius)
+        else:
+            setattr(message, name, value)
     return message
 
 
 def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions":
     """The :class:`~qpredund.constraints.ConstraintOptions` of a ``Constraints`` message.
 
-    ``collision`` and ``position_limits`` are as sent (opt-in); an unset optional number keeps the
-    :class:`ConstraintOptions` default; an empty ``qddot_max`` means no acceleration rows and an
-    empty ``qdot_previous`` means at rest.
+    Flags (``collision``, ``position_limits``, ``self_collision``) are as sent (opt-in); an unset
+    optional number keeps the option's default; an empty repeated number (``qddot_max``,
+    ``qdot_previous``) means unset (no acceleration rows, at rest). Field by field through the
+    registry of limits: a ``Constraints`` field added for a registered option is read here as
+    its kind says.
 
     Raises:
         InvalidRequest: naming ``constraints.<field>`` and the value.
     """
     from .constraints import ConstraintOptions
 
-    values: dict[str, object] = {name: getattr(message, name)
-                                 for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
-    for name in ("qddot_max", "qdot_previous"):
-        if len(getattr(message, name)) > MAX_DOF:
-            raise InvalidRequest(f"constraints.{name}: {len(getattr(message, name))} values "
-                                 f"exceed {MAX_DOF} DoF")
-        if getattr(message, name):
-            values[name] = list(getattr(message, name))
-    if message.link_radii:
-        radii = {}
-        for index, entry in enumerate(message.link_radii):
-            if entry.link in radii:
-                raise InvalidRequest(f"constraints.link_radii[{index}]: link {entry.link!r} twice")
-            radii[entry.link] = entry.radius
-        values["link_radii"] = radii
+    values: dict[str, object] = {}
+    for name, option in _constraint_fields().items():
+        kind = option.kind
+        if kind == "flag":
+            values[name] = getattr(message, name)
+        elif kind == "number":
+            if message.HasField(name):
+                values[name] = getattr(message, name)
+        elif kind == "per_joint":
+            repeated = getattr(message, name)
+            if len(repeated) > MAX_DOF:
+                raise InvalidRequest(f"constraints.{name}: {len(repeated)} values exceed "
+                                     f"{MAX_DOF} DoF")
+            if repeated:
+                values[name] = list(repeated)
+        else:  # radii
+            radii: dict[str, float] = {}
+            for index, entry in enumerate(getattr(message, name)):
+                if entry.link in radii:
+                    raise InvalidRequest(f"constraints.{name}[{index}]: link {entry.link!r} twice")
+                radii[entry.link] = entry.radius
+            if radii:
+                values[name] = radii
     try:
-        return ConstraintOptions(collision=message.collision,
-                                 position_limits=message.position_limits,
-                                 self_collision=message.self_collision, **values)
+        return ConstraintOptions(**values)
     except InvalidScenario as exc:
         raise InvalidRequest(str(exc)) from None
 

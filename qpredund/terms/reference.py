@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -79,16 +79,33 @@ class ReferenceTerm(CostTerm):
                      for point, velocity in self.references.items())
 
     def objective(self, state: "StepState") -> Objective | None:
-        terms = self.terms(state)
-        if not terms:
-            dof = state.dof
-            return reference_objective(np.zeros((0, dof)), np.zeros(0), np.zeros(0))
-        jacobian = np.concatenate([t.jacobian for t in terms])
-        velocity = np.concatenate([t.velocity for t in terms])
-        weights: list[float] = []
-        for t in terms:
-            weights += [t.weight] * t.jacobian.shape[0]
-        return reference_objective(jacobian, velocity, np.array(weights))
+        return reference_objective(*stacked_rows(self.terms(state), state.dof))
+
+
+def stacked_rows(terms: Sequence[Term], dof: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(J, Xd, k per row)`` of ``terms`` stacked in order (as :class:`~qpredund.Problem` does)."""
+    if not terms:
+        return np.zeros((0, dof)), np.zeros(0), np.zeros(0)
+    jacobian = np.concatenate([t.jacobian for t in terms])
+    velocity = np.concatenate([t.velocity for t in terms])
+    weights: list[float] = []
+    for t in terms:
+        weights += [t.weight] * t.jacobian.shape[0]
+    return jacobian, velocity, np.array(weights)
+
+
+@dataclass(frozen=True)
+class GivenReferences(CostTerm):
+    """Reference terms whose Jacobians are given (:class:`~qpredund.problem.Term`: a raw-mode
+    request's, the link references along the links, a posture term), not read from the robot."""
+
+    terms: tuple[Term, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "terms", tuple(self.terms))
+
+    def objective(self, state: "StepState") -> Objective | None:
+        return reference_objective(*stacked_rows(self.terms, state.dof))
 
 
 def reference_term(references: Mapping[str, ArrayLike],

@@ -1,0 +1,249 @@
+"""The composable structure: a step state, terms and limits give the QP a Problem gives.
+
+* ``formulate(state, terms, limits)`` equals ``formulate(problem)`` of the problem built from the
+  same robot, references and constraint options, to 1e-12, on the bundled scenes and robots, and
+  the Controller answers both alike;
+* every limit's row count is fixed per robot and obstacle list;
+* a limit defined here, registered with its one option, works end to end (options, the scenario
+  TOML, the simulation, formulate and the Controller) without a change to any other module.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pytest
+
+from qpredund import Controller, InvalidRequest, InvalidScenario
+from qpredund.constraints import ConstraintOptions, apply_constraints
+from qpredund.formulation import formulate
+from qpredund.geometry import Circle, Sphere
+from qpredund.limits import (AccelerationLimit, ClearanceParameters, DamperLimit, ImpactLimit,
+                             InequalityRows, Limit, LimitEntry, Option, PositionLimit,
+                             SelfCollisionLimit, VelocityLimit, register, unregister)
+from qpredund.limits.registry import parse_number
+from qpredund.robots import PlanarArm, build_problem, panda_arm
+from qpredund.scenario import builtin_names, builtin_path, load_scenario, parse_scenario
+from qpredund.simulation import simulate
+from qpredund.state import StepState
+from qpredund.terms import EigenvalueFloor, EndEffectorTask, GivenReferences, ReferenceTerm
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+SCENES = [*builtin_names(), str(CONFIGS / "ur5_branch.toml"), str(CONFIGS / "ur5_forearm_branch.toml")]
+QP_FIELDS = ("P", "q", "A", "b", "lb", "ub", "G", "h", "sigma1", "sigma2", "reference_jacobian",
+             "reference_velocity", "reference_weight")
+
+
+def scenario_terms(scenario, q: np.ndarray, ee_velocity: np.ndarray) -> list:
+    """The terms of ``scenario.build_problem(q, ee_velocity)``: the references at the control
+    points, the given extra terms (links, posture), the task and the regularisation."""
+    references = scenario.references(q)
+    problem = scenario.build_problem(q, ee_velocity)
+    extra = problem.terms[len(references):]
+    return [ReferenceTerm(references, {p: scenario.weights.get(p, 1.0) for p in references}),
+            GivenReferences(extra), EndEffectorTask(ee_velocity, scenario.ee_weight),
+            EigenvalueFloor()]
+
+
+def assert_same_program(a, b, tolerance: float = 1e-12) -> None:
+    for name in QP_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        finite = np.isfinite(x)
+        assert (finite == np.isfinite(y)).all() and (x[~finite] == y[~finite]).all(), name
+        scale = max(1.0, float(np.max(np.abs(x[finite]), initial=0.0)))
+        assert np.max(np.abs(x[finite] - y[finite]), initial=0.0) <= tolerance * scale, name
+    assert (a.relaxation is None) == (b.relaxation is None)
+    if a.relaxation is not None:
+        np.testing.assert_array_equal(a.relaxation, b.relaxation)
+    assert a.ee_weight == b.ee_weight and a.eigenvalue_floor == b.eigenvalue_floor
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: Path(s).stem)
+def test_formulate_state_terms_limits_equals_formulate_problem(scene: str) -> None:
+    scenario = load_scenario(scene)
+    robot = scenario.robot
+    options = scenario.constraints or ConstraintOptions(dt=scenario.dt,
+                                                        link_radius=scenario.link_radius)
+    rng = np.random.default_rng(11)
+    controller, stepper = Controller("qp"), Controller("qp")
+    for k in range(4):
+        q = np.asarray(scenario.q0, dtype=np.float64)
+        if k:
+            q = np.clip(q + rng.normal(0.0, 0.3, robot.dof), robot.q_min, robot.q_max)
+        ee_velocity = rng.normal(0.0, 0.05, robot.ee_task_size)
+        step = options.with_previous(rng.normal(0.0, 0.3, robot.dof))
+        problem = apply_constraints(scenario.build_problem(q, ee_velocity), robot, q,
+                                    scenario.obstacles, step)
+        state = StepState(robot, q, step.dt, step.qdot_previous, scenario.obstacles)
+        box = VelocityLimit.of(problem.qdot_min, problem.qdot_max)
+        terms = scenario_terms(scenario, q, ee_velocity)
+        limits = (box, *step.limits)
+        from_problem, from_state = formulate(problem), formulate(state, terms, limits)
+        assert_same_program(from_problem, from_state)
+        assert from_state.labels == problem.inequality_labels
+        one, other = controller.solve(problem), stepper.solve_step(state, terms, limits)
+        assert one.status is other.status
+        assert one.active_constraints == other.active_constraints
+        if one.qdot is not None:
+            np.testing.assert_allclose(other.qdot, one.qdot, atol=1e-9, rtol=0)
+
+
+def test_formulate_problem_takes_no_terms() -> None:
+    scenario = load_scenario("paper")
+    problem = scenario.build_problem(scenario.q0, [0.1, 0.0])
+    with pytest.raises(TypeError):
+        formulate(problem, [EigenvalueFloor()])
+
+
+@pytest.mark.parametrize("robot", [PlanarArm([1.0, 1.0, 1.0]), panda_arm()], ids=lambda r: r.name)
+def test_every_limit_has_a_fixed_row_count_and_labels(robot) -> None:
+    dim = robot.workspace_dim
+    centre = [0.3] * dim
+    obstacles = ((Circle(centre, 0.05, id="branch"),
+                  Circle([5.0, 5.0], 0.1, id="leaf", flexible=True, max_impact_speed=0.1))
+                 if dim == 2 else
+                 (Sphere(centre, 0.05, id="branch"),
+                  Sphere([5.0, 5.0, 5.0], 0.1, id="leaf", flexible=True, max_impact_speed=0.1)))
+    clearance = ClearanceParameters(influence_distance=2.0, link_radius=0.01)
+    limits = (VelocityLimit(), DamperLimit(clearance), ImpactLimit(clearance),
+              SelfCollisionLimit(clearance), PositionLimit(), AccelerationLimit(np.array([5.0])))
+    rng = np.random.default_rng(3)
+    seen: dict[str, tuple[int, tuple[str, ...]]] = {}
+    for _ in range(5):
+        q = rng.uniform(np.maximum(robot.q_min, -3.0), np.minimum(robot.q_max, 3.0))
+        state = StepState(robot, q, 0.01, rng.normal(0.0, 0.2, robot.dof), obstacles)
+        for limit in limits:
+            rows = limit.compute_rows(state)
+            assert len(rows.labels) == rows.count and all(rows.labels)
+            name = type(limit).__name__
+            assert seen.setdefault(name, (rows.count, rows.labels)) == (rows.count, rows.labels)
+    segments = len(robot.segments(np.clip(np.zeros(robot.dof), robot.q_min, robot.q_max)))
+    assert seen["DamperLimit"][0] == seen["ImpactLimit"][0] == segments
+    assert seen["PositionLimit"][0] == seen["AccelerationLimit"][0] == 2 * robot.dof
+    assert seen["VelocityLimit"][0] == 0
+
+
+def test_limits_validate_their_own_parameters() -> None:
+    with pytest.raises(InvalidScenario, match="constraints.position_gain"):
+        PositionLimit(gain=1.5)
+    with pytest.raises(InvalidScenario, match="constraints.qddot_max"):
+        AccelerationLimit(np.array([0.0]))
+    with pytest.raises(InvalidScenario, match="constraints.safety_distance"):
+        ClearanceParameters(influence_distance=0.1, safety_distance=0.2)
+    with pytest.raises(InvalidScenario, match="constraints.damper_gain: xi dt"):
+        DamperLimit(ClearanceParameters(damper_gain=20.0)).check_period(0.01)
+    with pytest.raises(InvalidScenario, match="constraints.unknown_limit: unknown option"):
+        ConstraintOptions(unknown_limit=1.0)
+
+
+# -- a limit of the user's own, in this file only ---------------------------------------------
+
+@dataclass(frozen=True)
+class SpeedSumLimit(Limit):
+    """``|sum_j qd_j| <= limit`` (rad/s): two rows, ``speed_sum:upper`` and ``speed_sum:lower``."""
+
+    limit: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "limit", parse_number(self.limit, "speed_sum", positive=True))
+
+    def compute_rows(self, state: StepState) -> InequalityRows:
+        ones = np.ones(state.dof)
+        return InequalityRows(np.vstack([ones, -ones]), np.full(2, self.limit),
+                              ("speed_sum:upper", "speed_sum:lower"))
+
+
+def _speed_sum(values: Mapping[str, Any]) -> tuple[Limit, ...]:
+    return () if values["speed_sum"] is None else (SpeedSumLimit(values["speed_sum"]),)
+
+
+SPEED_SUM = LimitEntry("speed_sum", (
+    Option("speed_sum", "number", None,
+           lambda value: parse_number(value, "speed_sum", positive=True)),
+), _speed_sum, order=60)
+
+
+@pytest.fixture
+def speed_sum():
+    register(SPEED_SUM)
+    try:
+        yield SPEED_SUM
+    finally:
+        unregister(SPEED_SUM.name)
+
+
+def test_a_registered_limit_works_through_formulate_and_the_controller(speed_sum) -> None:
+    arm = PlanarArm([1.0, 1.0, 1.0])
+    q = np.array([0.3, 0.6, 0.4])
+    with pytest.raises(InvalidScenario, match="constraints.speed_sum: must be finite and > 0"):
+        ConstraintOptions(speed_sum=-1.0)
+    options = ConstraintOptions(speed_sum=0.05, position_limits=False)
+    assert [type(limit) for limit in options.limits] == [DamperLimit, ImpactLimit, SpeedSumLimit]
+    state = options.state(arm, q)
+    terms = [ReferenceTerm({"link2": np.array([1.0, 0.0])}), EndEffectorTask(np.zeros(2)),
+             EigenvalueFloor()]
+    limits = (VelocityLimit(), *options.limits)
+    qp = formulate(state, terms, limits)
+    assert qp.labels == ("speed_sum:upper", "speed_sum:lower")
+    result = Controller("qp").solve_step(state, terms, limits)
+    free = Controller("qp").solve_step(state, terms, (VelocityLimit(),))
+    assert result.ok and abs(free.qdot.sum()) > 0.05          # it binds
+    assert abs(result.qdot.sum()) <= 0.05 + 1e-7
+    assert set(result.active_constraints) & {"speed_sum:upper", "speed_sum:lower"}
+    plain = build_problem(arm, q, {"link2": [1.0, 0.0]}, {}, [0.0, 0.0])
+    problem = apply_constraints(plain, arm, q, (), options)
+    assert plain.inequality_count == 0
+    assert problem.inequality_labels == ("speed_sum:upper", "speed_sum:lower")
+    np.testing.assert_allclose(Controller("qp").solve(problem).qdot, result.qdot, atol=1e-9)
+
+
+def test_a_registered_limit_is_a_scenario_key_and_reaches_the_simulation(speed_sum) -> None:
+    data = tomllib.loads(builtin_path("paper").read_text())
+    data.update(duration=0.5, constraints={"speed_sum": 0.2, "position_limits": False})
+    data["path"].update(waypoints=[[-1.0, 2.0], [-0.8, 2.0]], times=[0.0, 0.5])
+    scenario = parse_scenario(data)
+    assert any(isinstance(limit, SpeedSumLimit) for limit in scenario.constraints.limits)
+    trace = simulate(scenario, "qp")
+    sums = np.abs(np.asarray(trace.qdot).sum(axis=1))
+    assert sums.max() <= 0.2 + 1e-7
+    assert any("speed_sum:upper" in labels or "speed_sum:lower" in labels
+               for labels in trace.active_constraints)
+    data["constraints"]["speed_sums"] = 1.0
+    with pytest.raises(InvalidScenario, match="speed_sums"):
+        parse_scenario(data)
+
+
+def test_a_limit_without_a_wire_field_is_refused_by_the_client_side_conversion(speed_sum) -> None:
+    from qpredund.wire import constraint_options_from_proto, constraints_to_proto
+
+    message = constraints_to_proto(ConstraintOptions())
+    assert constraint_options_from_proto(message).values["speed_sum"] is None
+    with pytest.raises(InvalidRequest, match="constraints.speed_sum: not a field"):
+        constraints_to_proto(ConstraintOptions(speed_sum=0.1))
+
+
+def test_registering_an_option_twice_is_refused(speed_sum) -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        register(SPEED_SUM)
+    with pytest.raises(ValueError, match="option 'qddot_max' is already registered"):
+        register(LimitEntry("other", (Option("qddot_max", "number", None, float),),
+                            lambda values: ()))
+
+
+def test_options_round_trip_through_the_wire_and_keep_their_limits() -> None:
+    from qpredund.wire import constraint_options_from_proto, constraints_to_proto
+
+    options = ConstraintOptions(qddot_max=[1.0, 2.0, 3.0], self_collision=True, dt=0.02,
+                                link_radii={"link2": 0.05}, qdot_previous=[0.1, 0.0, -0.1])
+    back = constraint_options_from_proto(constraints_to_proto(options))
+    for name, value in options.values.items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(back.values[name], value)
+        else:
+            assert back.values[name] == value, name
+    assert [type(limit) for limit in back.limits] == [type(limit) for limit in options.limits]
