@@ -100,7 +100,7 @@ from numpy.typing import ArrayLike
 
 from .constraints import ConstraintOptions
 from .constraints.options import link_radii as constraint_link_radii
-from .limits.registry import scenario_option_names
+from .constraints.options import options_from_table
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
@@ -758,8 +758,8 @@ def _constraints(table: Mapping[str, Any], dt: float, link_radius: float,
                  link_radii: Mapping[str, float]) -> ConstraintOptions:
     """``[constraints]``: the registered limits' options (:mod:`qpredund.limits.registry`) but
     ``dt`` and the radii, which are the scenario's own keys."""
-    _check_keys(table, "constraints", set(scenario_option_names()))
-    return ConstraintOptions(dt=dt, link_radius=link_radius, link_radii=link_radii, **table)
+    return options_from_table(table, "constraints", dt=dt, link_radius=link_radius,
+                              link_radii=link_radii)
 
 
 def _sweep(value: Any, source: str) -> tuple[tuple[float, ...], tuple[str, ...]]:

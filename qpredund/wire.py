@@ -450,12 +450,15 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
 
 
 def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem,
-                              obstacles: Sequence[Obstacle] | None = None) -> Problem:
+                              obstacles: Sequence[Obstacle] | None = None,
+                              server_options: "ConstraintOptions | None" = None) -> Problem:
     """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
 
     First the request's own ``inequality_matrix`` rows, then, when ``constraints`` is set, the rows
     of :func:`qpredund.constraints.apply_constraints` for ``request.obstacles`` at ``request.q``.
     Obstacles without ``constraints`` are an error (they would be silently ignored otherwise).
+    ``server_options``: the server configuration's constraints (``[defaults.constraints]``), the
+    options of a request that sends none (a request's own ``constraints`` replace them).
     ``obstacles``: the request's scene as already parsed (its obstacles and its world's,
     :func:`qpredund.service.scene.request_scene`, which checks that something uses them).
 
@@ -472,14 +475,18 @@ def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem:
         if matrix is not None:
             problem = replace(problem, inequality_matrix=matrix, inequality_bound=bound,
                               inequality_labels=labels)
-        if not request.HasField("constraints"):
+        if not request.HasField("constraints") and server_options is None:
             if request.obstacles and obstacles is None:
                 raise InvalidRequest("obstacles: given without constraints (set "
                                      "constraints.collision = true to keep the links from them)")
             return problem
         if obstacles is None:
             obstacles = obstacles_from_proto(request.obstacles)
-        options = constraint_options_from_proto(request.constraints)
+        if request.HasField("constraints"):
+            options = constraint_options_from_proto(request.constraints)
+        else:
+            assert server_options is not None
+            options = server_options
         if options.link_radii:
             from .robots.base import segment_names
 

@@ -247,3 +247,42 @@ def test_options_round_trip_through_the_wire_and_keep_their_limits() -> None:
         else:
             assert back.values[name] == value, name
     assert [type(limit) for limit in back.limits] == [type(limit) for limit in options.limits]
+
+
+# -- the server configuration builds its list of limits through the same registry ---------------
+
+def test_the_server_configuration_builds_limits_for_requests_without_constraints() -> None:
+    from qpredund.service.config import ConfigError, parse_config
+    from qpredund.service.handlers import ServedRobot, model_problem
+    from qpredund.wire import pb
+
+    robots = [{"name": "planar3", "kind": "planar", "link_lengths": [1.0, 1.0, 1.0]},
+              {"name": "bare", "kind": "planar", "link_lengths": [1.0, 1.0, 1.0],
+               "constraints": {"position_limits": False, "collision": False}}]
+    config = parse_config({"defaults": {"velocity_scale": 0.5, "constraints": {
+        "self_collision": True, "dt": 0.02, "link_radius": 0.05}}, "robots": robots})
+    served, bare = (ServedRobot.load(entry) for entry in config.robots)
+    limits = served.defaults.limits()
+    assert [type(limit) for limit in limits] == [VelocityLimit, DamperLimit, ImpactLimit,
+                                                 SelfCollisionLimit, PositionLimit]
+    assert limits[0].scale == 0.5 and served.defaults.constraints.dt == 0.02
+    assert bare.defaults.limits() == (VelocityLimit(scale=0.5),)   # inherited from [defaults]
+
+    request = pb.SolveRequest(q=[0.3, 0.6, 0.4], ee_velocity=[0.0, 0.0])
+    request.obstacles.add(id="branch", circle=pb.Circle(center=[1.2, 0.6], radius=0.05))
+    problem = model_problem(request, served)
+    labels = problem.inequality_labels
+    assert "damper:link2/branch" in labels and "position:joint1/upper" in labels
+    assert any(label.startswith("self:") for label in labels)
+    with pytest.raises(InvalidRequest, match="obstacles: given without constraints"):
+        model_problem(request, bare)
+    request.constraints.position_limits = True              # the request's own replace them
+    own = model_problem(request, served)
+    assert not any(label.startswith(("damper:", "self:")) for label in own.inequality_labels)
+
+    with pytest.raises(ConfigError, match="defaults.constraints.qddot_max: the acceleration"):
+        parse_config({"defaults": {"constraints": {"qddot_max": 5.0}}})
+    with pytest.raises(ConfigError, match=r"robots\[0\].constraints.spead: unknown key"):
+        parse_config({"robots": [{**robots[0], "constraints": {"spead": 1.0}}]})
+    with pytest.raises(ConfigError, match="constraints.position_gain"):
+        parse_config({"defaults": {"constraints": {"position_gain": 2.0}}})

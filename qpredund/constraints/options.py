@@ -22,7 +22,9 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import InvalidScenario
 from ..limits import ClearanceParameters, Limit, build_limits, normalise
+from ..limits.registry import scenario_option_names
 from ..limits.registry import joint_values, link_radii
 from ..problem import FloatArray
 
@@ -31,7 +33,7 @@ if TYPE_CHECKING:
     from ..robots.base import Robot
     from ..state import StepState
 
-__all__ = ["ConstraintOptions", "link_radii"]
+__all__ = ["ConstraintOptions", "link_radii", "options_from_table"]
 
 
 class ConstraintOptions:
@@ -108,3 +110,28 @@ class ConstraintOptions:
 
         return step_state(robot, q, dt=self._values["dt"],
                           qdot_previous=self._values["qdot_previous"], obstacles=obstacles)
+
+
+def options_from_table(table: Mapping[str, Any], where: str, *,
+                       also: Sequence[str] = (), refused: Mapping[str, str] | None = None,
+                       **fixed: Any) -> ConstraintOptions:
+    """The :class:`ConstraintOptions` of a TOML ``[constraints]`` table (the scenario's, the
+    server configuration's): the registered options a table may set
+    (:func:`~qpredund.limits.registry.scenario_option_names`) and ``also``; ``refused``: option
+    -> why this file may not set it; ``fixed``: the values the file gives elsewhere (``dt``, the
+    radii of a scenario).
+
+    Raises:
+        InvalidScenario: an unknown or refused key (``<where>.<key>``), an invalid value
+            (``constraints.<key>``).
+    """
+    if not isinstance(table, Mapping):
+        raise InvalidScenario(f"{where}: expected a table, got {type(table).__name__}")
+    refused = refused or {}
+    allowed = (set(scenario_option_names()) | set(also)) - set(refused)
+    for key in table:
+        if key in refused:
+            raise InvalidScenario(f"{where}.{key}: {refused[key]}")
+        if key not in allowed:
+            raise InvalidScenario(f"{where}.{key}: unknown key (known: {', '.join(sorted(allowed))})")
+    return ConstraintOptions(**{**table, **fixed})

@@ -29,6 +29,11 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     use_velocity_limits = true # model mode: bound qd by the robot's limits when the request gives none
     velocity_scale = 1.0       # ... scaled by this factor (0 < s <= 1 keeps a safety margin)
 
+    [defaults.constraints]     # model mode: the limits of a request that sends no constraints
+    position_limits = true     # the keys of a scenario's [constraints] (qpredund.limits), and
+    self_collision = true      # dt, link_radius, link_radii; not qddot_max (it needs the
+    dt = 0.01                  # previous command, which only a request carries)
+
     [worlds]                   # obstacles published on <prefix>/worlds/<name>/obstacles
     max_age = 0.5              # s: an older world is stale
     stale = "invalid"          # invalid (error reply) | rest (qd = 0, status scaled, task_scale 0)
@@ -40,6 +45,7 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
                                # qpredund.robots.load_robot (frames, locked_joints: see its docs)
     link_lengths = [1.0, 1.0, 1.0]
     method = "qp"              # optional per-robot defaults, as in [defaults]
+    constraints = { position_limits = true }   # replaces [defaults.constraints] for this robot
 """
 
 from __future__ import annotations
@@ -49,12 +55,16 @@ import os
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from ..errors import QpredundError
 from ..result import DEFAULT_SOLVER, Method, Solver
 from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
 from .world import WorldOptions
+
+if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded when a table uses them
+    from ..constraints import ConstraintOptions
+    from ..limits import Limit
 
 MODES = ("peer", "client", "router")
 DEFAULT_MAX_SESSIONS = 256
@@ -62,7 +72,14 @@ DEFAULT_MAX_PENDING = 4096
 #: Default ``inline_budget_ms`` (see :mod:`qpredund.service.routing`).
 DEFAULT_INLINE_BUDGET_MS = 2.0
 #: Keys of a [[robots]] table that the service reads; the others describe the robot itself.
-_SERVICE_ROBOT_KEYS = frozenset({"method", "solver", "use_velocity_limits", "velocity_scale"})
+_SERVICE_ROBOT_KEYS = frozenset({"method", "solver", "use_velocity_limits", "velocity_scale",
+                                 "constraints"})
+#: Constraint options a server's [constraints] may not set, and why.
+_SERVER_REFUSED = {
+    "qddot_max": "the acceleration limit needs the previous command, which only a request "
+                 "carries (send it in the request's constraints, with qdot_previous)",
+    "qdot_previous": "the previous command is the request's (constraints.qdot_previous)",
+}
 
 
 class ConfigError(QpredundError, ValueError):
@@ -77,6 +94,23 @@ class Defaults:
     solver: Solver = DEFAULT_SOLVER
     use_velocity_limits: bool = True
     velocity_scale: float = 1.0
+    #: The constraint options (and so the limits) of a model-mode request without its own
+    #: ``constraints``; ``None``: such a request gets no rows.
+    constraints: "ConstraintOptions | None" = None
+
+    @property
+    def uses_obstacles(self) -> bool:
+        """Whether a request's obstacles reach a limit without the request's own constraints."""
+        return self.constraints is not None and bool(self.constraints.collision)
+
+    def limits(self) -> "tuple[Limit, ...]":
+        """The limits a model-mode request without ``constraints`` (and without its own bounds)
+        gets: the velocity box of the robot's limits times ``velocity_scale`` (when
+        ``use_velocity_limits``), then those of :attr:`constraints`."""
+        from ..limits import VelocityLimit
+
+        box = (VelocityLimit(scale=self.velocity_scale),) if self.use_velocity_limits else ()
+        return box + (self.constraints.limits if self.constraints is not None else ())
 
 
 @dataclass(frozen=True)
@@ -185,6 +219,16 @@ def _defaults(table: Mapping[str, Any], where: str, base: Defaults) -> Defaults:
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1.0:
             raise ConfigError(f"{where}.velocity_scale: must be a number in (0, 1], got {scale!r}")
         values["velocity_scale"] = float(scale)
+    if "constraints" in table:
+        from ..constraints.options import options_from_table
+        from ..errors import InvalidScenario
+
+        try:
+            values["constraints"] = options_from_table(
+                table["constraints"], f"{where}.constraints",
+                also=("dt", "link_radius", "link_radii"), refused=_SERVER_REFUSED)
+        except InvalidScenario as exc:
+            raise ConfigError(str(exc)) from None
     return replace(base, **values)
 
 

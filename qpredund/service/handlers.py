@@ -130,7 +130,9 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
     ``use_velocity_limits`` is off; extra rows come from
     :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest` naming the field.
     """
-    scene = request_scene(request, None) if scene is None else scene
+    if scene is None:
+        scene = request_scene(request, None,
+                              server_constraints=served.defaults.uses_obstacles)
     _check_counts(request)
     robot = served.robot
     if request.robot and request.robot != served.name:
@@ -187,7 +189,8 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         problem = _with_posture(problem, request)
     # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
     # position and acceleration limits) built from the served robot at q
-    return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles)
+    return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles,
+                                     server_options=served.defaults.constraints)
 
 
 def _with_posture(problem: Problem, request: pb.SolveRequest) -> Problem:
@@ -354,7 +357,8 @@ class RequestHandler:
         # model mode: the scene (the request's obstacles, the world it names) first, then the
         # problem from the served robot at q; the reply says which world was used
         try:
-            scene = request_scene(request, self.worlds)
+            scene = request_scene(request, self.worlds,
+                                  server_constraints=served.defaults.uses_obstacles)
         except InvalidProblem as exc:
             return invalid_response(str(exc), seq), False
         except StaleWorld as exc:

@@ -45,8 +45,12 @@ class Scene:
     world: "HeldWorld | None" = None
 
 
-def request_scene(request: pb.SolveRequest, worlds: "WorldStore | None") -> Scene:
+def request_scene(request: pb.SolveRequest, worlds: "WorldStore | None", *,
+                  server_constraints: bool = False) -> Scene:
     """The request's obstacles, then those of the world it names (held, fresh).
+
+    ``server_constraints``: the server applies its own constraints to a request without any
+    (``[defaults.constraints]``), so obstacles without ``constraints`` are used.
 
     Raises:
         InvalidRequest: bad obstacles, an unknown or rejected world, duplicate ids, obstacles
@@ -69,7 +73,8 @@ def request_scene(request: pb.SolveRequest, worlds: "WorldStore | None") -> Scen
                                      f"{world.name!r} (obstacles[{index}] there)")
         obstacles = own + world.obstacles
     if (request.obstacles or request.world) and not (
-            request.HasField("constraints") or request.HasField("references")):
+            server_constraints or request.HasField("constraints")
+            or request.HasField("references")):
         field_name = "world" if request.world else "obstacles"
         raise InvalidRequest(f"{field_name}: given without constraints or references (set "
                              "constraints.collision = true to keep the links from the obstacles, "
