@@ -1,11 +1,17 @@
-"""Hard constraints for the QP of cost (3): collisions, impact speed, position and acceleration limits.
+"""Hard constraints for the QP of cost (3): the flat options and their rows in a Problem.
+
+The limits themselves are objects, one class per module, in :mod:`qpredund.limits` (the modules
+named below re-export them, so existing imports keep working); this package keeps
+:class:`ConstraintOptions` (the flat options of the wire and the TOML, built into a list of limits
+by :mod:`qpredund.limits.registry`) and :func:`apply_constraints` (the limits' rows appended to a
+:class:`~qpredund.Problem`).
 
 The paper keeps links away from obstacles only *softly*, through reference velocities (and its
 Fig. 7d shows that failing when a reference is badly chosen). As a QP, cost (3) can carry
 constraints ``G qd <= h`` that hold whatever the references say. One module per constraint, each
 with its math:
 
-* :mod:`.collision`: rigid obstacles, the velocity damper
+* :mod:`.collision` (:class:`~qpredund.limits.DamperLimit`): rigid obstacles, the velocity damper
   ``n^T J_p qd >= -xi (d - d_s) / (d_i - d_s)`` for each link segment within ``d_i``;
 * :mod:`.impact`: flexible obstacles, the paper's "velocity limitation at the time of collision",
   ``-n^T J_p qd <= v_impact``;

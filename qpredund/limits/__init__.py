@@ -10,8 +10,8 @@
 Each is a frozen dataclass of its own parameters (:mod:`.base`); :mod:`.clearance` holds the
 parameters the collision limits share. :func:`build_limits` turns the flat options of the
 scenario's ``[constraints]``, the request's ``Constraints`` and
-:class:`~qpredund.constraints.ConstraintOptions` into the list, through :mod:`.registry`; every
-module here with an ``ENTRY`` is registered on import, in the entries' ``order``.
+:class:`~qpredund.constraints.ConstraintOptions` into the list, through :mod:`.registry`: each
+module listed below registers its ``ENTRY`` on import; rows come in the entries' ``order``.
 """
 
 from __future__ import annotations
