@@ -19,7 +19,7 @@ from __future__ import annotations
 from . import acceleration, clearance, collision, impact, position, self_collision
 from .acceleration import AccelerationLimit
 from .base import JointIntervalLimit, Limit, assemble_limits
-from .clearance import ClearanceParameters
+from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import DamperLimit
 from .impact import ImpactLimit
 from .position import PositionLimit
@@ -33,7 +33,7 @@ for _module in (clearance, collision, impact, self_collision, position, accelera
     register(_module.ENTRY)
 register(STEP_ENTRY)
 
-__all__ = ["AccelerationLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
+__all__ = ["AccelerationLimit", "ClearanceLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
            "InequalityRows", "JointIntervalLimit", "Limit", "LimitEntry", "Option",
            "PositionLimit", "SelfCollisionLimit", "VelocityLimit", "assemble_limits",
            "build_limits", "entries", "normalise", "options", "register", "unregister"]

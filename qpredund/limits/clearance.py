@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from ..errors import InvalidScenario
+from .base import Limit
 from .registry import LimitEntry, Option, flag, link_radii, number, parse_number
 
 
@@ -72,6 +73,16 @@ class ClearanceParameters:
                 f"constraints.damper_gain: xi dt = {gain!r} * {dt!r} = {gain * dt:.6g} m must be "
                 f"below influence_distance - safety_distance = {margin:.6g} m "
                 f"(the discrete damper would overshoot)")
+
+
+@dataclass(frozen=True)
+class ClearanceLimit(Limit):
+    """The base of the limits that read :class:`ClearanceParameters` (damper, impact, self)."""
+
+    parameters: ClearanceParameters = field(default_factory=ClearanceParameters)
+
+    def check_period(self, dt: float) -> None:
+        self.parameters.check_period(dt)
 
 
 def _build(values: Mapping[str, Any]) -> tuple[()]:

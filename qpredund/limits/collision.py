@@ -28,7 +28,7 @@ problem infeasible, never move the arm. On with the option ``collision``
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -38,8 +38,7 @@ from ..geometry.obstacles import Obstacle
 from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
-from .base import Limit
-from .clearance import ClearanceParameters
+from .clearance import ClearanceLimit, ClearanceParameters
 from .registry import LimitEntry
 from .rows import InequalityRows
 
@@ -91,17 +90,12 @@ def damper_rows(robot: Robot, q: FloatArray, pairs: Sequence[tuple[int, Clearanc
 
 
 @dataclass(frozen=True)
-class DamperLimit(Limit):
+class DamperLimit(ClearanceLimit):
     """The velocity-damper rows of every (segment, rigid obstacle) pair (module docstring)."""
-
-    parameters: ClearanceParameters = field(default_factory=ClearanceParameters)
 
     def compute_rows(self, state: StepState) -> InequalityRows:
         return damper_rows(state.robot, state.q,
                            obstacle_pairs(state, self.parameters, flexible=False), self.parameters)
-
-    def check_period(self, dt: float) -> None:
-        self.parameters.check_period(dt)
 
 
 def approach_speeds(robot: Robot, q: FloatArray, qdot: FloatArray, obstacles: Sequence[Obstacle],

@@ -32,7 +32,7 @@ flexible obstacle) pair, always (inactive: ``h = +inf``), labelled
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -41,8 +41,7 @@ from ..geometry.distance import Clearance
 from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
-from .base import Limit
-from .clearance import ClearanceParameters
+from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import MIN_ROW_NORM, approach_row, obstacle_label, obstacle_pairs
 from .registry import LimitEntry
 from .rows import InequalityRows
@@ -71,18 +70,13 @@ def impact_rows(robot: Robot, q: FloatArray, pairs: Sequence[tuple[int, Clearanc
 
 
 @dataclass(frozen=True)
-class ImpactLimit(Limit):
+class ImpactLimit(ClearanceLimit):
     """The impact-speed rows of every (segment, flexible obstacle) pair (module docstring)."""
-
-    parameters: ClearanceParameters = field(default_factory=ClearanceParameters)
 
     def compute_rows(self, state: StepState) -> InequalityRows:
         return impact_rows(state.robot, state.q,
                            obstacle_pairs(state, self.parameters, flexible=True),
                            self.parameters, state.dt)
-
-    def check_period(self, dt: float) -> None:
-        self.parameters.check_period(dt)
 
 
 def _build(values: Mapping[str, Any]) -> tuple[ImpactLimit, ...]:

@@ -24,7 +24,7 @@ and their row would demand a separation the arm cannot give. On with the option 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -34,8 +34,7 @@ from ..geometry.distance import (DEGENERATE_DISTANCE, closest_points_between_seg
 from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
-from .base import Limit
-from .clearance import ClearanceParameters
+from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import MIN_ROW_NORM
 from .registry import LimitEntry, Option, flag
 from .rows import InequalityRows
@@ -120,17 +119,12 @@ def self_clearances(robot: Robot, q: FloatArray, parameters: ClearanceParameters
 
 
 @dataclass(frozen=True)
-class SelfCollisionLimit(Limit):
+class SelfCollisionLimit(ClearanceLimit):
     """The damper rows of the arm's checked segment pairs (module docstring)."""
-
-    parameters: ClearanceParameters = field(default_factory=ClearanceParameters)
 
     def compute_rows(self, state: StepState) -> InequalityRows:
         pairs = self_collision_pairs(state.robot, self.parameters)
         return self_collision_rows(state.robot, state.q, pairs, self.parameters, state.segments)
-
-    def check_period(self, dt: float) -> None:
-        self.parameters.check_period(dt)
 
 
 def _build(values: Mapping[str, Any]) -> tuple[SelfCollisionLimit, ...]:
