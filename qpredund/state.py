@@ -17,9 +17,10 @@ that, as before, velocity bounds win over position limits and both over accelera
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -94,7 +95,7 @@ class StepState:
         """The upper end of :attr:`interval` (``+inf`` without one), rad/s."""
         return np.full(self.dof, np.inf) if self.interval is None else self.interval[1]
 
-    def within(self, lower: FloatArray, upper: FloatArray) -> "StepState":
+    def within(self, lower: FloatArray, upper: FloatArray) -> StepState:
         """The same state (sharing its cached kinematics) with ``interval = (lower, upper)``."""
         narrowed = copy.copy(self)
         object.__setattr__(narrowed, "interval", (lower, upper))

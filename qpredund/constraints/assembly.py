@@ -29,8 +29,8 @@ problem's box as a :class:`~qpredund.limits.VelocityLimit` in front of the limit
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import replace
-from typing import Iterable, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike

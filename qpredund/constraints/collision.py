@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
-from ..limits.collision import (MIN_ROW_NORM, DamperLimit, approach_row, approach_speeds,
-                                damper_rows, obstacle_label)
+from ..limits.collision import (
+                                MIN_ROW_NORM,
+                                DamperLimit,
+                                approach_row,
+                                approach_speeds,
+                                damper_rows,
+                                obstacle_label,
+)
 
 __all__ = ["MIN_ROW_NORM", "DamperLimit", "approach_row", "approach_speeds", "damper_rows",
            "obstacle_label"]

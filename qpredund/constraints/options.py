@@ -16,16 +16,16 @@ when the options meet a robot (:class:`~qpredund.state.StepState`, the accelerat
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import InvalidScenario
 from ..limits import ClearanceParameters, Limit, build_limits, normalise
-from ..limits.registry import scenario_option_names
-from ..limits.registry import joint_values, link_radii
+from ..limits.registry import joint_values, link_radii, scenario_option_names
 from ..problem import FloatArray
 
 if TYPE_CHECKING:
@@ -76,11 +76,11 @@ class ConstraintOptions:
         """Every option's value (read-only), in the registry's order."""
         return self._values
 
-    def replace(self, **changes: Any) -> "ConstraintOptions":
+    def replace(self, **changes: Any) -> ConstraintOptions:
         """The same options with ``changes`` (validated as at construction)."""
         return ConstraintOptions(**{**self._values, **changes})
 
-    def with_previous(self, qdot: ArrayLike) -> "ConstraintOptions":
+    def with_previous(self, qdot: ArrayLike) -> ConstraintOptions:
         """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop."""
         return self.replace(qdot_previous=np.array(qdot, dtype=np.float64))
 
@@ -102,8 +102,8 @@ class ConstraintOptions:
         """
         return joint_values(self._values[name], name, dof)
 
-    def state(self, robot: "Robot", q: ArrayLike, obstacles: Sequence["Obstacle"] = ()
-              ) -> "StepState":
+    def state(self, robot: Robot, q: ArrayLike, obstacles: Sequence[Obstacle] = ()
+              ) -> StepState:
         """The :class:`~qpredund.state.StepState` of ``robot`` at ``q`` with these options' ``dt``
         and ``qdot_previous``."""
         from ..state import step_state

@@ -6,8 +6,13 @@ The functions take the collision parameters (:class:`~qpredund.limits.ClearanceP
 
 from __future__ import annotations
 
-from ..limits.self_collision import (SelfCollisionLimit, pair_clearance, self_clearances,
-                                     self_collision_pairs, self_collision_rows)
+from ..limits.self_collision import (
+                                     SelfCollisionLimit,
+                                     pair_clearance,
+                                     self_clearances,
+                                     self_collision_pairs,
+                                     self_collision_rows,
+)
 
 __all__ = ["SelfCollisionLimit", "pair_clearance", "self_clearances", "self_collision_pairs",
            "self_collision_rows"]

@@ -23,8 +23,17 @@ from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import DamperLimit
 from .impact import ImpactLimit
 from .position import PositionLimit
-from .registry import (STEP_ENTRY, LimitEntry, Option, build_limits, entries, normalise, options,
-                       register, unregister)
+from .registry import (
+    STEP_ENTRY,
+    LimitEntry,
+    Option,
+    build_limits,
+    entries,
+    normalise,
+    options,
+    register,
+    unregister,
+)
 from .rows import InequalityRows
 from .self_collision import SelfCollisionLimit
 from .velocity import VelocityLimit

@@ -28,8 +28,9 @@ Rows ``acceleration:<joint>/upper|lower``; option ``qddot_max`` (unset: no rows)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -17,8 +17,9 @@ instead of rows.
 from __future__ import annotations
 
 import abc
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import TYPE_CHECKING, ClassVar, Sequence
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -36,10 +37,10 @@ class Limit(abc.ABC):
     bounds_variables: ClassVar[bool] = False
 
     @abc.abstractmethod
-    def compute_rows(self, state: "StepState") -> InequalityRows:
+    def compute_rows(self, state: StepState) -> InequalityRows:
         """The rows at ``state``: a count fixed per robot and obstacle list, one label each."""
 
-    def interval(self, state: "StepState") -> tuple[FloatArray, FloatArray] | None:
+    def interval(self, state: StepState) -> tuple[FloatArray, FloatArray] | None:
         """The joint-velocity interval (rad/s) this limit leaves to the limits after it, inside
         ``state.interval``; ``None``: it does not narrow the joints' velocities."""
         return None
@@ -60,26 +61,26 @@ class JointIntervalLimit(Limit):
     kind: ClassVar[str]
 
     @abc.abstractmethod
-    def joint_interval(self, state: "StepState") -> tuple[FloatArray, FloatArray]:
+    def joint_interval(self, state: StepState) -> tuple[FloatArray, FloatArray]:
         """``(lo, hi)`` (dof,), rad/s, within ``[state.lower, state.upper]``, ``lo <= hi``."""
 
-    def relaxation(self, state: "StepState") -> FloatArray | None:
+    def relaxation(self, state: StepState) -> FloatArray | None:
         """``r`` per joint (dof,): how far both sides widen per unit of the controller's
         relaxation ``sigma``; ``None``: hard rows."""
         return None
 
-    def compute_rows(self, state: "StepState") -> InequalityRows:
+    def compute_rows(self, state: StepState) -> InequalityRows:
         lower, upper = self.joint_interval(state)
         rows = joint_bound_rows(self.kind, state.robot.joint_names, lower, upper, state.lower,
                                 state.upper)
         widening = self.relaxation(state)
         return rows if widening is None else replace(rows, relaxation=np.repeat(widening, 2))
 
-    def interval(self, state: "StepState") -> tuple[FloatArray, FloatArray] | None:
+    def interval(self, state: StepState) -> tuple[FloatArray, FloatArray] | None:
         return self.joint_interval(state)
 
 
-def assemble_limits(state: "StepState", limits: Sequence[Limit]
+def assemble_limits(state: StepState, limits: Sequence[Limit]
                     ) -> tuple[FloatArray, FloatArray, InequalityRows]:
     """``(lb, ub, rows)``: the variable bounds and every limit's rows, in the order of ``limits``.
 

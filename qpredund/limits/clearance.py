@@ -19,8 +19,9 @@ rows on or off), ``influence_distance``, ``safety_distance``, ``damper_gain``, `
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from ..errors import InvalidScenario
 from .base import Limit
@@ -60,7 +61,7 @@ class ClearanceParameters:
         set_(self, "link_radii", link_radii(self.link_radii))
 
     @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> "ClearanceParameters":
+    def from_values(cls, values: Mapping[str, Any]) -> ClearanceParameters:
         """The parameters of the flat options ``values`` (:mod:`.registry`)."""
         return cls(values["influence_distance"], values["safety_distance"],
                    values["damper_gain"], values["link_radius"], values["link_radii"])

@@ -28,8 +28,9 @@ problem infeasible, never move the arm. On with the option ``collision``
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 

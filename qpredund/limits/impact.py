@@ -32,8 +32,9 @@ flexible obstacle) pair, always (inactive: ``h = +inf``), labelled
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 

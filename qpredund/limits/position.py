@@ -34,8 +34,9 @@ Rows ``position:<joint>/upper|lower``; options ``position_limits`` (on/off), ``p
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

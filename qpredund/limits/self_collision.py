@@ -24,13 +24,13 @@ and their row would demand a separation the arm cannot give. On with the option 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from ..geometry.distance import (DEGENERATE_DISTANCE, closest_points_between_segments,
-                                 segment_radius)
+from ..geometry.distance import DEGENERATE_DISTANCE, closest_points_between_segments, segment_radius
 from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState

@@ -50,7 +50,7 @@ class VelocityLimit(Limit):
         object.__setattr__(self, "scale", scale)
 
     @classmethod
-    def of(cls, qdot_min: ArrayLike | None, qdot_max: ArrayLike | None) -> "VelocityLimit":
+    def of(cls, qdot_min: ArrayLike | None, qdot_max: ArrayLike | None) -> VelocityLimit:
         """The box of explicit bounds, a side ``None`` unbounded (a raw problem's box)."""
         lower = None if qdot_min is None else np.asarray(qdot_min, dtype=np.float64)
         upper = None if qdot_max is None else np.asarray(qdot_max, dtype=np.float64)

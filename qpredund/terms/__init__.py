@@ -8,11 +8,10 @@
 from __future__ import annotations
 
 from .base import CostTerm, Objective
-from .reference import (GivenReferences, ReferenceTerm, reference_objective, reference_term,
-                        stacked_rows)
+from .reference import GivenReferences, ReferenceTerm, reference_objective, reference_term, stacked_rows
 from .regularisation import EIGENVALUE_FLOOR, EigenvalueFloor, floored_hessian
 from .task import EndEffectorTask, task_objective
 
-__all__ = ["CostTerm", "EIGENVALUE_FLOOR", "EigenvalueFloor", "EndEffectorTask", "GivenReferences", "Objective",
-           "ReferenceTerm", "floored_hessian", "reference_objective", "reference_term",
+__all__ = ["EIGENVALUE_FLOOR", "CostTerm", "EigenvalueFloor", "EndEffectorTask", "GivenReferences",
+           "Objective", "ReferenceTerm", "floored_hessian", "reference_objective", "reference_term",
            "stacked_rows", "task_objective"]

@@ -39,10 +39,10 @@ class CostTerm(abc.ABC):
     """One term of the objective (module docstring)."""
 
     @abc.abstractmethod
-    def objective(self, state: "StepState") -> Objective | None:
+    def objective(self, state: StepState) -> Objective | None:
         """This term's part at ``state``; ``None``: it adds nothing to the sum."""
 
-    def equality(self, state: "StepState") -> tuple[FloatArray, FloatArray] | None:
+    def equality(self, state: StepState) -> tuple[FloatArray, FloatArray] | None:
         """``(A, b)`` of the equality ``A qd = b`` this term imposes; ``None`` for a soft term."""
         return None
 

@@ -14,9 +14,10 @@ used by :class:`ReferenceTerm` (the Jacobians from the robot at ``q``) and by th
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -54,10 +55,10 @@ class ReferenceTerm(CostTerm):
             {point: as_weight(weight, f"weights[{point!r}]")
              for point, weight in self.weights.items()}))
 
-    def terms(self, state: "StepState") -> tuple[Term, ...]:
+    def terms(self, state: StepState) -> tuple[Term, ...]:
         """The :class:`~qpredund.problem.Term` of every reference at ``state`` (validated against
         the robot: known points, none on the end-effector)."""
-        from ..robots.base import is_ee_name   # the robots load Pinocchio: when used
+        from ..robots.base import is_ee_name  # the robots load Pinocchio: when used
 
         robot = state.robot
         known = set(robot.control_points)
@@ -78,7 +79,7 @@ class ReferenceTerm(CostTerm):
                           weight=self.weights.get(point, 1.0), point=point)
                      for point, velocity in self.references.items())
 
-    def objective(self, state: "StepState") -> Objective | None:
+    def objective(self, state: StepState) -> Objective | None:
         return reference_objective(*stacked_rows(self.terms(state), state.dof))
 
 
@@ -104,7 +105,7 @@ class GivenReferences(CostTerm):
     def __post_init__(self) -> None:
         object.__setattr__(self, "terms", tuple(self.terms))
 
-    def objective(self, state: "StepState") -> Objective | None:
+    def objective(self, state: StepState) -> Objective | None:
         return reference_objective(*stacked_rows(self.terms, state.dof))
 
 

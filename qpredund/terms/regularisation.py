@@ -10,8 +10,8 @@ the floor the Hessian is returned as it is (no bias). Applied by the controller'
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -56,7 +56,7 @@ class EigenvalueFloor(CostTerm):
             raise InvalidProblem(f"eigenvalue_floor: must be in [0, 1), got {self.fraction!r}")
         object.__setattr__(self, "fraction", fraction)
 
-    def objective(self, state: "StepState") -> Objective | None:
+    def objective(self, state: StepState) -> Objective | None:
         return None  # it acts on the summed Hessian (regularisation), not as an added part
 
     def regularisation(self) -> float:

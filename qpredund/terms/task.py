@@ -8,8 +8,8 @@ Eqs. (7)/(11). The paper adds ``k_n |Xd_n - J_n qd|^2`` to cost (3) (Eq. (12)) t
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,10 +44,10 @@ class EndEffectorTask(CostTerm):
         object.__setattr__(self, "weight", as_weight(self.weight, "ee_weight"))
 
     @classmethod
-    def of(cls, velocity: ArrayLike, weight: float = 1.0) -> "EndEffectorTask":
+    def of(cls, velocity: ArrayLike, weight: float = 1.0) -> EndEffectorTask:
         return cls(np.asarray(velocity, dtype=np.float64), weight)
 
-    def equality(self, state: "StepState") -> tuple[FloatArray, FloatArray]:
+    def equality(self, state: StepState) -> tuple[FloatArray, FloatArray]:
         jacobian = state.ee_jacobian
         if jacobian.shape[0] != self.velocity.size:
             from ..errors import InvalidProblem
@@ -55,6 +55,6 @@ class EndEffectorTask(CostTerm):
                                  f"{jacobian.shape[0]}")
         return jacobian, self.velocity
 
-    def objective(self, state: "StepState") -> Objective:
+    def objective(self, state: StepState) -> Objective:
         jacobian, velocity = self.equality(state)
         return task_objective(jacobian, velocity, self.weight)
