@@ -222,26 +222,24 @@ def assemble(objectives: Sequence[Objective], A: FloatArray, b: FloatArray, ee_w
     """
     n = int(A.shape[1])
     references = [part for part in objectives if part.rows is not None]
+    others = [part for part in objectives if part.rows is None]
     if references:
-        sigma1 = references[0].hessian.copy()
-        minus_sigma2 = references[0].linear.copy()
-        for part in references[1:]:
-            sigma1 += part.hessian
-            minus_sigma2 += part.linear
+        sigma1, minus_sigma2 = references[0].hessian, references[0].linear
+        if len(references) > 1:
+            sigma1 = sigma1 + sum(part.hessian for part in references[1:])
+            minus_sigma2 = minus_sigma2 + sum(part.linear for part in references[1:])
         stacked = [part.rows for part in references if part.rows is not None]
-        jacobian = (stacked[0][0] if len(stacked) == 1
-                    else np.concatenate([r[0] for r in stacked]))
-        velocity = stacked[0][1] if len(stacked) == 1 else np.concatenate([r[1] for r in stacked])
-        weight = stacked[0][2] if len(stacked) == 1 else np.concatenate([r[2] for r in stacked])
+        jacobian, velocity, weight = stacked[0] if len(stacked) == 1 else (
+            np.concatenate([rows[i] for rows in stacked]) for i in range(3))
     else:
         sigma1, minus_sigma2 = np.zeros((n, n)), np.zeros(n)
         jacobian, velocity, weight = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-    hessian = sigma1.copy()
-    linear = minus_sigma2.copy()
-    for part in objectives:
-        if part.rows is None:
-            hessian += part.hessian
-            linear += part.linear
+    # (new arrays: sigma1 and -sigma2 stay as the reference parts gave them)
+    hessian = sigma1 + others[0].hessian if others else sigma1.copy()
+    linear = minus_sigma2 + others[0].linear if others else minus_sigma2.copy()
+    for part in others[1:]:
+        hessian += part.hessian
+        linear += part.linear
     # Symmetrise: the products are symmetric only up to rounding, and ProxQP reads the whole
     # matrix.
     hessian += hessian.T

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InvalidScenario
 from ..limits import ClearanceParameters, Limit, build_limits, normalise
-from ..limits.registry import joint_values, link_radii, scenario_option_names
+from ..limits.registry import joint_values, link_radii, options as registered_options, scenario_option_names
 from ..problem import FloatArray
 
 if TYPE_CHECKING:
@@ -81,8 +81,18 @@ class ConstraintOptions:
         return ConstraintOptions(**{**self._values, **changes})
 
     def with_previous(self, qdot: ArrayLike) -> ConstraintOptions:
-        """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop."""
-        return self.replace(qdot_previous=np.array(qdot, dtype=np.float64))
+        """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop.
+
+        The previous command is step state that no limit's parameters depend on, so the limits
+        are kept (only the new value is validated): a few microseconds per step.
+        """
+        parse = registered_options()["qdot_previous"].parse
+        values = dict(self._values)
+        values["qdot_previous"] = parse(np.array(qdot, dtype=np.float64))
+        updated = object.__new__(ConstraintOptions)
+        object.__setattr__(updated, "_values", MappingProxyType(values))
+        object.__setattr__(updated, "limits", self.limits)
+        return updated
 
     @property
     def any_enabled(self) -> bool:
