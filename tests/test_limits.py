@@ -286,3 +286,26 @@ def test_the_server_configuration_builds_limits_for_requests_without_constraints
         parse_config({"robots": [{**robots[0], "constraints": {"spead": 1.0}}]})
     with pytest.raises(ConfigError, match="constraints.position_gain"):
         parse_config({"defaults": {"constraints": {"position_gain": 2.0}}})
+
+
+def test_the_step_state_validates_once_and_shares_its_kinematics() -> None:
+    arm = PlanarArm([1.0, 1.0, 1.0])
+    obstacles = (Circle([1.2, 0.6], 0.05, id="branch"),
+                 Circle([1.0, 1.5], 0.05, id="leaf", flexible=True, max_impact_speed=0.1))
+    state = StepState(arm, np.array([0.3, 0.6, 0.4]), 0.01, None, obstacles)
+    np.testing.assert_array_equal(state.qdot_previous, np.zeros(3))   # at rest
+    with pytest.raises(InvalidScenario, match="constraints.qdot_previous: has 2 values"):
+        StepState(arm, np.zeros(3), 0.01, np.zeros(2))
+    with pytest.raises(InvalidScenario, match="constraints.dt"):
+        StepState(arm, np.zeros(3), 0.0)
+    with pytest.raises(Exception, match="q"):
+        StepState(arm, np.array([0.0, np.nan, 0.0]))
+    clearance = ClearanceParameters()
+    found = state.clearances(clearance.link_radius, clearance.link_radii)
+    narrowed = state.within(-np.ones(3), np.ones(3))
+    assert narrowed.clearances(clearance.link_radius, clearance.link_radii) is found
+    assert state.interval is None and narrowed.interval is not None
+    damper = DamperLimit(clearance).compute_rows(narrowed)
+    impact = ImpactLimit(clearance).compute_rows(narrowed)
+    assert damper.labels == ("damper:link1/branch", "damper:link2/branch", "damper:link3/branch")
+    assert impact.labels == ("impact:link1/leaf", "impact:link2/leaf", "impact:link3/leaf")
