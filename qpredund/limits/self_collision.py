@@ -25,7 +25,7 @@ and their row would demand a separation the arm cannot give. On with the option 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -120,11 +120,27 @@ def self_clearances(robot: Robot, q: FloatArray, parameters: ClearanceParameters
 
 @dataclass(frozen=True)
 class SelfCollisionLimit(ClearanceLimit):
-    """The damper rows of the arm's checked segment pairs (module docstring)."""
+    """The damper rows of the arm's checked segment pairs (module docstring).
+
+    The pairs depend only on the robot and the parameters (they are chosen at the reference
+    posture), so they are chosen once per robot and kept with the limit: choosing them took
+    1.0 of the 1.6 ms a step's rows cost on the Panda.
+    """
+
+    #: ``id(robot) -> (robot, pairs)``; the robot is held so that its ``id`` is not reused.
+    _pairs: dict[int, tuple[Robot, tuple[tuple[int, int], ...]]] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+
+    def pairs(self, robot: Robot) -> tuple[tuple[int, int], ...]:
+        """:func:`self_collision_pairs` of ``robot``, chosen once."""
+        kept = self._pairs.get(id(robot))
+        if kept is None or kept[0] is not robot:
+            kept = self._pairs[id(robot)] = (robot, self_collision_pairs(robot, self.parameters))
+        return kept[1]
 
     def compute_rows(self, state: StepState) -> InequalityRows:
-        pairs = self_collision_pairs(state.robot, self.parameters)
-        return self_collision_rows(state.robot, state.q, pairs, self.parameters, state.segments)
+        return self_collision_rows(state.robot, state.q, self.pairs(state.robot),
+                                   self.parameters, state.segments)
 
 
 def _build(values: Mapping[str, Any]) -> tuple[SelfCollisionLimit, ...]:
