@@ -33,17 +33,26 @@ from __future__ import annotations
 
 import itertools
 import threading
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from . import messages as pb
 from .errors import InvalidRequest, QpredundError
 from .problem import Problem
 from .result import DEFAULT_SOLVER, Method, Solver
 from .service.config import zenoh_config
-from .service.keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, RESPONSE_ENCODING, robot_fk_key,
-                           robot_info_key, robot_solve_key, server_token_key, solve_key,
-                           valid_chunk)
+from .service.keys import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_PREFIX,
+    RESPONSE_ENCODING,
+    robot_fk_key,
+    robot_info_key,
+    robot_solve_key,
+    server_token_key,
+    solve_key,
+    valid_chunk,
+)
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
 
 if TYPE_CHECKING:
@@ -96,10 +105,10 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
                   references: Mapping[str, Sequence[float]] | None = None,
                   weights: Mapping[str, float] | None = None, *,
                   qdot_min: Sequence[float] | None = None, qdot_max: Sequence[float] | None = None,
-                  obstacles: Sequence["Obstacle | pb.Obstacle"] = (),
-                  constraints: "ConstraintOptions | pb.Constraints | Mapping[str, Any] | None" = None,
+                  obstacles: Sequence[Obstacle | pb.Obstacle] = (),
+                  constraints: ConstraintOptions | pb.Constraints | Mapping[str, Any] | None = None,
                   qdot_previous: Sequence[float] | None = None,
-                  posture: "Posture | Mapping[str, Any] | None" = None,
+                  posture: Posture | Mapping[str, Any] | None = None,
                   method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
@@ -199,8 +208,12 @@ def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any
     from .errors import InvalidScenario
     from .geometry.obstacles import Obstacle
     from .problem import as_vector
-    from .wire import (constraint_options_from_proto, constraints_to_proto, obstacle_to_proto,
-                       obstacles_from_proto)
+    from .wire import (
+        constraint_options_from_proto,
+        constraints_to_proto,
+        obstacle_to_proto,
+        obstacles_from_proto,
+    )
 
     for index, obstacle in enumerate(obstacles):
         if isinstance(obstacle, pb.Obstacle):
@@ -283,7 +296,7 @@ class Client:
             config.insert_json5("listen/endpoints", "[]")  # a peer-mode client opens no port
         try:
             self._session = zenoh.open(config)
-        except Exception as exc:  # zenoh.ZError: nothing reachable at the endpoints
+        except Exception as exc:  # noqa: BLE001 - zenoh.ZError: nothing reachable at the endpoints
             raise ServiceUnavailable(f"cannot open a Zenoh session to {', '.join(endpoints)}: "
                                      f"{exc}") from None
         self._response_encoding = str(zenoh.Encoding(RESPONSE_ENCODING))
@@ -397,7 +410,7 @@ class Client:
             self._queriers.clear()
         self._session.close()
 
-    def __enter__(self) -> "Client":
+    def __enter__(self) -> Client:
         return self
 
     def __exit__(self, *exc_info) -> None:

@@ -50,7 +50,7 @@ class Cholesky:
     factor: FloatArray
 
     @classmethod
-    def of(cls, matrix: FloatArray, name: str) -> "Cholesky":
+    def of(cls, matrix: FloatArray, name: str) -> Cholesky:
         if matrix.shape[0] == 0:
             return cls(np.zeros((0, 0)))
         factor, info = dpotrf(matrix, lower=0, clean=1)

@@ -59,7 +59,8 @@ the collision constraints (both solvers), with the extra keys of :mod:`qpredund.
 from __future__ import annotations
 
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from .cli.table import format_table
 from .result import DEFAULT_SOLVER, Method, Solver, Status

@@ -17,15 +17,20 @@ The steps, each in one place:
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .controller import Controller
 from .errors import InvalidProblem, InvalidRequest
 from .problem import Problem
 from .result import Method, Result, Solver
-from .wire import (METHOD_FROM_PROTO, SOLVER_FROM_PROTO, invalid_response, problem_from_request,
-                   response_from_result)
+from .wire import (
+    METHOD_FROM_PROTO,
+    SOLVER_FROM_PROTO,
+    invalid_response,
+    problem_from_request,
+    response_from_result,
+)
 
 ProblemBuilder = Callable[[pb.SolveRequest], Problem]
 #: Solves a validated problem with the chosen method and solver: ``(request, problem, method,

@@ -24,8 +24,9 @@ display needed). Planar scenes are drawn as they are; spatial ones in their x-z 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -174,7 +175,7 @@ def draw_strobe(ax, trace: Trace, scenario: Scenario, *, every_s: float = 0.25,
 
     i, j = _axes_of(scenario.robot.workspace_dim)
     steps = trace.q.shape[0] - 1
-    stride = max(1, int(round(every_s / trace.dt)))
+    stride = max(1, round(every_s / trace.dt))
     indices = list(range(0, steps + 1, stride))
     if indices[-1] != steps:
         indices.append(steps)
@@ -191,7 +192,7 @@ def draw_strobe(ax, trace: Trace, scenario: Scenario, *, every_s: float = 0.25,
         ax.plot(chain[:, 0], chain[:, 1], color=colour, linewidth=1.1, alpha=0.8, zorder=4)
         ax.plot(chain[1:-1, 0], chain[1:-1, 1], "o", color=colour, markersize=2.2, zorder=4)
     ax.plot(chains[0][:, 0], chains[0][:, 1], color="#444444", linewidth=2.6, zorder=5,
-            label=f"start (t = 0)", solid_capstyle="round")
+            label="start (t = 0)", solid_capstyle="round")
     ax.plot(chains[-1][:, 0], chains[-1][:, 1], color="#fde725", linewidth=2.6, zorder=5,
             label=f"end (t = {trace.t[-1]:g} s)", solid_capstyle="round",
             path_effects=_outline())
@@ -209,7 +210,8 @@ def draw_strobe(ax, trace: Trace, scenario: Scenario, *, every_s: float = 0.25,
         if not trace.collided:
             ax.plot([point[i]], [point[j]], marker="o", markerfacecolor="none", markeredgecolor="#17becf",
                     markersize=9, markeredgewidth=1.8, zorder=7, linestyle="none",
-                    label=f"closest approach: {value:.2f} m ({trace.segment_names[s]}, t = {trace.t[k]:.2f} s)")
+                    label=f"closest approach: {value:.2f} m ({trace.segment_names[s]}, "
+                          f"t = {trace.t[k]:.2f} s)")
 
     # contacts: the arm in red at each contact state (thinned), an X at the contact point
     if trace.contacts:
@@ -405,7 +407,7 @@ def paper_figures(scenario: Scenario, out_dir: str | Path, *, progress: bool | N
         f"(same direction)\ndotted: the arm's velocity limit, which Eq. (21) ignores",
         out / "fig6_joint_velocities.png"))
     written.append(joint_velocity_figure(
-        bounded, scenario, f"Fig. 6b - the same with the bounded QP (OSQP): the limits are respected",
+        bounded, scenario, "Fig. 6b - the same with the bounded QP (OSQP): the limits are respected",
         out / "fig6b_joint_velocities_qp.png"))
     written.append(magnitude_figure(
         closed, scenario, f"Fig. 7 - Eq. (21) for reference magnitudes {labels} (same direction)",

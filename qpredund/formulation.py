@@ -61,7 +61,6 @@ import numpy as np
 
 from .problem import FloatArray, Problem
 
-
 #: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
 EIGENVALUE_FLOOR = 1e-6
 #: ``w`` and ``w1`` of the task-scale penalty ``w (1 - s)^2 + w1 (1 - s)``, in units of
@@ -121,7 +120,7 @@ class QuadraticProgram(DenseQP):
     #: ``k_n`` of the end-effector term.
     ee_weight: float = 1.0
 
-    def with_task_scale(self, scale: float) -> "QuadraticProgram":
+    def with_task_scale(self, scale: float) -> QuadraticProgram:
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
 
         ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
@@ -214,7 +213,7 @@ def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
         return unit
     from scipy.linalg import LinAlgError
 
-    from .closed_form import Cholesky    # closed_form imports this module: imported when used
+    from .closed_form import Cholesky  # closed_form imports this module: imported when used
     try:
         factor = Cholesky.of(hessian, "Sigma1~")
         both = factor.solve(np.column_stack([-qp.q, qp.A.T]))

@@ -14,9 +14,10 @@ Enum names against the Python and TOML spellings (``qpredund.result.Method``, sc
 ``serve.toml``): ``METHOD_QP`` = ``"qp"``, ``METHOD_CLOSED_FORM`` = ``"closed-form"`` (Eq. (21)),
 ``METHOD_CLOSED_FORM_PARTICULAR`` = ``"closed-form-particular"``, ``METHOD_MOORE_PENROSE`` =
 ``"moore-penrose"``, ``METHOD_MOORE_PENROSE_PARTICULAR`` = ``"moore-penrose-particular"``;
-``SOLVER_OSQP`` = ``"osqp"``, ``SOLVER_PROXSUITE`` = ``"proxsuite"``, ``SOLVER_DAQP`` = ``"daqp"``; ``STATUS_OK`` = ``"ok"`` and
-so on (:data:`METHOD_NAMES`, :data:`SOLVER_NAMES`). In proto JSON (``qpredund solve``,
-``qpredund client --request``) the enum *names* are written: ``"method": "METHOD_CLOSED_FORM"``.
+``SOLVER_OSQP`` = ``"osqp"``, ``SOLVER_PROXSUITE`` = ``"proxsuite"``, ``SOLVER_DAQP`` = ``"daqp"``;
+``STATUS_OK`` = ``"ok"`` and so on (:data:`METHOD_NAMES`, :data:`SOLVER_NAMES`). In proto JSON
+(``qpredund solve``, ``qpredund client --request``) the enum *names* are written:
+``"method": "METHOD_CLOSED_FORM"``.
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 from __future__ import annotations
 
 import operator
+from collections.abc import Sequence
 from dataclasses import MISSING, dataclass, field, fields
-from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -158,12 +158,14 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
         raise ValueError(f"allow: unknown value {allow!r}")
     if bad.any():
         index = int(np.flatnonzero(bad)[0])
-        raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} ({allow} required)")
+        raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} "
+                             f"({allow} required)")
     huge = np.isfinite(vector) & (np.abs(vector) > limit)
     if huge.any():
         index = int(np.flatnonzero(huge)[0])
         raise InvalidProblem(f"{field_name}[{index}]: value {float(vector[index])!r} exceeds the "
-                             f"magnitude limit {limit:g}" + (" (use inf for no bound)" if limit == MAX_BOUND else ""))
+                             f"magnitude limit {limit:g}"
+                             + (" (use inf for no bound)" if limit == MAX_BOUND else ""))
     return _frozen(vector)
 
 
@@ -309,7 +311,7 @@ class Problem:
                      qdot_max: ArrayLike | None = None, ee_weight: float = 1.0,
                      inequality_matrix: ArrayLike | None = None,
                      inequality_bound: ArrayLike | None = None,
-                     inequality_labels: Sequence[str] = ()) -> "Problem":
+                     inequality_labels: Sequence[str] = ()) -> Problem:
         """The problem whose terms are consecutive row blocks of one stacked ``jacobian``.
 
         Term ``i`` is rows ``sum(rows[:i]) .. sum(rows[:i+1])`` of ``jacobian`` (``sum(rows) x

@@ -90,10 +90,11 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -265,7 +266,7 @@ class Scenario:
     @property
     def steps(self) -> int:
         """Number of control steps, ``ceil(duration / dt)``."""
-        return int(math.ceil(self.duration / self.dt - 1e-9))
+        return math.ceil(self.duration / self.dt - 1e-9)
 
     @property
     def velocity_limit(self) -> FloatArray:
@@ -318,7 +319,7 @@ class Scenario:
             extra += (self.posture.term(q),)
         return replace(problem, terms=tuple(problem.terms) + extra) if extra else problem
 
-    def with_reference_magnitude(self, magnitude: float) -> "Scenario":
+    def with_reference_magnitude(self, magnitude: float) -> Scenario:
         """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""
         if self.reference_source != "explicit":
             raise InvalidScenario(
@@ -328,7 +329,7 @@ class Scenario:
         explicit = {p: ExplicitReference(r.direction, value) for p, r in self.explicit.items()}
         return replace(self, explicit=explicit, reference_magnitude=value)
 
-    def with_constraints(self, options: ConstraintOptions | None) -> "Scenario":
+    def with_constraints(self, options: ConstraintOptions | None) -> Scenario:
         """The same scenario with ``options`` as its ``[constraints]`` (``None``: none).
 
         ``dt``, ``link_radius`` and ``link_radii`` of ``options`` are replaced by the scenario's.
@@ -338,7 +339,7 @@ class Scenario:
         return replace(self, constraints=replace(options, dt=self.dt, link_radius=self.link_radius,
                                                  link_radii=self.link_radii))
 
-    def sweep(self) -> list[tuple[str, float, "Scenario"]]:
+    def sweep(self) -> list[tuple[str, float, Scenario]]:
         """``(label, magnitude, scenario)`` for each value of ``[sweep]`` (empty without one)."""
         return [(label, value, self.with_reference_magnitude(value))
                 for label, value in zip(self.sweep_labels, self.sweep_magnitudes)]
@@ -539,7 +540,7 @@ def _check_start(first: FloatArray, start: FloatArray, robot: Robot) -> None:
 
 
 def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
-    if isinstance(value, Mapping) or isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+    if isinstance(value, (Mapping, str, bytes)) or not isinstance(value, Sequence):
         raise InvalidScenario(f"obstacles: expected an array of tables ([[obstacles]]), got {value!r}")
     obstacles: list[Obstacle] = []
     seen: set[str] = set()
@@ -687,7 +688,7 @@ def ee_aliases(robot: Robot) -> tuple[str, ...]:
 
 
 def _check_point(point: str, key: str, robot: Robot, referencable: Sequence[str]) -> None:
-    if is_ee_name(robot, point) or point not in referencable and point in robot.control_points:
+    if is_ee_name(robot, point) or (point not in referencable and point in robot.control_points):
         raise InvalidScenario(
             f"{key}: {point!r} is the end-effector, whose velocity is the constraint (the path)")
     if point not in referencable:

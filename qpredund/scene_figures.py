@@ -13,8 +13,8 @@ Built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot state,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -119,7 +119,7 @@ def sweep_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario, 
     chains_all = []
     for index, (run, trace) in enumerate(panels):
         ax = figure.add_subplot(1, len(panels), index + 1, projection="3d" if spatial else None)
-        every = max(1, int(round(every_s / trace.dt)))
+        every = max(1, round(every_s / trace.dt))
         states = list(range(0, trace.q.shape[0], every))
         if states[-1] != trace.q.shape[0] - 1:
             states.append(trace.q.shape[0] - 1)

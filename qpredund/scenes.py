@@ -9,8 +9,8 @@ run               old name    method        what bounds ``qd``
 ``closed-form``   ``eq21``    closed-form   nothing: Eq. (21) with the scenario's references (paper, Fig. 2)
 ``qp+limits``     ``qp-       qp, DAQP      velocity bounds, position and acceleration limits of
                   limits``                  ``[constraints]`` (no collision rows)
-``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact rows
-                  constrained``             (flexible obstacles) of :mod:`qpredund.constraints`
+``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact
+                  constrained``             rows (flexible obstacles) of :mod:`qpredund.constraints`
 ``qp+collision``  (same)      qp, ProxSuite the same, the other solver
 ================  ==========  ============  ================================================================
 
@@ -51,14 +51,14 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .cli.table import format_table
-from .constraints import (ConstraintOptions, acceleration_velocity_interval,
-                          position_velocity_interval)
+from .constraints import ConstraintOptions, acceleration_velocity_interval, position_velocity_interval
 from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate

@@ -71,9 +71,10 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any
 
 import numpy as np
 
@@ -393,7 +394,8 @@ class Trace:
         dof = self.q.shape[1]
         dim = self.x.shape[1]
         axes = "xyz"[:dim] if dim <= 3 else [str(i) for i in range(dim)]
-        header = ["step", "t", "path_time"] + [f"q{j + 1}" for j in range(dof)] + [f"qd{j + 1}" for j in range(dof)]
+        header = (["step", "t", "path_time"] + [f"q{j + 1}" for j in range(dof)]
+                  + [f"qd{j + 1}" for j in range(dof)])
         header += [f"ee_{a}" for a in axes] + [f"ee_desired_{a}" for a in axes] + ["ee_error"]
         header += [f"clearance_{s}_{o}" for s in self.segment_names for o in self.obstacle_ids]
         header += ["status", "solve_time_us", "step_time_us", "bound_active", "task_scale",
@@ -449,7 +451,7 @@ class StepOutcome:
 
 #: One control step: ``(k, q, ee_velocity) -> (outcome, problem)``; ``problem`` is the scenario's
 #: problem at that state (for the Eq. (21) cross-check), or ``None`` when the step did not build it.
-StepFunction = Callable[[int, FloatArray, FloatArray], tuple[StepOutcome, Optional[Problem]]]
+StepFunction = Callable[[int, FloatArray, FloatArray], tuple[StepOutcome, Problem | None]]
 
 
 def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
@@ -467,7 +469,7 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
     previous = [np.zeros(scenario.robot.dof)]      # the last command, for the acceleration rows
 
     def local_step(k: int, q: FloatArray, ee_velocity: FloatArray
-                   ) -> tuple[StepOutcome, Optional[Problem]]:
+                   ) -> tuple[StepOutcome, Problem | None]:
         problem = scenario.build_problem(q, ee_velocity)
         if options is not None:
             problem = apply_constraints(problem, scenario.robot, q, scenario.obstacles,
@@ -498,7 +500,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     robot = scenario.robot
     obstacles = scenario.obstacles
     nominal = scenario.steps
-    capacity = int(math.ceil(MAX_DURATION_FACTOR * nominal - 1e-9))
+    capacity = math.ceil(MAX_DURATION_FACTOR * nominal - 1e-9)
     dt = scenario.dt
     gain = scenario.tracking_gain
     dof = robot.dof

@@ -17,8 +17,8 @@ Invalid input raises :class:`~qpredund.errors.InvalidScenario` naming ``path.way
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -80,7 +80,7 @@ class Trajectory:
 
     @classmethod
     def through(cls, waypoints: ArrayLike, times: Sequence[float] | None = None, *,
-                duration: float | None = None) -> "Trajectory":
+                duration: float | None = None) -> Trajectory:
         """The path through ``waypoints``; ``times`` default to lengths spread over ``duration``."""
         if times is not None:
             return cls(np.asarray(waypoints, dtype=np.float64), np.asarray(times, dtype=np.float64))

@@ -16,7 +16,8 @@ impact, position- and acceleration-limit rows (:func:`apply_request_constraints`
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from google.protobuf import json_format
@@ -164,7 +165,7 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     _check_raw_mode(request)
     ee_matrix = request.ee_jacobian
     dof = ee_matrix.cols
-    gathered = (_gather_terms(request.terms, dof) if 0 < dof and not request.obstacles
+    gathered = (_gather_terms(request.terms, dof) if dof > 0 and not request.obstacles
                 and not request.HasField("constraints")
                 and ee_matrix.rows * dof == len(ee_matrix.data) <= MAX_MATRIX_VALUES else None)
     if gathered is not None:
@@ -223,7 +224,8 @@ def _problem_field_by_field(request: pb.SolveRequest) -> Problem:
     terms = []
     for index, term in enumerate(request.terms):
         point = term.point
-        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)
+        # the label is made (if at all) within this iteration
+        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)  # noqa: B023
                                                      + ".jacobian"),
                           velocity=floats_from_proto(term.velocity), weight=term.weight,
                           point=point))
@@ -364,7 +366,7 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     return message
 
 
-def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
+def constraints_to_proto(options: ConstraintOptions) -> pb.Constraints:
     """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
     message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
                              self_collision=options.self_collision,
@@ -378,7 +380,7 @@ def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
     return message
 
 
-def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions":
+def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
     """The :class:`~qpredund.constraints.ConstraintOptions` of a ``Constraints`` message.
 
     ``collision`` and ``position_limits`` are as sent (opt-in); an unset optional number keeps the
@@ -413,7 +415,7 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
         raise InvalidRequest(str(exc)) from None
 
 
-def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem,
+def apply_request_constraints(request: pb.SolveRequest, robot: Robot, problem: Problem,
                               obstacles: Sequence[Obstacle] | None = None) -> Problem:
     """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
 

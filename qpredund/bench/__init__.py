@@ -25,8 +25,9 @@ import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
             "harvest")
@@ -55,7 +56,7 @@ class Plan:
     harvest_steps: int | None = None     # None: the whole scene
 
     @classmethod
-    def of(cls, quick: bool) -> "Plan":
+    def of(cls, quick: bool) -> Plan:
         if quick:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),

@@ -28,8 +28,8 @@ def qpsolvers_settings(solver: str, settings: SolverSettings | None = None) -> d
     """Keyword arguments of ``qpsolvers.solve_qp`` equivalent to the controller's settings.
 
     OSQP: ``eps_abs = eps_rel = 1e-8``, polishing with 20 refinement steps, the same iteration
-    limit and infeasibility tolerances as the controller's workspace. ProxQP: ``eps_abs`` as the controller's (1e-8),
-    ``eps_rel = 0``, the same iteration limit.
+    limit and infeasibility tolerances as the controller's workspace. ProxQP: ``eps_abs`` as the
+    controller's (1e-8), ``eps_rel = 0``, the same iteration limit.
     """
     s = settings or SolverSettings()
     if solver == "osqp":

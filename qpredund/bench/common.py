@@ -7,13 +7,15 @@ is never part of the samples). Progress goes to stderr only when stderr is a ter
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import platform
 import sys
 import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +32,7 @@ class Stats:
     min_us: float
 
     @classmethod
-    def of(cls, samples_us: Sequence[float]) -> "Stats":
+    def of(cls, samples_us: Sequence[float]) -> Stats:
         values = np.asarray(samples_us, dtype=np.float64)
         if values.size == 0:
             raise ValueError("no samples")
@@ -76,7 +78,7 @@ class Progress:
             self._bar.close()
             self._bar = None
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -97,7 +99,7 @@ def interleaved(methods: Sequence[str], steps: int, rounds: int) -> Iterator[tup
     """
     rounds = max(1, min(rounds, steps))
     edges = np.linspace(0, steps, rounds + 1).astype(int)
-    for start, stop in zip(edges[:-1], edges[1:]):
+    for start, stop in itertools.pairwise(edges):
         for method in methods:
             yield method, range(int(start), int(stop))
 

@@ -18,7 +18,8 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
 from __future__ import annotations
 
 import gc
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from .common import Progress, Stats, ratio, time_call
 from .sequences import ControlSequence
@@ -31,7 +32,7 @@ def _time(function: Callable[[int], Any], count: int, warmup: int) -> Stats:
     for i in range(warmup):
         function(i)
     gc.collect()
-    return Stats.of([time_call(lambda: function(i))[0] for i in range(count)])
+    return Stats.of([time_call(lambda: function(i))[0] for i in range(count)])  # noqa: B023 - called at once
 
 
 def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup: int

@@ -18,7 +18,8 @@ max <= 5 ms per step with DAQP and with ProxSuite.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 

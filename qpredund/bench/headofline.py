@@ -18,7 +18,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ def _fast(client, problems: Sequence, count: int, until: float | None = None) ->
     for i in range(count):
         if until is not None and time.monotonic() >= until:
             break
-        elapsed, response = time_call(lambda: client.solve(problems[i % len(problems)]))
+        elapsed, _response = time_call(lambda: client.solve(problems[i % len(problems)]))  # noqa: B023
         samples.append(elapsed)
     return samples
 
@@ -76,7 +77,7 @@ def run(endpoint: str, problems: Sequence, *, count: int, duration: float) -> di
                 slow.stdin.flush()
                 started = time.monotonic()
                 beside = _fast(client, problems, 100 * count, until=started + duration)
-                stdout, stderr = slow.communicate(timeout=duration + 120.0)
+                stdout, _stderr = slow.communicate(timeout=duration + 120.0)
             finally:
                 if slow.poll() is None:
                     slow.kill()

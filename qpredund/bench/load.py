@@ -4,9 +4,9 @@
 --duration S [--check]`` opens a Zenoh session (client mode, scouting off), sends one unmeasured
 query, prints ``ready`` and waits for a line on stdin (so that every client of a run starts
 together), then sends the payloads of FILE in turn, one query at a time, for ``S`` seconds, and
-prints one JSON line: completed requests, errors, elapsed time and the round-trip percentiles. With ``--client-id`` every payload
-(a ``SolveRequest``) gets that ``client_id`` (its own warm session on the server); ``--check``
-decodes each reply as a ``SolveResponse`` and counts non-OK statuses as errors.
+prints one JSON line: completed requests, errors, elapsed time and the round-trip percentiles. With
+``--client-id`` every payload (a ``SolveRequest``) gets that ``client_id`` (its own warm session on the
+server); ``--check`` decodes each reply as a ``SolveResponse`` and counts non-OK statuses as errors.
 """
 
 from __future__ import annotations

@@ -19,7 +19,8 @@ of points filling the canopy's volume uniformly (every segment's candidate ball 
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 

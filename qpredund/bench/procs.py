@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import os
 
-from ..service.process import ServerProcess, start_process
-from ..service.process import start_server as _start_server
+from ..service.process import ServerProcess, start_process, start_server as _start_server
 
 #: Longest wait for a process's ready line, s.
 READY_TIMEOUT_S = 90.0

@@ -12,7 +12,8 @@ import cProfile
 import io
 import pstats
 import warnings
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 
 def _label(func: tuple[str, int, str]) -> str:

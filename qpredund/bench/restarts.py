@@ -23,11 +23,13 @@ them. Nothing here asserts a time.
 
 from __future__ import annotations
 
+import itertools
 import signal
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from ..service.process import ServerProcess, free_port, start_server
 
@@ -97,7 +99,7 @@ class Prober:
             time.sleep(self.period)
         return False
 
-    def __enter__(self) -> "Prober":
+    def __enter__(self) -> Prober:
         self._thread.start()
         return self
 
@@ -127,7 +129,7 @@ def gap(probes: Sequence[Probe], since: float) -> Gap:
     window = [p for p in probes if p.done >= since]
     answers = ([before[-1].done] if before else [since]) + [
         p.done for p in window if p.server_id is not None]
-    longest = max((b - a for a, b in zip(answers, answers[1:])), default=float("inf"))
+    longest = max((b - a for a, b in itertools.pairwise(answers)), default=float("inf"))
     if window and window[-1].server_id is None:  # still unanswered at the end: at least this long
         longest = max(longest, window[-1].done - answers[-1])
     by: list[str] = []
@@ -241,7 +243,7 @@ class Deployment:
             self._router.close()
             self._router = None
 
-    def __enter__(self) -> "Deployment":
+    def __enter__(self) -> Deployment:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

@@ -53,8 +53,9 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -340,7 +341,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                         function = paths[name]
                         for j in range(per_round):
                             i = r * per_round + j
-                            elapsed, _ = time_call(lambda: function(i))
+                            elapsed, _ = time_call(lambda: function(i))  # noqa: B023 - called at once
                             samples[name].append(elapsed)
                     bar.update()
         client.close()

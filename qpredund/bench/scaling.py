@@ -7,7 +7,8 @@ in benchmark 1: warm-up, then each step timed once, methods interleaved per roun
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from ..controller import Controller
 from .baselines import numpy_eq21_step, qpsolvers_settings, qpsolvers_step

@@ -20,8 +20,8 @@ which is not what is timed here) are widened by :data:`WIDEN` until no step is.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 import numpy as np
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import gc
 import warnings
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from ..controller import Controller, relative_difference
 from ..problem import Problem, Term
 from .baselines import numpy_eq21_step, qpsolvers_settings, qpsolvers_step
 from .common import Progress, Stats, interleaved, ratio, target, time_call
-from .sequences import Raw, ControlSequence
+from .sequences import ControlSequence, Raw
 
 #: (method, baseline, limit) of the issue's targets.
 TARGETS = (("controller/osqp", "qpsolvers/osqp", 0.1),
@@ -99,7 +100,7 @@ def time_methods(functions: dict[str, Callable[[int], Any]], steps: int, warmup:
                 function = functions[name]
                 for offset in block:
                     k = warmup + offset
-                    elapsed, answers[name][k] = time_call(lambda: function(k))
+                    elapsed, answers[name][k] = time_call(lambda: function(k))  # noqa: B023 - called at once
                     samples[name].append(elapsed)
                 bar.update(len(block))
     return {name: Stats.of(values) for name, values in samples.items()}, answers

@@ -62,14 +62,13 @@ def run(args: argparse.Namespace) -> int:
 
     from ..client import Client
     from ..compare import RUNS
+    from ..errors import InvalidScenario
     from ..scenario import load_scenario
-    from ..service.process import start_server
+    from ..service import load_config
     from ..service.config import default_robots
+    from ..service.process import start_server
     from ..service.remote import check_robot, compare_table, serve_config_text, simulate_remote
     from ..simulation import simulate
-
-    from ..errors import InvalidScenario
-    from ..service import load_config
 
     scenario = load_scenario(args.scenario)
     # the served robots are known before the server starts: an unknown --robot is a usage error

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import IO, Iterator
+from collections.abc import Iterator
+from typing import IO
 
 HELP = """\
 Read one qpredund.v1.SolveRequest per line in the standard proto3 JSON mapping
@@ -42,8 +43,9 @@ def run(args: argparse.Namespace) -> int:
     from ..wire import invalid_response, parse_json_request, response_to_json
     from .table import format_response_row, response_header
 
-    source = sys.stdin if args.input == "-" else open(args.input, encoding="utf-8")
-    sink = sys.stdout if args.output == "-" else open(args.output, "w", encoding="utf-8")
+    # both closed in the `finally` below (unless they are stdin/stdout)
+    source = sys.stdin if args.input == "-" else open(args.input, encoding="utf-8")  # noqa: SIM115
+    sink = sys.stdout if args.output == "-" else open(args.output, "w", encoding="utf-8")  # noqa: SIM115
     pool = ControllerPool()
     try:
         if args.pretty:

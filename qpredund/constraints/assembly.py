@@ -24,8 +24,8 @@ other can conflict, and then the controller scales the end-effector speed or rep
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import replace
-from typing import Iterable, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike

@@ -27,7 +27,7 @@ problem infeasible, never move the arm.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

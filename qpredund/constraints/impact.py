@@ -32,7 +32,7 @@ flexible obstacle) pair, always (inactive: ``h = +inf``), labelled
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

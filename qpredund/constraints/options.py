@@ -17,9 +17,10 @@ speed and is the user's to choose.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -78,7 +79,8 @@ def link_radii(value: Any) -> Mapping[str, float]:
     radii = {}
     for name, radius in value.items():
         if not isinstance(name, str) or not name:
-            raise InvalidScenario(f"constraints.link_radii: a link name must be a non-empty string, got {name!r}")
+            raise InvalidScenario(f"constraints.link_radii: a link name must be a non-empty string, "
+                                  f"got {name!r}")
         radii[name] = _number(radius, f"link_radii.{name}")
     return MappingProxyType(radii)
 
@@ -164,7 +166,7 @@ class ConstraintOptions:
         return (self.collision or self.self_collision or self.position_limits
                 or self.qddot_max is not None)
 
-    def with_previous(self, qdot: ArrayLike) -> "ConstraintOptions":
+    def with_previous(self, qdot: ArrayLike) -> ConstraintOptions:
         """The same options with ``qdot_previous = qdot`` (rad/s): the per-step update of a loop."""
         return replace(self, qdot_previous=np.array(qdot, dtype=np.float64))
 

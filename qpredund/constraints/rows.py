@@ -10,8 +10,8 @@ reported active.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class InequalityRows:
             object.__setattr__(self, "relaxation", relaxation)
 
     @classmethod
-    def empty(cls, dof: int) -> "InequalityRows":
+    def empty(cls, dof: int) -> InequalityRows:
         return cls(np.zeros((0, dof)), np.zeros(0), ())
 
     @property
@@ -59,7 +59,7 @@ class InequalityRows:
         return int(self.bound.size)
 
     @staticmethod
-    def stack(parts: Sequence["InequalityRows"], dof: int) -> "InequalityRows":
+    def stack(parts: Sequence[InequalityRows], dof: int) -> InequalityRows:
         """All rows of ``parts``, in order."""
         parts = [part for part in parts if part.count]
         if not parts:

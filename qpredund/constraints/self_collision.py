@@ -24,12 +24,11 @@ and their row would demand a separation the arm cannot give.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
-from ..geometry.distance import (DEGENERATE_DISTANCE, closest_points_between_segments,
-                                 segment_radius)
+from ..geometry.distance import DEGENERATE_DISTANCE, closest_points_between_segments, segment_radius
 from ..problem import FloatArray
 from ..robots.base import Robot
 from .collision import MIN_ROW_NORM

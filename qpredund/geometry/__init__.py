@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
-from .distance import (Clearance, Proximity, clearances, closest_point_on_segment,
-                       closest_points_between_segments, point_proximity, segment_proximity)
+from .distance import (
+    Clearance,
+    Proximity,
+    clearances,
+    closest_point_on_segment,
+    closest_points_between_segments,
+    point_proximity,
+    segment_proximity,
+)
 from .obstacles import Capsule, Circle, Obstacle, Sphere
 from .pointcloud import MAX_CLOUD_POINTS, PointCloud
 

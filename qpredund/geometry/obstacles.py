@@ -17,7 +17,7 @@ Construction validates and raises :class:`~qpredund.errors.InvalidScenario` nami
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Union
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -142,4 +142,4 @@ class Capsule:
 from .pointcloud import PointCloud  # noqa: E402 - it uses _check_common above
 
 #: Any obstacle.
-Obstacle = Union[Circle, Sphere, Capsule, PointCloud]
+Obstacle = Circle | Sphere | Capsule | PointCloud

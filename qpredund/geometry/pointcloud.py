@@ -28,8 +28,9 @@ most :data:`MAX_CLOUD_POINTS`, every coordinate finite, ``radius`` finite and ``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -90,7 +91,7 @@ class PointCloud:
         object.__setattr__(self, "_tree", cKDTree(points))
 
     @classmethod
-    def from_flat(cls, values: ArrayLike, dim: int, radius: float, **common: Any) -> "PointCloud":
+    def from_flat(cls, values: ArrayLike, dim: int, radius: float, **common: Any) -> PointCloud:
         """From ``x0 y0 [z0] x1 ...`` (``dim`` values per point), as on the wire."""
         label = _label(common.get("id", ""))
         if dim not in (2, 3):

@@ -23,8 +23,9 @@ directory of the file the description came from) when given, else the working di
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from ..errors import InvalidScenario
 from .base import EE_POINT, Robot, build_problem

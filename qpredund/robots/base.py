@@ -38,7 +38,8 @@ naming the name. Robot *descriptions* (URDF files, ``load_robot`` specs) raise
 
 from __future__ import annotations
 
-from typing import Mapping, Protocol, runtime_checkable
+from collections.abc import Mapping
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike

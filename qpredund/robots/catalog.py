@@ -31,8 +31,8 @@ default frames (one with a default frame's name replaces it).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import pinocchio as pin
 
@@ -113,8 +113,8 @@ def package_arm(model: str, *, ee_frame: str | None = None,
 
     ``collision_geometry``: ``"exact"``: clearances from the URDF's collision geometry (convex
     hulls, coal) instead of capsules about the segments; ``"capsules"``: capsules about the
-    segments with radii fitted to that geometry (``PinocchioArm.link_radii``); ``None``: neither. ``loaded`` (from :func:`load_package_arm`) saves
-    loading the package's files again.
+    segments with radii fitted to that geometry (``PinocchioArm.link_radii``); ``None``: neither.
+    ``loaded`` (from :func:`load_package_arm`) saves loading the package's files again.
     """
     loaded = load_package_arm(model) if loaded is None else loaded
     defaults = ARMS[model]

@@ -19,8 +19,8 @@ fixed to the segment's body: what the damper and impact rows use.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import coal
 import numpy as np

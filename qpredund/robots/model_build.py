@@ -1,4 +1,5 @@
-"""Building the Pinocchio model of an arm as the user describes it: joints checked, frames added, joints locked.
+"""Building the Pinocchio model of an arm as the user describes it: joints checked, frames added, joints
+locked.
 
 The steps, in this order (each a function on a ``pin.Model``; none needs a URDF file):
 
@@ -18,8 +19,9 @@ The steps, in this order (each a function on a ``pin.Model``; none needs a URDF 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -38,7 +40,7 @@ class FrameSpec:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
-    def from_mapping(cls, table: Any, where: str) -> "FrameSpec":
+    def from_mapping(cls, table: Any, where: str) -> FrameSpec:
         """Read ``{name, parent, xyz?, rpy?}`` (raises InvalidScenario naming ``where`` and the key)."""
         if not isinstance(table, Mapping):
             raise InvalidScenario(f"{where}: expected a table with name, parent, xyz, rpy")
@@ -64,7 +66,7 @@ class FrameSpec:
 
 def frame_specs(value: Any, where: str) -> tuple[FrameSpec, ...]:
     """``[[robot.frames]]`` tables as :class:`FrameSpec` values (raises InvalidScenario)."""
-    if isinstance(value, Mapping) or isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+    if isinstance(value, (Mapping, str, bytes)) or not isinstance(value, Sequence):
         raise InvalidScenario(f"{where}: expected an array of tables ([[robot.frames]])")
     return tuple(FrameSpec.from_mapping(table, f"{where}[{index}]")
                  for index, table in enumerate(value))

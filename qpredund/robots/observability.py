@@ -20,7 +20,7 @@ a matrix (the controller's ``Sigma1^``), for the ``singular`` message.
 from __future__ import annotations
 
 import math
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike

@@ -34,23 +34,31 @@ Pinocchio ``Data`` safe to use from several threads.
 
 from __future__ import annotations
 
+import itertools
 import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem, InvalidScenario
-from ..problem import FloatArray
 from ..geometry.distance import Clearance
 from ..geometry.obstacles import Obstacle
+from ..problem import FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
 from .collision_bodies import CollisionBodies
-from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
-                          merge_frames)
+from .model_build import (
+    FrameSpec,
+    add_frames,
+    check_joints,
+    configuration,
+    frame_id,
+    lock_joints,
+    merge_frames,
+)
 
 #: End-effector task kinds and their number of rows. ``axis-x|y|z``: the position plus the direction
 #: of that tool-frame axis (5 rows, the roll about the axis left free; see ``ee_jacobian``).
@@ -278,7 +286,7 @@ class PinocchioArm:
         ee_joint = int(model.frames[self._ee_frame_id].parentJoint)
         chain = [int(j) for j in model.supports[ee_joint]]  # universe (0) ... ee_joint
         segments = []
-        for start, end in zip(chain[:-1], chain[1:]):
+        for start, end in itertools.pairwise(chain):
             if (np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH
                     or start in carriers):
                 segments.append(_Segment(self._mount_link(model, end), start, end, None))

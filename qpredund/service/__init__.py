@@ -16,8 +16,14 @@ from __future__ import annotations
 from typing import Any
 
 from .config import ConfigError, Defaults, RobotEntry, ServeConfig, load_config, parse_config
-from .keys import (DEFAULT_ENDPOINT, DEFAULT_PREFIX, robot_info_key, robot_solve_key,
-                   server_token_key, solve_key)
+from .keys import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_PREFIX,
+    robot_info_key,
+    robot_solve_key,
+    server_token_key,
+    solve_key,
+)
 
 __all__ = ["ConfigError", "DEFAULT_ENDPOINT", "DEFAULT_PREFIX", "Defaults", "RobotEntry",
            "ServeConfig", "Server", "load_config", "parse_config", "robot_info_key",

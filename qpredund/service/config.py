@@ -47,9 +47,10 @@ from __future__ import annotations
 import json
 import os
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from ..errors import QpredundError
 from ..result import DEFAULT_SOLVER, Method, Solver
@@ -106,7 +107,7 @@ class ServeConfig:
     server_id: str | None = None
     defaults: Defaults = Defaults()
     robots: tuple[RobotEntry, ...] = field(default_factory=lambda: default_robots())
-    worlds: WorldOptions = WorldOptions()
+    worlds: WorldOptions = field(default_factory=WorldOptions)
 
     def __post_init__(self) -> None:
         if not valid_prefix(self.prefix):
@@ -132,7 +133,7 @@ class ServeConfig:
             if names.count(name) > 1:
                 raise ConfigError(f"robots: the name {name!r} is used twice")
 
-    def with_overrides(self, **changes: Any) -> "ServeConfig":
+    def with_overrides(self, **changes: Any) -> ServeConfig:
         """A copy with the non-None (and, for sequences, non-empty) ``changes`` applied."""
         kept = {key: value for key, value in changes.items()
                 if value is not None and not (isinstance(value, (list, tuple)) and not value)}
@@ -295,7 +296,7 @@ def zenoh_config(*, mode: str | None = None, listen: Sequence[str] = (),
     if config_file is not None:
         try:
             config = zenoh.Config.from_file(str(config_file))
-        except Exception as exc:  # zenoh raises its own ZError for unreadable/invalid files
+        except Exception as exc:  # noqa: BLE001 - zenoh raises its own ZError for unreadable/invalid files
             raise ConfigError(f"zenoh config {str(config_file)!r}: {exc}") from None
     else:
         config = zenoh.Config()
@@ -309,7 +310,7 @@ def zenoh_config(*, mode: str | None = None, listen: Sequence[str] = (),
             config.insert_json5("connect/endpoints", json.dumps(list(connect)))
         config.insert_json5("scouting/multicast/enabled", json.dumps(bool(scout)))
         config.insert_json5("scouting/gossip/enabled", json.dumps(bool(scout)))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - zenoh.ZError: a key or value zenoh refuses
         raise ConfigError(f"zenoh config: {exc}") from None
     return config
 

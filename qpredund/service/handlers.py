@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
 
 import numpy as np
 
@@ -34,14 +34,26 @@ from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
-from ..robots.base import (Robot, build_problem, continuous_joints, is_ee_name, locked_joints,
-                           segment_names)
+from ..robots.base import Robot, build_problem, continuous_joints, is_ee_name, locked_joints, segment_names
 from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
-from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
-                    ee_weight_from_request, invalid_response, parse_request, problem_from_request)
+from ..wire import (
+    _check_counts,
+    apply_request_constraints,
+    bounds_from_request,
+    ee_weight_from_request,
+    invalid_response,
+    parse_request,
+    problem_from_request,
+)
 from .config import Defaults, RobotEntry
-from .scene import (Scene, describe_scene, referencable_points, reject_in_raw_mode, request_scene,
-                    server_references)
+from .scene import (
+    Scene,
+    describe_scene,
+    referencable_points,
+    reject_in_raw_mode,
+    request_scene,
+    server_references,
+)
 from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
@@ -63,7 +75,7 @@ class ServedRobot:
     unseen_joints: tuple[str, ...] = ()   # joints no control point sees (observability.py)
 
     @classmethod
-    def load(cls, entry: RobotEntry) -> "ServedRobot":
+    def load(cls, entry: RobotEntry) -> ServedRobot:
         spec = dict(entry.spec)
         spec.setdefault("name", entry.name)
         robot = load_robot(spec, base_dir=entry.base_dir)

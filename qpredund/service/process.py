@@ -26,9 +26,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 #: Longest wait for a server's "ready" line, s (imports and robot loading take ~1-2 s).
 READY_TIMEOUT_S = 60.0
@@ -57,7 +57,7 @@ class ServerProcess:
     port: int
     args: tuple[str, ...]
     lines: list[str] = field(default_factory=list)
-    _queue: "queue.Queue[str | None]" = field(default_factory=queue.Queue)
+    _queue: queue.Queue[str | None] = field(default_factory=queue.Queue)
 
     @property
     def pid(self) -> int:
@@ -117,7 +117,7 @@ class ServerProcess:
         self._drain()
         return code
 
-    def __enter__(self) -> "ServerProcess":
+    def __enter__(self) -> ServerProcess:
         return self
 
     def __exit__(self, *exc_info) -> None:
@@ -125,7 +125,7 @@ class ServerProcess:
             self.stop()
 
 
-def _pump(stream, sink: "queue.Queue[str | None]") -> None:
+def _pump(stream, sink: queue.Queue[str | None]) -> None:
     for line in iter(stream.readline, ""):
         sink.put(line)
     sink.put(None)

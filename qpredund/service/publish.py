@@ -83,7 +83,7 @@ class StatePublisher:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="qpredund-publish", daemon=True)
 
-    def start(self) -> "StatePublisher":
+    def start(self) -> StatePublisher:
         self._thread.start()
         return self
 

@@ -36,8 +36,9 @@ model and the client's against each other as well as the QP against Eq. (21).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -42,10 +42,10 @@ class Scene:
     """What a model-mode request is solved against (besides its robot and ``q``)."""
 
     obstacles: tuple[Obstacle, ...] = ()
-    world: "HeldWorld | None" = None
+    world: HeldWorld | None = None
 
 
-def request_scene(request: pb.SolveRequest, worlds: "WorldStore | None") -> Scene:
+def request_scene(request: pb.SolveRequest, worlds: WorldStore | None) -> Scene:
     """The request's obstacles, then those of the world it names (held, fresh).
 
     Raises:
@@ -99,7 +99,7 @@ def law_from_proto(message: pb.ObstacleReferenceLaw) -> ReferenceLaw:
             from None
 
 
-def server_references(message: pb.ReferenceRequest, robot: "Robot", referencable: tuple[str, ...],
+def server_references(message: pb.ReferenceRequest, robot: Robot, referencable: tuple[str, ...],
                       q: FloatArray, obstacles: tuple[Obstacle, ...]
                       ) -> tuple[dict[str, FloatArray], dict[str, float]]:
     """``(references, weights)`` of ``references`` at ``q``: the law's ``Xd_i`` (m/s) for the
@@ -140,7 +140,7 @@ def server_references(message: pb.ReferenceRequest, robot: "Robot", referencable
             {point: weights.get(point, 1.0) for point in points})
 
 
-def _unknown(field_name: str, point: str, robot: "Robot", referencable: tuple[str, ...]) -> str:
+def _unknown(field_name: str, point: str, robot: Robot, referencable: tuple[str, ...]) -> str:
     if point in robot.control_points:
         return (f"{field_name}: {point!r} is the end-effector, whose velocity is the constraint "
                 "(give it as ee_velocity)")
@@ -160,7 +160,7 @@ def describe_scene(response: pb.SolveResponse, scene: Scene | None, problem: Pro
                                     weight=term.weight)
 
 
-def referencable_points(robot: "Robot") -> tuple[str, ...]:
+def referencable_points(robot: Robot) -> tuple[str, ...]:
     """Points that may carry a reference: all but the end-effector and its aliases (as a scenario's
     default :attr:`~qpredund.scenario.Scenario.law_points`)."""
     from ..scenario import ee_aliases

@@ -65,18 +65,27 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from .config import ServeConfig, default_server_id, server_zenoh_config
 from ..robots.observability import describe_unseen
+from .config import ServeConfig, default_server_id, server_zenoh_config
 from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy, forward_kinematics
+from .keys import (
+    FK_ENCODING,
+    INFO_ENCODING,
+    RESPONSE_ENCODING,
+    robot_fk_key,
+    robot_info_key,
+    robot_solve_key,
+    robots_root,
+    server_token_key,
+    solve_key,
+)
+from .publish import PublishOptions, StatePublisher
 from .routing import SWITCH_INTERVAL_S, CostModel
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
-from .keys import (FK_ENCODING, INFO_ENCODING, RESPONSE_ENCODING, robot_fk_key, robot_info_key,
-                   robot_solve_key, robots_root, server_token_key, solve_key)
-from .publish import PublishOptions, StatePublisher
 
 log = logging.getLogger("qpredund.service")
 
@@ -142,7 +151,7 @@ class Server:
 
     # -- life cycle ----------------------------------------------------------------------------
 
-    def start(self) -> "Server":
+    def start(self) -> Server:
         import zenoh
 
         self._zenoh = zenoh
@@ -276,7 +285,7 @@ class Server:
             if item is not None:
                 self._refuse(item[3], STOPPING_MESSAGE)  # (key_expr, key, served, query, data)
 
-    def __enter__(self) -> "Server":
+    def __enter__(self) -> Server:
         return self.start()
 
     def __exit__(self, *exc_info) -> None:
@@ -422,7 +431,7 @@ class Server:
             response, ok = self.handler.solve(data, served, pools, block=block)
         except SessionBusy:
             return False
-        except Exception as exc:  # noqa: BLE001 - a bug must not kill the thread
+        except Exception as exc:
             stats.internal_errors += 1
             log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
                       exc_info=log.isEnabledFor(logging.DEBUG))

@@ -39,8 +39,9 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..errors import InvalidProblem, InvalidRequest, QpredundError
@@ -88,7 +89,7 @@ def world_name_of_key(key: str, prefix: str = DEFAULT_PREFIX) -> str | None:
 class StaleWorld(QpredundError):
     """A request named a world older than ``max_age``; ``world`` is the held one, ``age`` in s."""
 
-    def __init__(self, world: "HeldWorld", age: float, max_age: float) -> None:
+    def __init__(self, world: HeldWorld, age: float, max_age: float) -> None:
         self.world = world
         self.age = age
         self.max_age = max_age
@@ -124,7 +125,7 @@ class WorldOptions:
         object.__setattr__(self, "max_age", float(self.max_age))
 
     @classmethod
-    def from_table(cls, table: Any) -> "WorldOptions":
+    def from_table(cls, table: Any) -> WorldOptions:
         """From the parsed ``[worlds]`` TOML table (unknown keys are errors)."""
         if not isinstance(table, dict):
             raise ValueError(f"worlds: expected a table, got {type(table).__name__}")

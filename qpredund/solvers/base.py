@@ -25,8 +25,8 @@ class SolverSettings:
     The defaults make the QP agree with Eq. (21) to 1e-6 relative when no bound binds, also on
     Hessians with condition numbers near 1e6: OSQP's defaults (1e-3) are far too loose for that, so
     it runs at 1e-8 and polishes with 20 refinement steps (5 left 5e-5 errors there); ProxQP runs
-    at 1e-8 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set; ``daqp_primal_tol`` is
-    how far an inactive row may be violated.
+    at 1e-8 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set;
+    ``daqp_primal_tol`` is how far an inactive row may be violated.
     """
 
     osqp_eps: float = 1e-8

@@ -14,7 +14,8 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 #: Default address of the viewer's web page (loopback: the page controls nothing, but it shows
 #: the scene; pass ``--host 0.0.0.0`` to show it to other machines).
@@ -52,7 +53,7 @@ def spawn_viewer(arguments: Sequence[str], timeout: float = 60.0
     Stop it with ``process.terminate()`` (its own PID)."""
     process = subprocess.Popen([sys.executable, "-m", "qpredund", "view", *arguments],
                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
-    lines: "queue.Queue[str | None]" = queue.Queue()
+    lines: queue.Queue[str | None] = queue.Queue()
 
     def pump() -> None:
         assert process.stdout is not None

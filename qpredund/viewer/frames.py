@@ -16,8 +16,8 @@ damper) and ``"impact:<segment>/<obstacle>"`` (flexible, the impact-speed limit)
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike

@@ -18,8 +18,9 @@ may be served under another name), else the robot the state names among the serv
 from __future__ import annotations
 
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ class LiveOptions:
 
     @classmethod
     def from_arguments(cls, connect: Sequence[str], prefix: str | None, scenario: str | None,
-                       robot: str | None = None) -> "LiveOptions":
+                       robot: str | None = None) -> LiveOptions:
         return cls(tuple(connect), prefix or DEFAULT_PREFIX,
                    load_scenario(scenario) if scenario else None, robot)
 
@@ -111,7 +112,7 @@ class LiveView:
         config.insert_json5("listen/endpoints", "[]")
         try:
             self._session = zenoh.open(config)
-        except Exception as exc:  # zenoh.ZError: nothing reachable
+        except Exception as exc:  # noqa: BLE001 - zenoh.ZError: nothing reachable
             raise InvalidScenario(f"--connect: cannot open a Zenoh session to "
                                   f"{', '.join(options.connect)}: {exc}") from None
         self._subscriber = self._session.declare_subscriber(options.key, self._on_sample)

@@ -11,9 +11,10 @@ mesh file that is missing or cannot be read is left out (the others are drawn) a
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -129,7 +130,7 @@ def load_visual_model(urdf_path: str | Path) -> VisualModel | None:
             continue
         rgba = np.asarray(geometry_object.meshColor, dtype=np.float64)
         colored = bool(getattr(geometry_object, "overrideMaterial", False))
-        color = tuple(int(round(255 * c)) for c in rgba[:3]) if colored else DEFAULT_COLOR
+        color = tuple(round(255 * c) for c in rgba[:3]) if colored else DEFAULT_COLOR
         opacity = float(rgba[3]) if colored and rgba[3] < 1.0 else None
         pieces.append(VisualPiece(geometry_object.name, np.asarray(mesh.vertices, dtype=np.float64),
                                   np.asarray(mesh.faces), color, opacity))  # type: ignore[arg-type]

@@ -14,9 +14,10 @@ says to re-run ``qpredund simulate``. Every problem names the file and the key
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

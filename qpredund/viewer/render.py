@@ -22,8 +22,9 @@ Every update of a frame is sent atomically (``server.atomic()``): no half-drawn 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -146,7 +147,7 @@ class SceneView:
         camera.look_at = tuple(center)
         camera.position = tuple(center + size * np.array([-0.4, -0.9, 0.45]))
 
-    def show_visual(self, visual: "VisualModel") -> None:
+    def show_visual(self, visual: VisualModel) -> None:
         """Add the URDF's visual pieces (posed by :meth:`show_frame`); the capsules turn
         translucent so that both the meshes and the collision model show."""
         scene = self.server.scene
@@ -184,7 +185,7 @@ class SceneView:
                 self._dynamic.append(scene.add_arrows(
                     "/references", arrows, REFERENCE_COLOR, shaft_radius=self.thin_radius * 0.4,
                     head_radius=self.thin_radius, head_length=self.thin_radius * 2.0))
-            for index, witness in enumerate(frame.witnesses):
+            for witness in frame.witnesses:
                 color = DAMPER_COLOR if witness.kind == "damper" else IMPACT_COLOR
                 name = f"/witnesses/{witness.kind}_{witness.segment}_{witness.obstacle}"
                 self._dynamic.append(scene.add_line_segments(
