@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Rust builds are slow on 2 cores: share one target folder across fresh clones unless told otherwise.
 export CARGO_TARGET_DIR ?= $(HOME)/.cache/qpredund/cargo-target
 
-.PHONY: demo test venv proto clean
+.PHONY: demo test lint venv proto clean
 
 venv: $(STAMP)
 
@@ -21,14 +21,20 @@ demo: $(STAMP)
 # The viewer's screenshot tests drive Debian's headless Chromium (installed once, when missing).
 CHROMIUM := /usr/bin/chromium
 
-test: $(STAMP)
+# ruff and mypy on the package (config in pyproject.toml); `make test` runs them first and stops on a finding.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check qpredund
+	$(VENV)/bin/mypy
+
+test: lint
 	@test -x $(CHROMIUM) || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "make test: could not install chromium; the viewer's browser tests will be skipped"
 	$(PY) -m pytest -q
 
 # Regenerate the Python wire code after editing proto/ (tests/test_proto_fresh.py fails while it is stale).
 proto: $(STAMP)
-	$(PY) -m grpc_tools.protoc -I proto --python_out=qpredund/_generated proto/qpredund/v1/controller.proto
+	$(PY) -m grpc_tools.protoc -I proto --python_out=qpredund/_generated --pyi_out=qpredund/_generated \
+		proto/qpredund/v1/controller.proto
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -56,6 +56,8 @@ from .service.keys import (
 from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
 
 if TYPE_CHECKING:
+    import zenoh
+
     from .constraints import ConstraintOptions
     from .geometry.obstacles import Obstacle
     from .posture import Posture
@@ -186,15 +188,15 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
         if posture is not None:
             from .posture import Posture
             try:
-                value = posture if isinstance(posture, Posture) else Posture(**dict(posture))
+                chosen = posture if isinstance(posture, Posture) else Posture(**dict(posture))
             except TypeError as exc:  # an unknown or missing field
                 raise InvalidRequest(f"posture: {exc} (fields: q_nominal, weight, gain)") from None
-            if value.q_nominal.size != dof:
-                raise InvalidRequest(f"posture.q_nominal: has {value.q_nominal.size} values, "
+            if chosen.q_nominal.size != dof:
+                raise InvalidRequest(f"posture.q_nominal: has {chosen.q_nominal.size} values, "
                                      f"expected {dof} (one per joint, rad)")
-            request.posture.q_nominal[:] = value.q_nominal.tolist()
-            request.posture.weight = value.weight
-            request.posture.gain = value.gain
+            request.posture.q_nominal[:] = chosen.q_nominal.tolist()
+            request.posture.weight = chosen.weight
+            request.posture.gain = chosen.gain
     except InvalidRequest:
         raise
     except InvalidProblem as exc:
@@ -300,7 +302,7 @@ class Client:
             raise ServiceUnavailable(f"cannot open a Zenoh session to {', '.join(endpoints)}: "
                                      f"{exc}") from None
         self._response_encoding = str(zenoh.Encoding(RESPONSE_ENCODING))
-        self._queriers: dict[str, object] = {}
+        self._queriers: dict[str, zenoh.Querier] = {}
         self._lock = threading.Lock()
         self._seq = itertools.count(1)
         self._closed = False

@@ -126,6 +126,7 @@ class Controller:
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
             # robust retry before believing it (DAQP and OSQP verdicts are certificates).
+            assert self._backend is not None  # _run solved with it
             output = self._backend.solve(program, robust=True)
             x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
         if x is None:

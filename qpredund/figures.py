@@ -32,6 +32,7 @@ import numpy as np
 
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Sphere, clearances
+from .geometry.obstacles import core_points
 from .result import Method, Solver
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
@@ -149,7 +150,7 @@ def _bounds(chains: Sequence[np.ndarray], scenario: Scenario,
     points.append(scenario.path.waypoints[:, [i, j]] if scenario.path.dim > max(i, j)
                   else scenario.path.waypoints[:, :2])
     for obstacle in scenario.obstacles:
-        for core in obstacle.core():
+        for core in core_points(obstacle):
             centre = np.array([core[i], core[j]])
             points.append(np.array([centre - obstacle.radius, centre + obstacle.radius]))
     cloud = np.vstack(points)
@@ -204,7 +205,7 @@ def draw_strobe(ax, trace: Trace, scenario: Scenario, *, every_s: float = 0.25,
 
     # closest approach
     if trace.obstacle_ids:
-        k, s, o = np.unravel_index(int(np.argmin(trace.clearance)), trace.clearance.shape)
+        k, s, o = (int(v) for v in np.unravel_index(int(np.argmin(trace.clearance)), trace.clearance.shape))
         point = _contact_point(scenario, trace.q[k], trace.segment_names[s], trace.obstacle_ids[o])
         value = float(trace.clearance[k, s, o])
         if not trace.collided:
@@ -276,8 +277,8 @@ def _verdict(trace: Trace, two_lines: bool = True) -> str:
     """What happened, in one or two lines."""
     parts = []
     if trace.collided:
-        first = trace.contacts[0]
-        parts.append(f"COLLIDES ({first.segment}, t = {first.t:.2f} s)")
+        contact = trace.contacts[0]
+        parts.append(f"COLLIDES ({contact.segment}, t = {contact.t:.2f} s)")
     else:
         parts.append("no contact")
     if trace.obstacle_ids:

@@ -162,6 +162,7 @@ def formulate(problem: Problem) -> QuadraticProgram:
     if problem.inequality_matrix is None:
         G, h = np.zeros((0, n)), np.zeros(0)
     else:
+        assert problem.inequality_bound is not None  # a Problem sets both or neither
         G, h = problem.inequality_matrix, problem.inequality_bound
     return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
                             lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,

@@ -22,9 +22,14 @@ Enum names against the Python and TOML spellings (``qpredund.result.Method``, sc
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from google.protobuf import descriptor as _descriptor
 
 from ._generated.qpredund.v1 import controller_pb2 as _pb
+
+if TYPE_CHECKING:  # the names the two `globals().update` below make, as protoc's stub declares them
+    from ._generated.qpredund.v1.controller_pb2 import *  # noqa: F403
 
 _FILE = _pb.DESCRIPTOR
 

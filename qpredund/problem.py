@@ -19,8 +19,9 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 from __future__ import annotations
 
 import operator
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import MISSING, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -198,6 +199,10 @@ class Term:
     weight: float = 1.0
     point: str = ""
 
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, jacobian: ArrayLike, velocity: ArrayLike, weight: float = 1.0,
+                     point: str = "") -> None: ...
+
     def __post_init__(self) -> None:
         # The common case, in a few vectorised operations; anything it does not certify goes
         # through the per-field checks, the one source of the error messages.
@@ -300,6 +305,13 @@ class Problem:
     reference_velocity: FloatArray = field(init=False, repr=False, compare=False)
     reference_weight: FloatArray = field(init=False, repr=False, compare=False)
 
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, terms: Iterable[Term], ee_jacobian: ArrayLike, ee_velocity: ArrayLike,
+                     qdot_min: ArrayLike | None = None, qdot_max: ArrayLike | None = None,
+                     ee_weight: float = 1.0, inequality_matrix: ArrayLike | None = None,
+                     inequality_bound: ArrayLike | None = None, inequality_labels: Sequence[str] = (),
+                     inequality_relaxation: ArrayLike | None = None) -> None: ...
+
     def __post_init__(self) -> None:
         if not self._certify():
             self._check_fields()
@@ -325,13 +337,15 @@ class Problem:
             InvalidProblem: as the term-by-term construction does (then it is what runs).
         """
         rows, weights, points = list(rows), list(weights), [str(point) for point in points]
+        stacked_jacobian: FloatArray | None
+        stacked_velocity: FloatArray | None
         try:
             stacked_jacobian = np.array(jacobian, dtype=np.float64)
             stacked_velocity = np.array(velocity, dtype=np.float64)
             numbers = [float(weight) for weight in weights]
         except (TypeError, ValueError):
             stacked_jacobian = stacked_velocity = None
-        if stacked_jacobian is not None:
+        if stacked_jacobian is not None and stacked_velocity is not None:
             terms = _stacked_terms(stacked_jacobian, stacked_velocity, rows, numbers, points)
             if terms is not None:
                 row_weights: list[float] = []
@@ -355,7 +369,7 @@ class Problem:
         if any(not isinstance(r, (int, np.integer)) or r < 1 for r in rows):
             raise InvalidProblem(f"rows: expected positive integers, got {_preview(rows)}")
         total = sum(rows)
-        stacked_rows = {"jacobian": jacobian, "velocity": velocity}
+        stacked_rows: dict[str, Any] = {"jacobian": jacobian, "velocity": velocity}  # any array-like
         for name, value in stacked_rows.items():
             try:
                 length = len(value)
@@ -364,7 +378,8 @@ class Problem:
             if length != total:
                 raise InvalidProblem(f"{name}: has {length} rows, expected sum(rows) = {total}")
         starts = np.cumsum([0, *rows]).tolist()
-        terms = tuple(Term(jacobian=jacobian[a:b], velocity=velocity[a:b], weight=w, point=p)
+        terms = tuple(Term(jacobian=stacked_rows["jacobian"][a:b], velocity=stacked_rows["velocity"][a:b],
+                           weight=w, point=p)
                       for a, b, w, p in zip(starts, starts[1:], weights, points))
         return cls(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
                    qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,

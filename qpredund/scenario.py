@@ -557,10 +557,11 @@ def _obstacles(value: Any, robot: Robot) -> tuple[Obstacle, ...]:
         if obstacle_id in seen:
             raise InvalidScenario(f"{key}.id: duplicate obstacle id {obstacle_id!r}")
         seen.add(obstacle_id)
-        common = dict(radius=_number(entry["radius"], f"{key}.radius", minimum=0.0), id=obstacle_id,
-                      flexible=_bool(entry.get("flexible", False), f"{key}.flexible"),
-                      max_impact_speed=_number(entry.get("max_impact_speed", 0.0),
-                                               f"{key}.max_impact_speed", minimum=0.0))
+        common: dict[str, Any] = dict(
+            radius=_number(entry["radius"], f"{key}.radius", minimum=0.0), id=obstacle_id,
+            flexible=_bool(entry.get("flexible", False), f"{key}.flexible"),
+            max_impact_speed=_number(entry.get("max_impact_speed", 0.0), f"{key}.max_impact_speed",
+                                     minimum=0.0))
         dim = robot.workspace_dim
         try:
             if kind == "circle":
@@ -609,10 +610,11 @@ def scene_table(scenario: Scenario) -> dict[str, Any]:
     absolute), ``link_radius`` (m), ``obstacles`` (``[[obstacles]]`` entries) and the end-effector
     ``path`` waypoints (m)."""
     robot = dict(scenario.robot_spec)
-    if scenario.source_path is not None:
+    source_path = scenario.source_path
+    if source_path is not None:
         def absolute(value: Any) -> str:
             path = Path(str(value)).expanduser()
-            return str(path if path.is_absolute() else (scenario.source_path.parent / path).resolve())
+            return str(path if path.is_absolute() else (source_path.parent / path).resolve())
 
         for key in ("path", "srdf"):
             if key in robot:

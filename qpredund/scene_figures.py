@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import Capsule, Circle, Sphere
+from .geometry.obstacles import core_points
 from .result import Solver
 from .scenario import Scenario
 from .scenes import SceneRun, run_scene
@@ -76,7 +77,7 @@ def _draw_obstacles_3d(ax, scenario: Scenario) -> None:
             surface = a[None, None, :] + along[:, None, None] * axis + r * ring[None, :, :]
             ax.plot_surface(surface[..., 0], surface[..., 1], surface[..., 2], color=colour,
                             alpha=alpha, linewidth=0, shade=True)
-        ax.text(*(obstacle.center if isinstance(obstacle, Sphere) else obstacle.b),
+        ax.text(*core_points(obstacle)[-1],
                 f" {obstacle.id}", fontsize=6, color=colour)
 
 

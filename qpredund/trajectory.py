@@ -17,7 +17,6 @@ Invalid input raises :class:`~qpredund.errors.InvalidScenario` naming ``path.way
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,7 +78,7 @@ class Trajectory:
         object.__setattr__(self, "times", times)
 
     @classmethod
-    def through(cls, waypoints: ArrayLike, times: Sequence[float] | None = None, *,
+    def through(cls, waypoints: ArrayLike, times: ArrayLike | None = None, *,
                 duration: float | None = None) -> Trajectory:
         """The path through ``waypoints``; ``times`` default to lengths spread over ``duration``."""
         if times is not None:

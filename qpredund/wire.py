@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from google.protobuf import json_format
@@ -40,7 +40,7 @@ MAX_MATRIX_VALUES = MAX_INEQUALITIES * MAX_DOF
 #: Largest number of obstacles in one request.
 MAX_OBSTACLES = 256
 
-METHOD_FROM_PROTO: dict[int, Method] = {
+METHOD_FROM_PROTO: dict[pb.Method, Method] = {
     pb.METHOD_UNSPECIFIED: Method.QP,
     pb.METHOD_QP: Method.QP,
     pb.METHOD_CLOSED_FORM: Method.CLOSED_FORM,
@@ -48,15 +48,15 @@ METHOD_FROM_PROTO: dict[int, Method] = {
     pb.METHOD_MOORE_PENROSE: Method.MOORE_PENROSE,
     pb.METHOD_MOORE_PENROSE_PARTICULAR: Method.MOORE_PENROSE_PARTICULAR,
 }
-METHOD_TO_PROTO: dict[Method, int] = {m: v for v, m in METHOD_FROM_PROTO.items() if v}
-SOLVER_FROM_PROTO: dict[int, Solver] = {
+METHOD_TO_PROTO: dict[Method, pb.Method] = {m: v for v, m in METHOD_FROM_PROTO.items() if v}
+SOLVER_FROM_PROTO: dict[pb.Solver, Solver] = {
     pb.SOLVER_UNSPECIFIED: DEFAULT_SOLVER,
     pb.SOLVER_OSQP: Solver.OSQP,
     pb.SOLVER_PROXSUITE: Solver.PROXSUITE,
     pb.SOLVER_DAQP: Solver.DAQP,
 }
-SOLVER_TO_PROTO: dict[Solver, int] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
-STATUS_TO_PROTO: dict[Status, int] = {
+SOLVER_TO_PROTO: dict[Solver, pb.Solver] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
+STATUS_TO_PROTO: dict[Status, pb.Status] = {
     Status.OK: pb.STATUS_OK,
     Status.SCALED: pb.STATUS_SCALED,
     Status.INFEASIBLE: pb.STATUS_INFEASIBLE,
@@ -249,7 +249,7 @@ def _term_label(index: int, point: str) -> str:
 
 
 def inequalities_from_request(request: pb.SolveRequest, dof: int
-                              ) -> tuple[np.ndarray | None, list[float] | None, tuple[str, ...]]:
+                              ) -> tuple[np.ndarray | None, np.ndarray | None, tuple[str, ...]]:
     """``(G, h, labels)`` of the request's extra rows ``G qd <= h``, or ``(None, None, ())``.
 
     ``G`` must be ``k x dof`` (``rows * cols == len(data)``) and finite, ``h`` has ``k`` values,
@@ -284,7 +284,7 @@ def inequalities_from_request(request: pb.SolveRequest, dof: int
     if labels and len(labels) != rows:
         raise InvalidRequest(
             f"inequality_labels: has {len(labels)} names, expected {rows} (one per row) or none")
-    return matrix, bound, labels
+    return matrix, np.array(bound, dtype=np.float64), labels
 
 
 def _points(values: Sequence[float], field_name: str, sizes: tuple[int, ...]) -> list[float]:
@@ -312,8 +312,8 @@ def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...
             raise InvalidRequest(f"{key}.id: duplicate obstacle id {message.id!r}")
         seen.add(message.id)
         kind = message.WhichOneof("geometry")
-        common = dict(id=message.id, flexible=message.flexible,
-                      max_impact_speed=message.max_impact_speed)
+        common: dict[str, Any] = dict(id=message.id, flexible=message.flexible,
+                                      max_impact_speed=message.max_impact_speed)
         try:
             if kind == "sphere":
                 obstacle: Obstacle = Sphere(
@@ -372,7 +372,7 @@ def constraints_to_proto(options: ConstraintOptions) -> pb.Constraints:
                              self_collision=options.self_collision,
                              **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
     if options.qddot_max is not None:
-        message.qddot_max[:] = options.qddot_max.tolist()
+        message.qddot_max[:] = np.asarray(options.qddot_max).tolist()  # (dof,) once validated
     if options.qdot_previous is not None:
         message.qdot_previous[:] = options.qdot_previous.tolist()
     for link, radius in options.link_radii.items():
@@ -392,8 +392,8 @@ def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
     """
     from .constraints import ConstraintOptions
 
-    values: dict[str, object] = {name: getattr(message, name)
-                                 for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
+    values: dict[str, Any] = {name: getattr(message, name)
+                              for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
     for name in ("qddot_max", "qdot_previous"):
         if len(getattr(message, name)) > MAX_DOF:
             raise InvalidRequest(f"constraints.{name}: {len(getattr(message, name))} values "
@@ -481,6 +481,7 @@ def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
     if problem.qdot_max is not None:
         request.qdot_max[:] = problem.qdot_max.tolist()
     if problem.inequality_matrix is not None:
+        assert problem.inequality_bound is not None  # a Problem sets both or neither
         matrix_to_proto(problem.inequality_matrix, request.inequality_matrix)
         request.inequality_bound[:] = problem.inequality_bound.tolist()
         request.inequality_labels[:] = list(problem.inequality_labels)

@@ -68,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
             elif args.info:
                 show(client.info(args.robot))
             else:
+                assert request is not None  # one of --request, --info, --servers is required
                 show(client.solve(request))
     except ServiceError as exc:
         show(exc.response)

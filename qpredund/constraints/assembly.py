@@ -103,6 +103,7 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
     own = problem.inequality_count
     relaxation = rows.relaxation
     if own:
+        assert problem.inequality_matrix is not None  # own rows: a matrix and its bound
         labels = problem.inequality_labels or tuple(f"row{i}" for i in range(own))
         matrix = np.vstack([problem.inequality_matrix, rows.matrix])
         bound = np.concatenate([problem.inequality_bound, rows.bound])

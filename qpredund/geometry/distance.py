@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InvalidScenario
 from ..problem import FloatArray
-from .obstacles import Obstacle
+from .obstacles import Obstacle, PointCloud
 
 if TYPE_CHECKING:
     from ..robots.base import Robot
@@ -205,9 +205,8 @@ def segment_proximity(start: ArrayLike, end: ArrayLike, obstacle: Obstacle,
         raise InvalidScenario(
             f"obstacle {obstacle.id!r}: is {obstacle.dim}-D but the link segment has shape "
             f"{start.shape} -> {end.shape}")
-    nearest_core = getattr(obstacle, "nearest_core", None)   # a point cloud: its nearest ball
-    if nearest_core is not None:
-        a = b = nearest_core(start, end)
+    if isinstance(obstacle, PointCloud):   # its nearest ball
+        a = b = obstacle.nearest_core(start, end)
     else:
         a, b = obstacle.core()
     s, t = closest_points_between_segments(start, end, a, b)

@@ -17,7 +17,7 @@ Construction validates and raises :class:`~qpredund.errors.InvalidScenario` nami
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,7 +45,7 @@ def _point(value: ArrayLike, label: str, field_name: str, dims: tuple[int, ...])
     return point
 
 
-def _check_common(obstacle: Circle | Sphere | Capsule, kind: str) -> None:
+def _check_common(obstacle: _Ball | Capsule | PointCloud, kind: str) -> None:
     label = _label(kind, obstacle.id)
     if not isinstance(obstacle.id, str):
         raise InvalidScenario(f"{kind}.id: expected a string, got {obstacle.id!r}")
@@ -79,6 +79,10 @@ class _Ball:
 
     _KIND: ClassVar[str] = "ball"
     _DIM: ClassVar[int] = 0
+
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, center: ArrayLike, radius: float, id: str = "", flexible: bool = False,
+                     max_impact_speed: float = 0.0) -> None: ...
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center",
@@ -119,6 +123,10 @@ class Capsule:
     flexible: bool = False
     max_impact_speed: float = 0.0
 
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, a: ArrayLike, b: ArrayLike, radius: float, id: str = "",
+                     flexible: bool = False, max_impact_speed: float = 0.0) -> None: ...
+
     def __post_init__(self) -> None:
         label = _label("capsule", self.id)
         a = _point(self.a, label, "a", (2, 3))
@@ -143,3 +151,11 @@ from .pointcloud import PointCloud  # noqa: E402 - it uses _check_common above
 
 #: Any obstacle.
 Obstacle = Circle | Sphere | Capsule | PointCloud
+
+
+def core_points(obstacle: Obstacle) -> tuple[FloatArray, ...]:
+    """The points an obstacle is grown from by its ``radius`` (m): a ball's centre (twice), a
+    capsule's ``a`` and ``b``, a cloud's points. For bounds, cameras and labels."""
+    if isinstance(obstacle, PointCloud):
+        return tuple(obstacle.points)
+    return obstacle.core()

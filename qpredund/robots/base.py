@@ -67,16 +67,27 @@ class Robot(Protocol):
         workspace_dim: 2 (planar) or 3 (spatial): rows of point positions and point Jacobians.
     """
 
-    name: str
-    dof: int
-    joint_names: tuple[str, ...]
-    q_min: FloatArray
-    q_max: FloatArray
-    qdot_max: FloatArray
-    control_points: tuple[str, ...]
-    ee_point: str
-    ee_task_size: int
-    workspace_dim: int
+    # read-only (properties), so that frozen dataclasses and plain attributes both conform
+    @property
+    def name(self) -> str: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def q_min(self) -> FloatArray: ...
+    @property
+    def q_max(self) -> FloatArray: ...
+    @property
+    def qdot_max(self) -> FloatArray: ...
+    @property
+    def control_points(self) -> tuple[str, ...]: ...
+    @property
+    def ee_point(self) -> str: ...
+    @property
+    def ee_task_size(self) -> int: ...
+    @property
+    def workspace_dim(self) -> int: ...
 
     def point_positions(self, q: ArrayLike) -> dict[str, FloatArray]:
         """World position (workspace_dim,), m, of every control point at ``q`` (rad)."""

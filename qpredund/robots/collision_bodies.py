@@ -28,7 +28,7 @@ import pinocchio as pin
 
 from ..errors import InvalidScenario
 from ..geometry.distance import Clearance, Proximity
-from ..geometry.obstacles import Obstacle
+from ..geometry.obstacles import Obstacle, PointCloud
 from ..problem import FloatArray
 
 #: Below this length (m) an obstacle's core is a point and the obstacle a sphere.
@@ -82,6 +82,9 @@ def obstacle_shape(obstacle: Obstacle) -> tuple[coal.CollisionGeometry, coal.Tra
     """A coal sphere or capsule (z along ``b - a``) of a 3-D obstacle, and its world placement."""
     if obstacle.dim != 3:
         raise InvalidScenario(f"obstacle {obstacle.id!r}: exact (coal) clearances need 3-D obstacles")
+    if isinstance(obstacle, PointCloud):
+        raise InvalidScenario(f"obstacle {obstacle.id!r}: exact (coal) clearances take spheres and "
+                              f"capsules, not point clouds (use the capsule model of the arm)")
     a, b = (np.asarray(x, dtype=np.float64) for x in obstacle.core())
     axis = b - a
     length = float(np.linalg.norm(axis))
@@ -138,9 +141,9 @@ class CollisionBodies:
                 continue
             clouds, margins = [], []
             for shape, placement in zip(body.shapes, body.placements):
-                points, margin = _support_points(shape)
-                clouds.append(points @ placement.rotation.T + placement.translation)
-                margins.append(np.full(len(points), margin))
+                shape_points, shape_margin = _support_points(shape)
+                clouds.append(shape_points @ placement.rotation.T + placement.translation)
+                margins.append(np.full(len(shape_points), shape_margin))
             points, margin = np.vstack(clouds), np.concatenate(margins)
             centre = points.mean(axis=0)
             spread = points - centre

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -41,7 +42,7 @@ DEFAULT_Q_LIMIT = 2.0 * np.pi
 DEFAULT_QDOT_LIMIT = 1.0
 
 
-def _per_joint(value: ArrayLike, dof: int) -> ArrayLike:
+def _per_joint(value: Any, dof: int) -> Any:
     """A scalar limit repeated for each of ``dof`` joints; a sequence unchanged (checked later)."""
     return [value] * dof if np.ndim(value) == 0 else value
 
@@ -51,7 +52,8 @@ def _perp(vectors: FloatArray) -> FloatArray:
     return np.stack([-vectors[..., 1], vectors[..., 0]], axis=-1)
 
 
-@dataclass(frozen=True, eq=False)
+# init=False: the constructor takes limits as scalars, sequences or None, the fields hold (N,) arrays.
+@dataclass(frozen=True, eq=False, init=False)
 class PlanarArm:
     """Planar arm of ``len(link_lengths)`` revolute joints, base at the origin.
 
@@ -65,11 +67,11 @@ class PlanarArm:
         InvalidScenario: no links, a non-finite or non-positive length, inconsistent limits.
     """
 
-    link_lengths: Sequence[float] | FloatArray
-    q_min: FloatArray | float | None = None
-    q_max: FloatArray | float | None = None
-    qdot_max: FloatArray | float | None = None
-    name: str = "planar"
+    link_lengths: FloatArray
+    q_min: FloatArray
+    q_max: FloatArray
+    qdot_max: FloatArray
+    name: str
     dof: int = field(init=False)
     joint_names: tuple[str, ...] = field(init=False)
     control_points: tuple[str, ...] = field(init=False)
@@ -78,22 +80,23 @@ class PlanarArm:
     workspace_dim: int = field(init=False, default=2)
     link_names: tuple[str, ...] = field(init=False)
 
-    def __post_init__(self) -> None:
-        lengths = self._checked_lengths(self.link_lengths, self.name)
+    def __init__(self, link_lengths: Sequence[float] | FloatArray, q_min: ArrayLike | None = None,
+                 q_max: ArrayLike | None = None, qdot_max: ArrayLike | None = None,
+                 name: str = "planar") -> None:
+        lengths = self._checked_lengths(link_lengths, name)
         dof = int(lengths.size)
-        q_min = -DEFAULT_Q_LIMIT if self.q_min is None else self.q_min
-        q_max = DEFAULT_Q_LIMIT if self.q_max is None else self.q_max
-        qdot_max = DEFAULT_QDOT_LIMIT if self.qdot_max is None else self.qdot_max
         lower, upper, speed = joint_limits(
-            *(_per_joint(value, dof) for value in (q_min, q_max, qdot_max)),
-            dof=dof, owner=f"robot {self.name!r}")
+            _per_joint(-DEFAULT_Q_LIMIT if q_min is None else q_min, dof),
+            _per_joint(DEFAULT_Q_LIMIT if q_max is None else q_max, dof),
+            _per_joint(DEFAULT_QDOT_LIMIT if qdot_max is None else qdot_max, dof),
+            dof=dof, owner=f"robot {name!r}")
         links = tuple(f"link{k}" for k in range(1, dof + 1))
         for attribute, value in (
                 ("link_lengths", lengths), ("q_min", lower), ("q_max", upper),
                 ("qdot_max", speed), ("dof", dof),
                 ("joint_names", tuple(f"joint{k}" for k in range(1, dof + 1))),
                 ("link_names", links), ("control_points", links + (EE_POINT,)),
-                ("name", str(self.name))):
+                ("name", str(name))):
             object.__setattr__(self, attribute, value)
 
     @staticmethod

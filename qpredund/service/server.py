@@ -67,6 +67,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..robots.observability import describe_unseen
@@ -86,6 +87,9 @@ from .keys import (
 from .publish import PublishOptions, StatePublisher
 from .routing import SWITCH_INTERVAL_S, CostModel
 from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
+
+if TYPE_CHECKING:
+    import zenoh
 
 log = logging.getLogger("qpredund.service")
 
@@ -130,7 +134,7 @@ class Server:
         self.worlds = WorldStore(config.worlds, on_held=self._world_held)
         self.handler = RequestHandler(self.robots, config.defaults, config.max_sessions,
                                       self.worlds)
-        self._world_tokens: dict[str, object] = {}
+        self._world_tokens: dict[str, zenoh.LivelinessToken] = {}
         self._world_lock = threading.Lock()
         self.stats = ServerStats()
         self.server_id: str | None = None
@@ -141,30 +145,28 @@ class Server:
         self._declared: list = []                      # referenced until the session closes
         self._complete: list = []                      # the complete queryables, until hand-over
         self._complete_specs: list[tuple[str, Callable]] = []
-        self._token = None
+        self._token: zenoh.LivelinessToken | None = None
         self._refusing = False
         self._last_query_at = time.monotonic()
-        self._session = None
+        self._session: zenoh.Session | None = None
         self._stop = threading.Event()
         self._closed = False
-        self._zenoh = None
 
     # -- life cycle ----------------------------------------------------------------------------
 
     def start(self) -> Server:
         import zenoh
 
-        self._zenoh = zenoh
         config = self.config
         self._response_encoding = zenoh.Encoding(RESPONSE_ENCODING)
         self._info_encoding = zenoh.Encoding(INFO_ENCODING)
         zconfig = server_zenoh_config(config)
-        self._session = zenoh.open(zconfig)
+        session = self._session = zenoh.open(zconfig)
         self.server_id = config.server_id or default_server_id()
         if self.publish is not None:
-            self.publisher = StatePublisher(self._session, config.prefix, self.publish).start()
+            self.publisher = StatePublisher(session, config.prefix, self.publish).start()
         log.info("started id=%s zid=%s mode=%s listen=%s connect=%s prefix=%s robots=%s "
-                 "workers=%d inline_budget_ms=%g", self.server_id, self._session.zid(),
+                 "workers=%d inline_budget_ms=%g", self.server_id, session.zid(),
                  _json_or(zconfig, "mode", "peer"),
                  ",".join(_endpoints(zconfig, "listen")) or "-",
                  ",".join(_endpoints(zconfig, "connect")) or "-", config.prefix,
@@ -179,7 +181,6 @@ class Server:
             thread.start()
             self._workers.append(thread)
         prefix = config.prefix
-        session = self._session
         specs = [(solve_key(prefix), self._tracked(self._enqueuer(solve_key(prefix), None)))]
         for name, served in self.robots.items():
             key = robot_solve_key(name, prefix)
@@ -255,6 +256,7 @@ class Server:
     def _hand_over(self) -> None:
         """Step 2 of the module docstring: every node reroutes this replica's keys."""
         session = self._session
+        assert session is not None  # start() opened it
         for key, callback in self._complete_specs:  # answers while the routes still lead here
             self._declared.append(session.declare_queryable(key, callback, complete=False))
         for queryable in self._complete:
@@ -307,7 +309,9 @@ class Server:
     def _enqueuer(self, key: str, served: ServedRobot | None) -> Callable:
         """The solve callback of ``key``: cheap requests answered here, the rest queued."""
         put, size, limit = self._queue.put, self._queue.qsize, self.config.max_pending
-        key_expr = self._zenoh.KeyExpr(key)  # parsed once, not per reply
+        import zenoh
+
+        key_expr = zenoh.KeyExpr(key)  # parsed once, not per reply
         inline, answer = self.costs.inline, self._answer
         pools = PoolCache()  # this queryable thread's own Controllers
         self.handler.warm_up(pools)
@@ -347,7 +351,9 @@ class Server:
 
     def _fk_replier(self, key: str, served: ServedRobot) -> Callable:
         """Forward kinematics in the callback: a few tens of µs, not worth a worker hand-over."""
-        encoding = self._zenoh.Encoding(FK_ENCODING)
+        import zenoh
+
+        encoding = zenoh.Encoding(FK_ENCODING)
         error_encoding = self._response_encoding
 
         def reply(query) -> None:
@@ -401,7 +407,7 @@ class Server:
     def _world_held(self, name: str, held: bool) -> None:
         """Declare (``held``) or undeclare the world's liveliness token."""
         with self._world_lock:
-            if self._closed or self._session is None:
+            if self._closed or self._session is None or self.server_id is None:
                 return
             token = self._world_tokens.pop(name, None)
             if token is not None:
@@ -439,7 +445,7 @@ class Server:
                 status=pb.STATUS_SOLVER_FAILED,
                 message=f"internal error: {type(exc).__name__}: {exc}"), False
         self.costs.record(key, len(data), time.thread_time() - started)
-        response.server_id = self.server_id
+        response.server_id = self.server_id or ""  # set by start()
         body = response.SerializeToString()
         try:
             with query:

@@ -235,7 +235,7 @@ class WorldStore:
         is_held = isinstance(world, HeldWorld)
         if self._on_held is not None and was_held != is_held:
             self._on_held(name, is_held)
-        return world if is_held else None
+        return world if isinstance(world, HeldWorld) else None
 
     def get(self, name: str) -> HeldWorld:
         """The held world ``name``, fresh.

@@ -108,7 +108,7 @@ class OsqpSolver:
         OSQP's adaptive step size rho persists between solves and steers the next one, so it goes
         back to its set-up value along with a zero iterate.
         """
-        if self._workspace is None:
+        if self._workspace is None or self._pattern is None:
             return
         native = self._workspace._solver
         native.update_rho(self._workspace.settings.rho)
@@ -144,6 +144,7 @@ class OsqpSolver:
                 return SolverOutput(None, SolverOutcome.FAILED, 0, f"OSQP: setup rejected the data ({exc})")
         # The extension object behind osqp.OSQP: its Python wrapper rebuilds a namespace of every
         # info field and re-reads OSQP_INFTY on each call, which costs more than a 7-DoF solve.
+        assert self._workspace is not None and self._pattern is not None  # set up above
         native = self._workspace._solver
         if self._fresh:
             self._fresh = False

@@ -11,6 +11,8 @@ the answer.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import proxsuite
 
@@ -35,7 +37,7 @@ class ProxsuiteSolver:
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
         self._key: tuple[int, int, int] | None = None
-        self._workspace = None
+        self._workspace: Any = None  # proxsuite's dense QP (untyped), set up with the first problem
 
     def reset(self) -> None:
         self._key = None

@@ -27,6 +27,7 @@ import numpy as np
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..errors import InvalidScenario
 from ..geometry import Obstacle
+from ..geometry.obstacles import core_points
 from ..robots import Robot, load_robot
 from ..scenario import Scenario, load_scenario, scene_table
 from ..service.keys import DEFAULT_PREFIX
@@ -106,7 +107,7 @@ class LiveView:
             self.view.show_path(samples[0], samples=samples)
             self.view.frame_camera(np.array([lift(p) for p in samples]
                                             + [lift(c) for o in scenario.obstacles
-                                               for c in o.core()]))
+                                               for c in core_points(o)]))
         self.caption = server.gui.add_markdown(f"waiting for step states on `{options.key}`")
         config = zenoh_config(mode="client", connect=list(options.connect))
         config.insert_json5("listen/endpoints", "[]")

@@ -133,7 +133,7 @@ def load_visual_model(urdf_path: str | Path) -> VisualModel | None:
         color = tuple(round(255 * c) for c in rgba[:3]) if colored else DEFAULT_COLOR
         opacity = float(rgba[3]) if colored and rgba[3] < 1.0 else None
         pieces.append(VisualPiece(geometry_object.name, np.asarray(mesh.vertices, dtype=np.float64),
-                                  np.asarray(mesh.faces), color, opacity))  # type: ignore[arg-type]
+                                  np.asarray(mesh.faces), color, opacity))
         indices.append(index)
     if not pieces:
         return None

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..geometry import Capsule, Obstacle
+from ..geometry import Capsule, Obstacle, PointCloud
 from ..problem import FloatArray
 from .frames import ArmFrame, lift
 
@@ -108,9 +108,8 @@ class SceneView:
             name = f"/world/obstacles/{obstacle.id or f'obstacle{index}'}"
             color = FLEXIBLE_COLOR if obstacle.flexible else RIGID_COLOR
             opacity = FLEXIBLE_OPACITY if obstacle.flexible else None
-            points = getattr(obstacle, "points", None)
-            if points is not None:        # a point cloud: its points, at their ball size
-                scene.add_point_cloud(name, np.array([lift(p) for p in points]), color,
+            if isinstance(obstacle, PointCloud):        # its points, at their ball size
+                scene.add_point_cloud(name, np.array([lift(p) for p in obstacle.points]), color,
                                       point_size=max(2.0 * obstacle.radius, self.thin_radius),
                                       point_shape="circle")
             elif isinstance(obstacle, Capsule):
@@ -233,4 +232,4 @@ class SceneView:
         ends = tuple(scene.add_icosphere(f"{name}_end{i}", radius=radius, color=color,
                                          opacity=opacity, subdivisions=2, position=tuple(p))
                      for i, p in enumerate((a, b)))
-        return cylinder, ends  # type: ignore[return-value]
+        return cylinder, ends

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry.obstacles import core_points
 from .frames import ArmFrame, lift
 from .meshes import visual_model
 from .recording import Recording
@@ -177,8 +178,7 @@ def scene_points(recording: Recording) -> list:
         for _, start, end in recording.frame(int(k)).segments:
             points += [start, end]
     for obstacle in recording.obstacles:
-        cores = getattr(obstacle, "points", None)
-        for core in obstacle.core() if cores is None else cores:
+        for core in core_points(obstacle):
             points += [lift(core) - obstacle.radius, lift(core) + obstacle.radius]
     return points
 
