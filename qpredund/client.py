@@ -37,6 +37,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from numpy.typing import ArrayLike
+
 from . import messages as pb
 from .errors import InvalidRequest, QpredundError
 from .problem import Problem
@@ -103,13 +105,13 @@ def _robot_name(name: str) -> str:
     return name
 
 
-def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
-                  references: Mapping[str, Sequence[float]] | None = None,
+def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
+                  references: Mapping[str, ArrayLike] | None = None,
                   weights: Mapping[str, float] | None = None, *,
-                  qdot_min: Sequence[float] | None = None, qdot_max: Sequence[float] | None = None,
+                  qdot_min: ArrayLike | None = None, qdot_max: ArrayLike | None = None,
                   obstacles: Sequence[Obstacle | pb.Obstacle] = (),
                   constraints: ConstraintOptions | pb.Constraints | Mapping[str, Any] | None = None,
-                  qdot_previous: Sequence[float] | None = None,
+                  qdot_previous: ArrayLike | None = None,
                   posture: Posture | Mapping[str, Any] | None = None,
                   method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
@@ -205,7 +207,7 @@ def model_request(robot: str, q: Sequence[float], ee_velocity: Sequence[float],
 
 
 def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any],
-                     constraints: Any, qdot_previous: Sequence[float] | None) -> None:
+                     constraints: Any, qdot_previous: ArrayLike | None) -> None:
     """Fill ``obstacles`` and ``constraints`` of ``request`` (see :func:`model_request`)."""
     from .errors import InvalidScenario
     from .geometry.obstacles import Obstacle

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,6 +41,10 @@ class Posture:
     q_nominal: FloatArray
     weight: float = DEFAULT_WEIGHT
     gain: float = DEFAULT_GAIN
+
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, q_nominal: ArrayLike, weight: float = DEFAULT_WEIGHT,
+                     gain: float = DEFAULT_GAIN) -> None: ...
 
     def __post_init__(self) -> None:
         nominal = as_vector(self.q_nominal, "posture.q_nominal")

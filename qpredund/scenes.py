@@ -140,7 +140,9 @@ def _impact_limits(scenario: Scenario) -> np.ndarray:
 def acceleration_ratio(trace: Trace, scenario: Scenario) -> np.ndarray | None:
     """(N, dof): ``|qd_k - qd_{k-1}| / (qddot_max dt)`` (``qd_{-1} = 0``), or ``None`` without limits."""
     options = scenario.constraints
-    limit = None if options is None else options.per_joint("qddot_max", scenario.robot.dof)
+    if options is None:
+        return None
+    limit = options.per_joint("qddot_max", scenario.robot.dof)
     if limit is None:
         return None
     previous = np.vstack([np.zeros((1, trace.qdot.shape[1])), trace.qdot[:-1]])
@@ -156,7 +158,9 @@ def acceleration_intervals(trace: Trace, scenario: Scenario
     :mod:`qpredund.constraints.acceleration`); recomputed from ``q_k`` and ``qd_{k-1}``. ``None``
     without acceleration limits."""
     options = scenario.constraints
-    limit = None if options is None else options.per_joint("qddot_max", scenario.robot.dof)
+    if options is None:
+        return None
+    limit = options.per_joint("qddot_max", scenario.robot.dof)
     if limit is None:
         return None
     robot = scenario.robot

@@ -508,7 +508,7 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     segment_names = tuple(name for name, _, _ in robot.segments(scenario.q0))
     n_seg, n_obs = len(segment_names), len(obstacles)
 
-    t = np.arange(capacity + 1) * dt
+    t = np.arange(capacity + 1, dtype=np.float64) * dt
     q_log = np.zeros((capacity + 1, dof))
     qdot_log = np.zeros((capacity, dof))
     x_log = np.zeros((capacity + 1, dim))

@@ -99,6 +99,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
 
+    def panda_sequence() -> sequences.ControlSequence:
+        assert panda is not None  # built above for every section that runs on it
+        return panda
+
     def section(key: str, label: str, body) -> None:
         """Run one benchmark; an exception is recorded (``error``) and the others still run."""
         say(label)
@@ -114,9 +118,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
 
     if "steps" in sections:
         section("step_time", "1. step time",
-                lambda: stepping.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+                lambda: stepping.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "pink" in sections:
-        section("pink", "2. Pink", lambda: peers.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+        section("pink", "2. Pink",
+                lambda: peers.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "scaling" in sections:
         section("scaling", "3. scaling",
                 lambda: scaling.run(steps=plan.scaling_steps, warmup=plan.scaling_warmup,
@@ -129,13 +134,14 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
             if not (rust and plan.rust):
                 reason = "--quick" if quick else "--no-rust"
             return roundtrip.run(
-                panda, rounds=plan.rt_rounds, per_round=plan.rt_per_round, warmup=plan.rt_warmup,
+                panda_sequence(), rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+                warmup=plan.rt_warmup,
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
     if "memory" in sections:
         section("memory", "5. memory",
-                lambda: memory.run(panda, sessions=plan.memory_sessions,
+                lambda: memory.run(panda_sequence(), sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
     if "pointcloud" in sections:
         from . import pointcloud

@@ -45,6 +45,8 @@ def harvest_problems(name: str = "harvest_panda", steps: int | None = None) -> l
         from dataclasses import replace
         scenario = replace(scenario, duration=min(scenario.duration, steps * scenario.dt))
     options = scenario.constraints
+    if options is None:
+        raise ValueError(f"scenario {name!r}: no [constraints] (the constrained step is benchmarked)")
     controller = Controller(Method.QP, DEFAULT_SOLVER)
     previous = [np.zeros(scenario.robot.dof)]
     problems: list[Problem] = []

@@ -69,6 +69,7 @@ def run(endpoint: str, problems: Sequence, *, count: int, duration: float) -> di
                  solve_key(), "--payloads", payload_file, "--duration", f"{duration:.3f}",
                  "--timeout", "60"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE, text=True, env=child_env())
+            assert slow.stdin is not None and slow.stdout is not None  # PIPE
             try:
                 line = slow.stdout.readline()  # after one unmeasured slow request
                 if line.strip() != "ready":

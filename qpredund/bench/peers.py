@@ -30,6 +30,7 @@ Target: qpredund <= 0.3x Pink (median).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -137,7 +138,7 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
     available, reason = pink_available()
     if not available:
         return {"skipped": reason}
-    functions = {}
+    functions: dict[str, Callable[[int], Any]] = {}
     for ours, theirs in SOLVERS:
         functions[f"qpredund/{ours}"] = QpredundStep(sequence, ours)
         functions[f"pink/{theirs}"] = PinkStep(sequence, theirs)

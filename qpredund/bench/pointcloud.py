@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -73,15 +74,15 @@ def run(points: int = 10_000, rounds: int = 200, postures: int = 10) -> dict[str
         for position in positions.values():
             point_proximity(position, target)
 
-    segment_us = np.median([_median_us(lambda s=s: segment_proximity(s[1], s[2], cloud, radius),
+    segment_us = np.median([_median_us(partial(segment_proximity, s[1], s[2], cloud, radius),
                                        rounds) for segments, _ in scenes for s in segments])
-    point_us = np.median([_median_us(lambda p=p: point_proximity(p, cloud), rounds)
+    point_us = np.median([_median_us(partial(point_proximity, p, cloud), rounds)
                           for _, positions in scenes for p in positions.values()])
-    step_us = np.median([_median_us(lambda s=s, p=p: step(s, p, cloud), max(10, rounds // 10))
+    step_us = np.median([_median_us(partial(step, s, p, cloud), max(10, rounds // 10))
                          for s, p in scenes])
     low, high = cloud_points.min(axis=0), cloud_points.max(axis=0)
     volume = PointCloud(np.random.default_rng(1).uniform(low, high, (points, 3)), 0.005)
-    worst_step_us = np.median([_median_us(lambda s=s, p=p: step(s, p, volume), max(10, rounds // 10))
+    worst_step_us = np.median([_median_us(partial(step, s, p, volume), max(10, rounds // 10))
                                for s, p in scenes])
     segments_per_step = len(scenes[0][0])
     result: dict[str, Any] = {
@@ -129,9 +130,12 @@ def _octree(cloud_points: np.ndarray, scenes, radius: float, rounds: int) -> dic
         result.clear()
         return coal.distance(capsule(start, end), octree, request, result)
 
-    segment_us = np.median([_median_us(lambda s=s: query(s[1], s[2]), rounds)
+    def query_all(segments) -> list[float]:
+        return [query(s[1], s[2]) for s in segments]
+
+    segment_us = np.median([_median_us(partial(query, s[1], s[2]), rounds)
                             for segments, _ in scenes[:3] for s in segments])
-    step_us = np.median([_median_us(lambda segs=segs: [query(s[1], s[2]) for s in segs],
-                                    max(3, rounds // 5)) for segs, _ in scenes[:3]])
+    step_us = np.median([_median_us(partial(query_all, segs), max(3, rounds // 5))
+                         for segs, _ in scenes[:3]])
     return {"resolution_m": resolution, "build_us": build_us,
             "segment_query_us": float(segment_us), "step_us": float(step_us)}

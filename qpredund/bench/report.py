@@ -66,7 +66,7 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(("method", "median", "p99", "max"),
                             ((name, _us(v["median_us"]), _us(v["p99_us"]), _us(v["max_us"]))
                              for name, v in s.items())))
-        rows = []
+        rows: list[tuple[Any, ...]] = []  # table rows, of each table's width
         for record in steps["targets"]:
             method, baseline = record["what"].split(" <= ")[0], record["what"].split("x ")[1].split(" (")[0]
             with_problem = steps["ratios"].get(f"{method}+problem/{baseline}")

@@ -227,11 +227,13 @@ def throughput(endpoint: str, key: str, payload_file: str, clients: int, duratio
     outputs: list[dict[str, Any]] = []
     try:
         for process in processes:  # every client connected and warm ...
+            assert process.stdout is not None and process.stderr is not None  # PIPE
             line = process.stdout.readline()
             if line.strip() != "ready":
                 raise RuntimeError(f"load client did not start: {line!r} "
                                    f"{process.stderr.read()[-400:] if process.poll() is not None else ''}")
         for process in processes:  # ... then all start together
+            assert process.stdin is not None  # PIPE
             process.stdin.write("go\n")
             process.stdin.flush()
         for process in processes:
@@ -335,6 +337,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                 order = names[r % len(names):] + names[:r % len(names)]
                 for name in order:
                     if name == "rust-client/serve":
+                        assert rust_binary is not None  # use_rust
                         rust_batches.append(_rust_batch(rust_binary, server.endpoint, per_round,
                                                         seed=r + 1))
                     else:
@@ -380,6 +383,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                    target(ratios["serve+publish p50 / serve p50"], PUBLISH_LIMIT,
                           f"zenoh-get/serve+publish p50 <= {PUBLISH_LIMIT}x zenoh-get/serve p50")]
         if use_rust:
+            assert rust_binary is not None  # use_rust
             say("round trip: the Rust model-mode control loop (Panda)")
             loops = {name: [control_loop(rust_binary, endpoint, rate) for rate in CONTROL_RATES]
                      for name, endpoint in (("serve", server.endpoint),
@@ -412,7 +416,7 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
             payload_file = os.path.join(folder, "payloads.pickle")
             with open(payload_file, "wb") as sink:
                 pickle.dump(payloads, sink)
-            rows = []
+            rows: list[dict[str, Any]] = []
             for count in clients:
                 say(f"round trip: throughput with {count} client(s)")
                 rows.append({"clients": count,

@@ -28,6 +28,11 @@ the runs go on; the demo needs no browser) and stops the viewer at the end.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -85,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
     runs = (("closed-form", None), ("qp", "daqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
     # there the velocity limits bind, which Eq. (21) cannot respect and the QP does
-    variants = [(f"{scenario.name}", scenario, everything, args.robot)]
+    # (title, scenario, the (method, solver) runs, the served robot)
+    variants: list[tuple[str, Scenario, Sequence[tuple[str, str | None]], str]] = [
+        (f"{scenario.name}", scenario, everything, args.robot)]
     sweep = scenario.sweep()
     if sweep:
         label, magnitude, strongest = max(sweep, key=lambda item: item[1])

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..viewer.live import LiveView
+    from ..viewer.replay import Replay
 
 DESCRIPTION = """\
 Show the arm, the obstacles (rigid brown, flexible translucent green), the end-effector path and
@@ -84,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    player = None
+    player: Replay | LiveView | None = None
     try:
         if args.trace:
             from ..viewer.replay import Replay
@@ -98,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
         while not stop.wait(0.1):
             if deadline is not None and time.monotonic() > deadline:
                 break
-            if args.trace and args.exit_at_end and player.frame >= player.last_frame:
+            if (args.trace and args.exit_at_end and isinstance(player, Replay)
+                    and player.frame >= player.last_frame):
                 print(f"replayed {player.last_frame + 1} states", file=sys.stderr)
                 break
     except QpredundError as exc:

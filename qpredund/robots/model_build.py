@@ -53,14 +53,14 @@ class FrameSpec:
             if not isinstance(value, str) or not value:
                 raise InvalidScenario(f"{where}.{key}: required, a non-empty string, got {value!r}")
             texts[key] = value
-        triples = {}
+        triples: dict[str, tuple[float, float, float]] = {}
         for key in ("xyz", "rpy"):
             value = table.get(key, (0.0, 0.0, 0.0))
             if (isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 3
                     or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                and math.isfinite(v) for v in value)):
                 raise InvalidScenario(f"{where}.{key}: expected 3 finite numbers, got {value!r}")
-            triples[key] = tuple(float(v) for v in value)
+            triples[key] = (float(value[0]), float(value[1]), float(value[2]))
         return cls(texts["name"], texts["parent"], triples["xyz"], triples["rpy"])
 
 

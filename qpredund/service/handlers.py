@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..dispatch import ControllerPool, answer_request
@@ -152,7 +153,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
                              "(or send the request to the raw-mode key)")
     if not request.q:
         raise InvalidRequest(f"q: missing (model mode needs the {robot.dof} joint positions, rad)")
-    references: dict[str, list[float]] = {}
+    given: dict[str, list[float]] = {}
     weights: dict[str, float] = {}
     for index, term in enumerate(request.terms):
         label = f"terms[{index}]"
@@ -166,7 +167,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if point not in served.control_points:
             raise InvalidRequest(f"{label}.point: unknown control point {point!r} of robot "
                                  f"{served.name!r} (known: {', '.join(robot.control_points)})")
-        if point in references:
+        if point in given:
             raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
         if term.HasField("jacobian"):
             raise InvalidRequest(f"{label}.jacobian: model mode computes it from q; leave it empty")
@@ -175,8 +176,9 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if len(term.velocity) != robot.workspace_dim:
             raise InvalidRequest(f"{label}.velocity: has {len(term.velocity)} values, expected "
                                  f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
-        references[point] = list(term.velocity)
+        given[point] = list(term.velocity)
         weights[point] = term.weight
+    references: Mapping[str, ArrayLike] = given
     if request.HasField("references"):
         if request.terms:
             raise InvalidRequest("terms: given with references (the server computes the terms "

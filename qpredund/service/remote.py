@@ -89,7 +89,7 @@ def reference_request(scenario: Scenario) -> pb.ReferenceRequest:
     message.from_obstacles.d_safe = law.d_safe
     message.from_obstacles.v_max = law.v_max
     message.from_obstacles.profile = law.profile
-    for point, limit in law.point_speed_limits:
+    for point, limit in dict(law.point_speed_limits).items():
         message.from_obstacles.point_speed_limits[point] = limit
     for point in scenario.law_points:
         message.weights[point] = scenario.weights.get(point, 1.0)

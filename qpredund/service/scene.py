@@ -26,6 +26,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from numpy.typing import ArrayLike
+
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..errors import InvalidRequest, InvalidScenario
 from ..geometry.obstacles import Obstacle
@@ -100,7 +102,7 @@ def law_from_proto(message: pb.ObstacleReferenceLaw) -> ReferenceLaw:
 
 
 def server_references(message: pb.ReferenceRequest, robot: Robot, referencable: tuple[str, ...],
-                      q: FloatArray, obstacles: tuple[Obstacle, ...]
+                      q: ArrayLike, obstacles: tuple[Obstacle, ...]
                       ) -> tuple[dict[str, FloatArray], dict[str, float]]:
     """``(references, weights)`` of ``references`` at ``q``: the law's ``Xd_i`` (m/s) for the
     requested points, in their order, and ``k_i`` per point.
