@@ -24,6 +24,15 @@ def test_generated_module_matches_proto(tmp_path: Path) -> None:
     assert committed == fresh, "qpredund/_generated is stale: run `make proto`"
 
 
+def test_type_stub_matches_proto(tmp_path: Path) -> None:
+    """mypy reads the committed stub: it must be what protoc makes of the .proto today."""
+    subprocess.run([sys.executable, "-m", "grpc_tools.protoc", "-I", str(ROOT / "proto"),
+                    f"--pyi_out={tmp_path}", "qpredund/v1/controller.proto"], check=True)
+    fresh = (tmp_path / "qpredund" / "v1" / "controller_pb2.pyi").read_text()
+    committed = (ROOT / "qpredund" / "_generated" / "qpredund" / "v1" / "controller_pb2.pyi").read_text()
+    assert committed == fresh, "qpredund/_generated/.../controller_pb2.pyi is stale: run `make proto`"
+
+
 def _clear_json_names(messages) -> None:
     for message in messages:
         for field in message.field:
