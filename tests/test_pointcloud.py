@@ -125,3 +125,24 @@ def test_bad_clouds_are_named(values, dim, radius, words):
 def test_rigid_cloud_has_no_impact_speed():
     with pytest.raises(InvalidScenario, match="max_impact_speed"):
         PointCloud([[0.0, 0.0, 0.0]], 0.01, max_impact_speed=0.1)
+
+
+def test_core_points_of_every_obstacle_kind_bound_its_volume():
+    """Figures, the viewer's camera and labels bound obstacles by ``core_points`` +- radius: a
+    point cloud gives its points (it has no core segment), the others their core's ends."""
+    from dataclasses import replace
+
+    from qpredund.figures import _bounds
+    from qpredund.geometry import Capsule
+    from qpredund.geometry.obstacles import core_points
+
+    cloud = PointCloud(np.array([[0.5, 0.1, 0.2], [0.9, -0.4, 0.3]]), 0.05, id="leaves")
+    assert [p.tolist() for p in core_points(cloud)] == [[0.5, 0.1, 0.2], [0.9, -0.4, 0.3]]
+    sphere = Sphere([0.1, 0.2, 0.3], 0.1)
+    assert [p.tolist() for p in core_points(sphere)] == [[0.1, 0.2, 0.3]] * 2
+    capsule = Capsule([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.02)
+    assert [p.tolist() for p in core_points(capsule)] == [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    # the x-z figure of a spatial scene with a cloud: its far point (x = 0.9 + 0.05) is inside
+    scenario = replace(load_scenario("harvest_panda"), obstacles=(cloud,))
+    low, high = _bounds([], scenario, margin=0.0)
+    assert high[0] >= 0.95 - 1e-12
