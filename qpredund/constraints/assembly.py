@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -122,7 +123,7 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
 def build_constrained_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike],
                               weights: Mapping[str, float], ee_velocity: ArrayLike,
                               obstacles: Iterable[Obstacle], options: ConstraintOptions,
-                              **problem_options) -> Problem:
+                              **problem_options: Any) -> Problem:
     """:func:`~qpredund.robots.build_problem` followed by :func:`apply_constraints`.
 
     ``problem_options`` are ``build_problem``'s keywords (``qdot_min``, ``qdot_max``,

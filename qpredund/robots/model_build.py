@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -194,7 +195,7 @@ def srdf_disabled_pairs(path: str) -> tuple[tuple[str, str], ...]:
                  for e in root.iter("disable_collisions") if e.get("link1") and e.get("link2"))
 
 
-def urdf_collision_model(path, package_dirs: Sequence[str]) -> pin.GeometryModel:
+def urdf_collision_model(path: str | Path, package_dirs: Sequence[str]) -> pin.GeometryModel:
     """The ``<collision>`` geometry of a URDF (meshes found through ``package_dirs``)."""
     model = pin.buildModelFromUrdf(str(path))
     try:

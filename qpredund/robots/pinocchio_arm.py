@@ -39,6 +39,7 @@ import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -392,7 +393,8 @@ class PinocchioArm:
                     for segment in self._segments]
 
     @staticmethod
-    def _segment_ends(segment: _Segment, joints, frames) -> tuple[FloatArray, FloatArray]:
+    def _segment_ends(segment: _Segment, joints: Any, frames: Any  # data.oMi, data.oMf (pin.SE3)
+                      ) -> tuple[FloatArray, FloatArray]:
         """World ends of a segment: its joint origins (or frame), or its fitted capsule axis."""
         if segment.local is not None:
             placement = joints[segment.start_joint]
