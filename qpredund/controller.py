@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -111,8 +112,8 @@ class Controller:
         started = time.perf_counter()
         return self._solve(formulate(problem), started, strict, cross_check)
 
-    def solve_step(self, state: "StepState", terms: "Sequence[CostTerm]",
-                   limits: "Sequence[Limit]", *, strict: bool | None = None,
+    def solve_step(self, state: StepState, terms: Sequence[CostTerm],
+                   limits: Sequence[Limit], *, strict: bool | None = None,
                    cross_check: bool | None = None) -> Result:
         """Joint velocities for ``formulate(state, terms, limits)``
         (:func:`~qpredund.formulation.formulate`): the same answer as :meth:`solve` of the
@@ -144,6 +145,7 @@ class Controller:
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
             # robust retry before believing it (DAQP and OSQP verdicts are certificates).
+            assert self._backend is not None  # _run solved with it
             output = self._backend.solve(program, robust=True)
             x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
         if x is None:

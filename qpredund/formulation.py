@@ -55,8 +55,9 @@ exist)::
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -134,7 +135,7 @@ class QuadraticProgram(DenseQP):
     #: (:mod:`qpredund.terms.regularisation`; 0: none).
     eigenvalue_floor: float = EIGENVALUE_FLOOR
 
-    def with_task_scale(self, scale: float) -> "QuadraticProgram":
+    def with_task_scale(self, scale: float) -> QuadraticProgram:
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
 
         ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
@@ -159,8 +160,8 @@ class QuadraticProgram(DenseQP):
         return "\n".join(parts)
 
 
-def formulate(source: "Problem | StepState", terms: Sequence[CostTerm] = (),
-              limits: "Sequence[Limit]" = ()) -> QuadraticProgram:
+def formulate(source: Problem | StepState, terms: Sequence[CostTerm] = (),
+              limits: Sequence[Limit] = ()) -> QuadraticProgram:
     """The QP of cost (3) (Eqs. (9), (12)-(15)); see the module docstring.
 
     ``formulate(problem)``: a :class:`~qpredund.Problem` that carries its Jacobians, bounds and
@@ -190,8 +191,8 @@ def _problem_program(problem: Problem) -> QuadraticProgram:
                     problem.inequality_labels, problem.inequality_relaxation)
 
 
-def _step_program(state: "StepState", terms: Sequence[CostTerm],
-                  limits: "Sequence[Limit]") -> QuadraticProgram:
+def _step_program(state: StepState, terms: Sequence[CostTerm],
+                  limits: Sequence[Limit]) -> QuadraticProgram:
     from .limits.base import assemble_limits
 
     tasks = [(term, found) for term in terms
@@ -270,7 +271,7 @@ def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
         return unit
     from scipy.linalg import LinAlgError
 
-    from .closed_form import Cholesky    # closed_form imports this module: imported when used
+    from .closed_form import Cholesky  # closed_form imports this module: imported when used
     try:
         factor = Cholesky.of(hessian, "Sigma1~")
         both = factor.solve(np.column_stack([-qp.q, qp.A.T]))

@@ -25,8 +25,9 @@ import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
             "harvest")
@@ -55,7 +56,7 @@ class Plan:
     harvest_steps: int | None = None     # None: the whole scene
 
     @classmethod
-    def of(cls, quick: bool) -> "Plan":
+    def of(cls, quick: bool) -> Plan:
         if quick:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),
@@ -98,6 +99,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
 
+    def panda_sequence() -> sequences.ControlSequence:
+        assert panda is not None  # built above for every section that runs on it
+        return panda
+
     def section(key: str, label: str, body) -> None:
         """Run one benchmark; an exception is recorded (``error``) and the others still run."""
         say(label)
@@ -113,9 +118,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
 
     if "steps" in sections:
         section("step_time", "1. step time",
-                lambda: stepping.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+                lambda: stepping.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "pink" in sections:
-        section("pink", "2. Pink", lambda: peers.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+        section("pink", "2. Pink",
+                lambda: peers.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "scaling" in sections:
         section("scaling", "3. scaling",
                 lambda: scaling.run(steps=plan.scaling_steps, warmup=plan.scaling_warmup,
@@ -128,13 +134,14 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
             if not (rust and plan.rust):
                 reason = "--quick" if quick else "--no-rust"
             return roundtrip.run(
-                panda, rounds=plan.rt_rounds, per_round=plan.rt_per_round, warmup=plan.rt_warmup,
+                panda_sequence(), rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+                warmup=plan.rt_warmup,
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
     if "memory" in sections:
         section("memory", "5. memory",
-                lambda: memory.run(panda, sessions=plan.memory_sessions,
+                lambda: memory.run(panda_sequence(), sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
     if "pointcloud" in sections:
         from . import pointcloud

@@ -53,9 +53,10 @@ from __future__ import annotations
 import json
 import os
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from ..errors import QpredundError
 from ..result import DEFAULT_SOLVER, Method, Solver
@@ -96,14 +97,14 @@ class Defaults:
     velocity_scale: float = 1.0
     #: The constraint options (and so the limits) of a model-mode request without its own
     #: ``constraints``; ``None``: such a request gets no rows.
-    constraints: "ConstraintOptions | None" = None
+    constraints: ConstraintOptions | None = None
 
     @property
     def uses_obstacles(self) -> bool:
         """Whether a request's obstacles reach a limit without the request's own constraints."""
         return self.constraints is not None and bool(self.constraints.collision)
 
-    def limits(self) -> "tuple[Limit, ...]":
+    def limits(self) -> tuple[Limit, ...]:
         """The limits a model-mode request without ``constraints`` (and without its own bounds)
         gets: the velocity box of the robot's limits times ``velocity_scale`` (when
         ``use_velocity_limits``), then those of :attr:`constraints`."""
@@ -140,7 +141,7 @@ class ServeConfig:
     server_id: str | None = None
     defaults: Defaults = Defaults()
     robots: tuple[RobotEntry, ...] = field(default_factory=lambda: default_robots())
-    worlds: WorldOptions = WorldOptions()
+    worlds: WorldOptions = field(default_factory=WorldOptions)
 
     def __post_init__(self) -> None:
         if not valid_prefix(self.prefix):
@@ -166,7 +167,7 @@ class ServeConfig:
             if names.count(name) > 1:
                 raise ConfigError(f"robots: the name {name!r} is used twice")
 
-    def with_overrides(self, **changes: Any) -> "ServeConfig":
+    def with_overrides(self, **changes: Any) -> ServeConfig:
         """A copy with the non-None (and, for sequences, non-empty) ``changes`` applied."""
         kept = {key: value for key, value in changes.items()
                 if value is not None and not (isinstance(value, (list, tuple)) and not value)}
@@ -339,7 +340,7 @@ def zenoh_config(*, mode: str | None = None, listen: Sequence[str] = (),
     if config_file is not None:
         try:
             config = zenoh.Config.from_file(str(config_file))
-        except Exception as exc:  # zenoh raises its own ZError for unreadable/invalid files
+        except Exception as exc:  # noqa: BLE001 - zenoh raises its own ZError for unreadable/invalid files
             raise ConfigError(f"zenoh config {str(config_file)!r}: {exc}") from None
     else:
         config = zenoh.Config()
@@ -353,7 +354,7 @@ def zenoh_config(*, mode: str | None = None, listen: Sequence[str] = (),
             config.insert_json5("connect/endpoints", json.dumps(list(connect)))
         config.insert_json5("scouting/multicast/enabled", json.dumps(bool(scout)))
         config.insert_json5("scouting/gossip/enabled", json.dumps(bool(scout)))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - zenoh.ZError: a key or value zenoh refuses
         raise ConfigError(f"zenoh config: {exc}") from None
     return config
 

@@ -36,8 +36,9 @@ model and the client's against each other as well as the QP against Eq. (21).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -88,7 +89,7 @@ def reference_request(scenario: Scenario) -> pb.ReferenceRequest:
     message.from_obstacles.d_safe = law.d_safe
     message.from_obstacles.v_max = law.v_max
     message.from_obstacles.profile = law.profile
-    for point, limit in law.point_speed_limits:
+    for point, limit in dict(law.point_speed_limits).items():
         message.from_obstacles.point_speed_limits[point] = limit
     for point in scenario.law_points:
         message.weights[point] = scenario.weights.get(point, 1.0)

@@ -22,12 +22,13 @@ Every update of a frame is sent atomically (``server.atomic()``): no half-drawn 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..geometry import Capsule, Obstacle
+from ..geometry import Capsule, Obstacle, PointCloud
 from ..problem import FloatArray
 from .frames import ArmFrame, lift
 
@@ -107,9 +108,8 @@ class SceneView:
             name = f"/world/obstacles/{obstacle.id or f'obstacle{index}'}"
             color = FLEXIBLE_COLOR if obstacle.flexible else RIGID_COLOR
             opacity = FLEXIBLE_OPACITY if obstacle.flexible else None
-            points = getattr(obstacle, "points", None)
-            if points is not None:        # a point cloud: its points, at their ball size
-                scene.add_point_cloud(name, np.array([lift(p) for p in points]), color,
+            if isinstance(obstacle, PointCloud):        # its points, at their ball size
+                scene.add_point_cloud(name, np.array([lift(p) for p in obstacle.points]), color,
                                       point_size=max(2.0 * obstacle.radius, self.thin_radius),
                                       point_shape="circle")
             elif isinstance(obstacle, Capsule):
@@ -146,7 +146,7 @@ class SceneView:
         camera.look_at = tuple(center)
         camera.position = tuple(center + size * np.array([-0.4, -0.9, 0.45]))
 
-    def show_visual(self, visual: "VisualModel") -> None:
+    def show_visual(self, visual: VisualModel) -> None:
         """Add the URDF's visual pieces (posed by :meth:`show_frame`); the capsules turn
         translucent so that both the meshes and the collision model show."""
         scene = self.server.scene
@@ -184,7 +184,7 @@ class SceneView:
                 self._dynamic.append(scene.add_arrows(
                     "/references", arrows, REFERENCE_COLOR, shaft_radius=self.thin_radius * 0.4,
                     head_radius=self.thin_radius, head_length=self.thin_radius * 2.0))
-            for index, witness in enumerate(frame.witnesses):
+            for witness in frame.witnesses:
                 color = DAMPER_COLOR if witness.kind == "damper" else IMPACT_COLOR
                 name = f"/witnesses/{witness.kind}_{witness.segment}_{witness.obstacle}"
                 self._dynamic.append(scene.add_line_segments(
@@ -232,4 +232,4 @@ class SceneView:
         ends = tuple(scene.add_icosphere(f"{name}_end{i}", radius=radius, color=color,
                                          opacity=opacity, subdivisions=2, position=tuple(p))
                      for i, p in enumerate((a, b)))
-        return cylinder, ends  # type: ignore[return-value]
+        return cylinder, ends
