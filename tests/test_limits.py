@@ -309,3 +309,14 @@ def test_the_step_state_validates_once_and_shares_its_kinematics() -> None:
     impact = ImpactLimit(clearance).compute_rows(narrowed)
     assert damper.labels == ("damper:link1/branch", "damper:link2/branch", "damper:link3/branch")
     assert impact.labels == ("impact:link1/leaf", "impact:link2/leaf", "impact:link3/leaf")
+
+
+def test_options_pickle_and_copy_with_their_values() -> None:
+    import copy
+    import pickle
+
+    options = ConstraintOptions(qddot_max=2.0, link_radii={"link2": 0.1}, self_collision=True)
+    for again in (pickle.loads(pickle.dumps(options)), copy.deepcopy(options)):
+        assert dict(again.link_radii) == {"link2": 0.1} and again.self_collision
+        np.testing.assert_array_equal(again.qddot_max, [2.0])
+        assert [type(limit) for limit in again.limits] == [type(limit) for limit in options.limits]

@@ -71,6 +71,12 @@ class ConstraintOptions:
         shown = ", ".join(f"{name}={value!r}" for name, value in self._values.items())
         return f"ConstraintOptions({shown})"
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # pickle and copy: rebuilt (and revalidated) from plain values
+        plain = {name: dict(value) if isinstance(value, Mapping) else value
+                 for name, value in self._values.items()}
+        return _rebuild, (plain,)
+
     @property
     def values(self) -> Mapping[str, Any]:
         """Every option's value (read-only), in the registry's order."""
@@ -120,6 +126,10 @@ class ConstraintOptions:
 
         return step_state(robot, q, dt=self._values["dt"],
                           qdot_previous=self._values["qdot_previous"], obstacles=obstacles)
+
+
+def _rebuild(values: dict[str, Any]) -> ConstraintOptions:
+    return ConstraintOptions(**values)
 
 
 def options_from_table(table: Mapping[str, Any], where: str, *,
