@@ -27,7 +27,7 @@ import numpy as np
 from scipy.linalg import LinAlgError
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from .formulation import QuadraticProgram
+from .formulation import EIGENVALUE_FLOOR, QuadraticProgram
 from .problem import FloatArray
 
 #: Smallest accepted ratio of the smallest to the largest squared Cholesky pivot (a cheap lower
@@ -107,6 +107,64 @@ def _weighted_task(qp: QuadraticProgram) -> tuple[Cholesky, FloatArray, Cholesky
     w_inv_jt = w.solve(qp.A.T)
     task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n' (J_n must have full row rank)")
     return w, w_inv_jt, task
+
+
+#: ``|Sigma1^|_F |Sigma1^-1|_F`` at or below this certifies that no eigenvalue of ``Sigma1^`` is below
+#: ``EIGENVALUE_FLOOR`` times the largest (``lambda_max <= |P|_F``, ``1/lambda_min <= |P^-1|_F``).
+_CONDITION_CERTIFICATE = 1.0 / EIGENVALUE_FLOOR
+
+
+@dataclass(frozen=True)
+class TaskOptimum:
+    """The optimum of cost (3) on the task ``J_n qd = s Xd_n`` alone (no bound, no row), Eq. (21).
+
+    Attributes:
+        qdot: the optimum at ``s = 1``, Eq. (21) (rad/s).
+        direction: ``d qd / d s = J+ Xd_n``, the particular part (Fig. 3): the optimum at scale
+            ``s`` is ``qdot - (1 - s) direction``.
+        unfloored: certified that every eigenvalue of the Hessian is at least
+            ``EIGENVALUE_FLOOR`` times the largest, so :func:`~qpredund.formulation.floored_hessian`
+            leaves it as it is (False: not certified, which does not mean floored).
+    """
+
+    qdot: FloatArray
+    direction: FloatArray
+    unfloored: bool
+
+
+def task_optimum(hessian: FloatArray, linear: FloatArray, A: FloatArray, b: FloatArray,
+                 name: str = "Sigma1^") -> TaskOptimum:
+    """:class:`TaskOptimum` of ``min 1/2 qd' hessian qd + linear' qd  s.t.  A qd = s b``.
+
+    One Cholesky factorisation of ``hessian`` and one of ``A W^-1 A'``, and one triangular solve
+    each for all right-hand sides: ``W^-1 [-linear | A' | I]`` (the identity gives ``|W^-1|_F``
+    for the certificate) and ``(A W^-1 A')^-1 [b | A g]`` with ``g = -W^-1 linear``.
+
+    Raises:
+        NotPositiveDefinite: ``hessian`` or ``A W^-1 A'`` (``A`` without full row rank).
+    """
+    n, m = hessian.shape[0], A.shape[0]
+    factor = Cholesky.of(hessian, name)
+    rhs = np.empty((n, 1 + m + n))
+    rhs[:, 0] = linear
+    rhs[:, 0] *= -1.0
+    rhs[:, 1:1 + m] = A.T
+    rhs[:, 1 + m:] = np.eye(n)
+    solved = factor.solve(rhs)
+    gradient, w_inv_jt, inverse = solved[:, 0], solved[:, 1:1 + m], solved[:, 1 + m:]
+    task = Cholesky.of(A @ w_inv_jt, f"J_n W^-1 J_n' with W = {name} (J_n must have full row rank)")
+    both = np.empty((m, 2))
+    both[:, 0] = b
+    both[:, 1] = A @ gradient
+    t = w_inv_jt @ task.solve(both)
+    direction = t[:, 0]
+    qdot = gradient + direction - t[:, 1]
+    flat_p, flat_inverse = hessian.ravel(), inverse.ravel()
+    p_norm_squared = float(np.dot(flat_p, flat_p))
+    unfloored = bool(p_norm_squared * float(np.dot(flat_inverse, flat_inverse))
+                     <= _CONDITION_CERTIFICATE * _CONDITION_CERTIFICATE
+                     and p_norm_squared >= n * 1e-24)   # lambda_max >= 1e-12: the floor's own rule
+    return TaskOptimum(qdot, direction, unfloored)
 
 
 def weighted_particular(qp: QuadraticProgram) -> FloatArray:

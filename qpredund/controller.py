@@ -10,6 +10,16 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
   is infeasible within the acceleration limits are they widened, by ``sigma`` (a variable of the
   same QP, reported as ``acceleration_relaxation``); when the hard rows (dampers, impact rows,
   the velocity/position box) exclude rest, status ``infeasible``.
+
+  The shortcut every active-set method starts with, taken before the solver is called: the
+  optimum of cost (3) on ``J_n qd = Xd_n`` alone (Eq. (21), one Cholesky factorisation of
+  ``Sigma1^``). When it lies within the bounds and every row, and ``Sigma1^`` is certified not
+  to need the eigenvalue floor, it *is* the optimum of the scaled QP, with ``s = 1`` and
+  ``sigma = 0``: dropping the bounds and rows relaxes the convex QP, the relaxation's optimum
+  has ``s = 1`` because ``w1`` exceeds the slope of cost (3) at ``s = 1``
+  (:func:`~qpredund.formulation.cost_unit`), and an optimum of a relaxation that is feasible for
+  the original problem is its optimum. Such an answer has ``Result.shortcut`` set, 0 iterations
+  and a message saying so; ``shortcut=False`` always calls the solver.
 * the closed forms of :mod:`qpredund.closed_form` (Eq. (21) and the variants of Figs. 3-5), which
   ignore the bounds by construction: joints beyond a bound are listed in ``active_bounds``.
 
@@ -43,6 +53,9 @@ ACTIVE_TOLERANCE = 1e-6
 SCALE_TOLERANCE = 1e-7
 #: An acceleration relaxation below this is solver noise and reported as 0.
 RELAXATION_NOISE = 1e-9
+#: The message of an answer of the shortcut (module docstring).
+SHORTCUT_MESSAGE = ("no bound or row active: the optimum on the task alone, Eq. (21), is the QP's "
+                    "(solver not called)")
 
 _CLOSED_FORMS = {
     Method.CLOSED_FORM: closed_form.weighted_closed_form,
@@ -60,6 +73,7 @@ class _Answer:
     task_scale: float
     iterations: int = 0
     relaxation: float = 0.0
+    shortcut: bool = False
 
 
 def relative_difference(a: FloatArray, b: FloatArray) -> float:
@@ -77,12 +91,16 @@ class Controller:
         strict: infeasible bounds give status ``infeasible`` instead of a scaled task.
         cross_check: also evaluate Eq. (21) and report the largest difference.
         settings: solver tolerances.
+        shortcut: answer with Eq. (21) without calling the solver when no bound or row is active
+            (module docstring); False always calls the solver (tests and benchmarks of the
+            solvers themselves).
     """
 
     def __init__(self, method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER, *,
                  strict: bool = False, cross_check: bool = False,
-                 settings: SolverSettings | None = None) -> None:
+                 settings: SolverSettings | None = None, shortcut: bool = True) -> None:
         self.method = Method(method)
+        self.shortcut = shortcut
         self.solver = Solver(solver) if self.method is Method.QP else None
         self.strict = strict
         self.cross_check = cross_check
@@ -121,7 +139,15 @@ class Controller:
     # -- the QP ------------------------------------------------------------------------------
 
     def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
-        program = scaled_task_program(qp)
+        try:
+            optimum: closed_form.TaskOptimum | None = closed_form.task_optimum(qp.P, qp.q, qp.A,
+                                                                               qp.b)
+        except closed_form.NotPositiveDefinite:
+            optimum = None
+        if (self.shortcut and optimum is not None and optimum.unfloored
+                and _feasible_at_full_task(qp, optimum.qdot)):
+            return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True)
+        program = scaled_task_program(qp, optimum)
         output, x = self._run(program)
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
@@ -180,7 +206,8 @@ class Controller:
             return Result(qdot=None, status=answer.status, method=self.method, solver=self.solver,
                           message=answer.message, task_scale=answer.task_scale,
                           solve_time_s=elapsed, cross_check_max_diff=difference,
-                          iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
+                          iterations=answer.iterations, acceleration_relaxation=answer.relaxation,
+                          shortcut=answer.shortcut)
         qdot.setflags(write=False)
         task_error = qp.A @ qdot - answer.task_scale * qp.b
         message = answer.message
@@ -199,7 +226,19 @@ class Controller:
                       active_constraints=_active_inequalities(problem, qp, qdot,
                                                               answer.relaxation),
                       solve_time_s=elapsed, cross_check_max_diff=difference,
-                      iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
+                      iterations=answer.iterations, acceleration_relaxation=answer.relaxation,
+                      shortcut=answer.shortcut)
+
+
+def _feasible_at_full_task(qp: QuadraticProgram, qdot: FloatArray) -> bool:
+    """``qdot`` is within the bounds and every row exactly, and meets ``J_n qd = Xd_n`` to
+    :data:`TASK_TOLERANCE` (False for a NaN anywhere)."""
+    if not ((qdot >= qp.lb).all() and (qdot <= qp.ub).all()):
+        return False
+    if qp.n_in and not (qp.G @ qdot <= qp.h).all():
+        return False
+    residual = qp.A @ qdot - qp.b
+    return bool(residual @ residual <= TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)))
 
 
 def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | None:

@@ -56,10 +56,14 @@ exist)::
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .problem import FloatArray, Problem
+
+if TYPE_CHECKING:   # closed_form imports this module
+    from .closed_form import TaskOptimum
 
 
 #: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
@@ -197,7 +201,8 @@ def floored_hessian(P: FloatArray) -> FloatArray:
     return lifted
 
 
-def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
+def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None,
+              optimum: "TaskOptimum | None" = None) -> float:
     """The unit the task penalty's weights are counted in (dimension of cost (3)).
 
     The larger of 1, cost (3) at rest with the ``k_n`` term (``sum_i k_i |Xd_i|^2 + k_n |Xd_n|^2``)
@@ -206,25 +211,22 @@ def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None) -> float:
     least cost at scale ``s``, and a task that needs fast joints can cost far more than rest (a
     random singular problem with ``|qd| ~ 70 rad/s`` was scaled to 0.96 with the rest cost alone).
     (Scaling by ``|Sigma1^|`` as well made ``w`` reach 1e8 on problems with large references, and
-    DAQP returned suboptimal answers.)
+    DAQP returned suboptimal answers.) ``optimum``: that problem's
+    :class:`~qpredund.closed_form.TaskOptimum` with ``hessian``, when the caller has it already.
     """
     rest = float(qp.reference_weight @ (qp.reference_velocity * qp.reference_velocity))
     unit = max(1.0, rest + qp.ee_weight * float(qp.b @ qp.b))
     if hessian is None or qp.n_eq == 0:
         return unit
-    from scipy.linalg import LinAlgError
+    if optimum is None:
+        from scipy.linalg import LinAlgError
 
-    from .closed_form import Cholesky    # closed_form imports this module: imported when used
-    try:
-        factor = Cholesky.of(hessian, "Sigma1~")
-        both = factor.solve(np.column_stack([-qp.q, qp.A.T]))
-        gradient, w_inv_jt = both[:, 0], both[:, 1:]
-        task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n'")
-    except LinAlgError:
-        return unit
-    direction = w_inv_jt @ task.solve(qp.b)                    # d qd / d s
-    qdot = gradient + w_inv_jt @ task.solve(qp.b - qp.A @ gradient)
-    slope = float((hessian @ qdot + qp.q) @ direction)
+        from .closed_form import task_optimum  # closed_form imports this module: imported here
+        try:
+            optimum = task_optimum(hessian, qp.q, qp.A, qp.b, "Sigma1~")
+        except LinAlgError:
+            return unit
+    slope = float((hessian @ optimum.qdot + qp.q) @ optimum.direction)   # dc/ds at s = 1
     return max(unit, abs(slope)) if np.isfinite(slope) else unit
 
 
@@ -256,13 +258,24 @@ class ScaledTaskProgram(DenseQP):
 
 
 
-def scaled_task_program(qp: QuadraticProgram) -> ScaledTaskProgram:
-    """The controller's QP for ``qp`` (module docstring): variables ``x = (qd, s[, sigma])``."""
+def scaled_task_program(qp: QuadraticProgram,
+                        optimum: "TaskOptimum | None" = None) -> ScaledTaskProgram:
+    """The controller's QP for ``qp`` (module docstring): variables ``x = (qd, s[, sigma])``.
+
+    ``optimum``: ``qp``'s :class:`~qpredund.closed_form.TaskOptimum` with ``Sigma1^`` when the
+    caller has it: its certificate skips the eigendecomposition of :func:`floored_hessian` and
+    :func:`cost_unit` reuses its factorisation.
+    """
     n = qp.n
     relaxation = qp.relaxation
     size = n + 1 + (relaxation is not None)
-    hessian = floored_hessian(qp.P)
-    unit = cost_unit(qp, hessian)
+    if optimum is not None and optimum.unfloored:
+        hessian = qp.P
+    else:
+        hessian = floored_hessian(qp.P)
+        if hessian is not qp.P:
+            optimum = None       # computed with Sigma1^, not the floored Sigma1~
+    unit = cost_unit(qp, hessian, optimum)
     weight, linear = TASK_WEIGHT * unit, TASK_LINEAR_WEIGHT * unit
     slope = 2.0 * weight + linear              # w (1 - s)^2 + w1 (1 - s) = w s^2 - slope s + c
     P = np.zeros((size, size))

@@ -52,9 +52,14 @@ class Result:
         active_constraints: labels of the extra inequality rows that are active.
         solve_time_s: wall time of the solve, s.
         cross_check_max_diff: ``max|qd - qd_21| / max(1, max|qd|)`` against Eq. (21), if asked.
-        iterations: solver iterations (0 for the closed forms).
+        solver: the QP solver of the Controller (``None`` for the closed forms); it was called
+            unless ``shortcut`` is set.
+        iterations: solver iterations (0 for the closed forms and the shortcut).
         acceleration_relaxation: ``sigma >= 0``: the acceleration intervals were widened by
             ``sigma qddot_max dt`` because even rest was infeasible within them (0 otherwise).
+        shortcut: the QP's answer is the optimum on the task alone (Eq. (21)), which was within
+            every bound and row, so no bound or row is active and the solver was not called
+            (:class:`~qpredund.Controller`, ``shortcut``).
     """
 
     qdot: FloatArray | None
@@ -71,6 +76,7 @@ class Result:
     cross_check_max_diff: float | None = None
     iterations: int = 0
     acceleration_relaxation: float = 0.0
+    shortcut: bool = False
 
     @property
     def ok(self) -> bool:

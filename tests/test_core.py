@@ -161,7 +161,8 @@ def test_qp_equals_closed_form_while_no_bound_binds(solver: str, problem: Proble
     # which uses Sigma1^ as it is, is the reference only where the floor leaves it alone.
     qp = formulate(problem)
     assume(floored_hessian(qp.P) is qp.P)
-    result = Controller("qp", solver, cross_check=True).solve(problem)
+    # shortcut=False: the solver itself, not the Eq. (21) answer the shortcut would return
+    result = Controller("qp", solver, cross_check=True, shortcut=False).solve(problem)
     assert result.status is Status.OK, result.message
     assert relative_difference(result.qdot, reference) <= 1e-6
     assert result.cross_check_max_diff <= 1e-6
