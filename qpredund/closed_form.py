@@ -21,11 +21,12 @@ positive definite raises :class:`NotPositiveDefinite` (status ``singular``), nev
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError
-from scipy.linalg.lapack import dpotrf, dpotrs
+from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
 
 from .formulation import EIGENVALUE_FLOOR, QuadraticProgram
 from .problem import FloatArray
@@ -53,15 +54,7 @@ class Cholesky:
     def of(cls, matrix: FloatArray, name: str) -> "Cholesky":
         if matrix.shape[0] == 0:
             return cls(np.zeros((0, 0)))
-        factor, info = dpotrf(matrix, lower=0, clean=1)
-        if info != 0:
-            raise NotPositiveDefinite(f"{name} is not positive definite")
-        pivots = factor.diagonal()  # positive: dpotrf succeeded
-        smallest, largest = pivots.min(), pivots.max()
-        if not np.isfinite(largest) or smallest * smallest < PIVOT_RATIO_TOLERANCE * largest * largest:
-            raise NotPositiveDefinite(
-                f"{name} is numerically singular (pivot ratio {smallest / largest:.3g})")
-        return cls(factor)
+        return cls(_upper_factor(matrix, name))
 
     def solve(self, rhs: FloatArray) -> FloatArray:
         """``M^-1 rhs`` by two triangular solves (``rhs`` a vector or a matrix of columns)."""
@@ -71,6 +64,21 @@ class Cholesky:
         if info != 0:  # pragma: no cover - dpotrs fails only on malformed arguments
             raise LinAlgError(f"dpotrs failed with info = {info}")
         return solution
+
+
+def _upper_factor(matrix: FloatArray, name: str) -> FloatArray:
+    """``U`` with ``matrix = U'U`` (``matrix`` not empty); raise :class:`NotPositiveDefinite`
+    naming it when it is not positive definite or its pivot ratio is below
+    :data:`PIVOT_RATIO_TOLERANCE`."""
+    factor, info = dpotrf(matrix, lower=0, clean=1)
+    if info != 0:
+        raise NotPositiveDefinite(f"{name} is not positive definite")
+    pivots = factor.diagonal().tolist()  # positive: dpotrf succeeded (a list: few values)
+    smallest, largest = min(pivots), max(pivots)
+    if not math.isfinite(largest) or smallest * smallest < PIVOT_RATIO_TOLERANCE * largest * largest:
+        raise NotPositiveDefinite(
+            f"{name} is numerically singular (pivot ratio {smallest / largest:.3g})")
+    return factor
 
 
 #: A diagonal entry of ``Sigma1^`` below this fraction of its largest is a joint no term moves.
@@ -101,16 +109,8 @@ def _hessian(qp: QuadraticProgram) -> Cholesky:
             f"control point off their axes (a tool tip or finger frame)") from None
 
 
-def _weighted_task(qp: QuadraticProgram) -> tuple[Cholesky, FloatArray, Cholesky]:
-    """Factors shared by Eq. (21) and its particular part: ``W``, ``W^-1 J'`` and ``J W^-1 J'``."""
-    w = _hessian(qp)
-    w_inv_jt = w.solve(qp.A.T)
-    task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n' (J_n must have full row rank)")
-    return w, w_inv_jt, task
-
-
-#: ``|Sigma1^|_F |Sigma1^-1|_F`` at or below this certifies that no eigenvalue of ``Sigma1^`` is below
-#: ``EIGENVALUE_FLOOR`` times the largest (``lambda_max <= |P|_F``, ``1/lambda_min <= |P^-1|_F``).
+#: A bound on the condition number of ``Sigma1^`` at or below this certifies that no eigenvalue is
+#: below ``EIGENVALUE_FLOOR`` times the largest (:func:`_unfloored`).
 _CONDITION_CERTIFICATE = 1.0 / EIGENVALUE_FLOOR
 
 
@@ -133,58 +133,66 @@ class TaskOptimum:
 
 
 def task_optimum(hessian: FloatArray, linear: FloatArray, A: FloatArray, b: FloatArray,
-                 name: str = "Sigma1^") -> TaskOptimum:
-    """:class:`TaskOptimum` of ``min 1/2 qd' hessian qd + linear' qd  s.t.  A qd = s b``.
+                 name: str = "Sigma1^", *, factor: Cholesky | None = None,
+                 certify: bool = True) -> TaskOptimum:
+    """:class:`TaskOptimum` of ``min 1/2 qd' W qd + linear' qd  s.t.  A qd = s b``, ``W = hessian``.
 
-    One Cholesky factorisation of ``hessian`` and one of ``A W^-1 A'``, and one triangular solve
-    each for all right-hand sides: ``W^-1 [-linear | A' | I]`` (the identity gives ``|W^-1|_F``
-    for the certificate) and ``(A W^-1 A')^-1 [b | A g]`` with ``g = -W^-1 linear``.
+    ``g = -W^-1 linear``, ``direction = W^-1 A' (A W^-1 A')^-1 b`` and ``qdot = g + direction -
+    W^-1 A' (A W^-1 A')^-1 A g``: one Cholesky factorisation of ``W`` (or ``factor``, given) and
+    one of ``A W^-1 A'``, triangular solves only. ``certify``: also compute ``unfloored``
+    (:func:`_unfloored`: the inverse of the triangular factor, for its norm only); False leaves
+    it False.
 
     Raises:
-        NotPositiveDefinite: ``hessian`` or ``A W^-1 A'`` (``A`` without full row rank).
+        NotPositiveDefinite: ``W`` or ``A W^-1 A'`` (``A`` without full row rank).
     """
-    n, m = hessian.shape[0], A.shape[0]
-    factor = Cholesky.of(hessian, name)
-    rhs = np.empty((n, 1 + m + n))
-    rhs[:, 0] = linear
-    rhs[:, 0] *= -1.0
-    rhs[:, 1:1 + m] = A.T
-    rhs[:, 1 + m:] = np.eye(n)
-    solved = factor.solve(rhs)
-    gradient, w_inv_jt, inverse = solved[:, 0], solved[:, 1:1 + m], solved[:, 1 + m:]
-    task = Cholesky.of(A @ w_inv_jt, f"J_n W^-1 J_n' with W = {name} (J_n must have full row rank)")
-    both = np.empty((m, 2))
+    # LAPACK directly (no wrapper objects): this runs every control step on 7 x 7 matrices
+    upper = _upper_factor(hessian, name) if factor is None else factor.factor
+    gradient, _ = dpotrs(upper, linear, lower=0)
+    gradient *= -1.0
+    w_inv_jt, _ = dpotrs(upper, A.T, lower=0)
+    task = _upper_factor(A @ w_inv_jt, "J_n W^-1 J_n' (J_n must have full row rank)")
+    both = np.empty((A.shape[0], 2))
     both[:, 0] = b
     both[:, 1] = A @ gradient
-    t = w_inv_jt @ task.solve(both)
+    solved, _ = dpotrs(task, both, lower=0)
+    t = w_inv_jt @ solved
     direction = t[:, 0]
-    qdot = gradient + direction - t[:, 1]
-    flat_p, flat_inverse = hessian.ravel(), inverse.ravel()
-    p_norm_squared = float(np.dot(flat_p, flat_p))
-    unfloored = bool(p_norm_squared * float(np.dot(flat_inverse, flat_inverse))
-                     <= _CONDITION_CERTIFICATE * _CONDITION_CERTIFICATE
-                     and p_norm_squared >= n * 1e-24)   # lambda_max >= 1e-12: the floor's own rule
-    return TaskOptimum(qdot, direction, unfloored)
+    qdot = gradient + direction
+    qdot -= t[:, 1]
+    return TaskOptimum(qdot, direction, certify and _unfloored(hessian, upper))
+
+
+def _unfloored(hessian: FloatArray, upper: FloatArray) -> bool:
+    """``|W|_F |U^-1|_F^2 <= 1 / EIGENVALUE_FLOOR`` (``W = U'U``) and ``|W|_F >= 1e-12``.
+
+    ``lambda_max <= |W|_F`` and ``1 / lambda_min = |W^-1|_2 <= trace(W^-1) = |U^-1|_F^2``, so the
+    first implies ``lambda_min >= EIGENVALUE_FLOOR lambda_max``; with the second (``lambda_max >=
+    |W|_F / sqrt(n) >= 1e-12`` for the floor's own lower limit, up to ``sqrt(n)``) it certifies
+    that :func:`~qpredund.formulation.floored_hessian` returns ``W`` as it is. It overestimates
+    the condition number by at most ``n^1.5``: False is not a verdict (the caller asks
+    ``floored_hessian``)."""
+    inverse_factor, info = dtrtri(upper, lower=0)
+    if info != 0:  # pragma: no cover - a factor with positive pivots is invertible
+        return False
+    flat_w, flat_inverse = hessian.ravel(), inverse_factor.ravel()
+    w_norm = math.sqrt(float(np.dot(flat_w, flat_w)))
+    return (w_norm * float(np.dot(flat_inverse, flat_inverse)) <= _CONDITION_CERTIFICATE
+            and w_norm >= math.sqrt(hessian.shape[0]) * 1e-12)
 
 
 def weighted_particular(qp: QuadraticProgram) -> FloatArray:
     """``J+ Xd_n`` with ``J+ = W^-1 J' (J W^-1 J')^-1``, ``W = Sigma1^`` (Fig. 3)."""
-    _, w_inv_jt, task = _weighted_task(qp)
-    return w_inv_jt @ task.solve(qp.b)
+    return task_optimum(qp.P, qp.q, qp.A, qp.b, factor=_hessian(qp), certify=False).direction
 
 
 def weighted_closed_form(qp: QuadraticProgram) -> FloatArray:
     """Eq. (21): ``qd = J+ Xd_n + (I - J+ J_n) W^-1 Sigma2^`` (Fig. 2).
 
-    Written as ``g + W^-1 J' (J W^-1 J')^-1 (Xd_n - J g)`` with ``g = W^-1 Sigma2^``, which is the
-    same expression with one solve less.
+    Written as ``g + J+ (Xd_n - J g)`` with ``g = W^-1 Sigma2^``, which is the same expression
+    with one solve less (:func:`task_optimum`).
     """
-    w = _hessian(qp)
-    # One solve for [W^-1 Sigma2^ | W^-1 J']: the right-hand sides share the factorisation.
-    both = w.solve(np.column_stack([-qp.q, qp.A.T]))
-    gradient, w_inv_jt = both[:, 0], both[:, 1:]
-    task = Cholesky.of(qp.A @ w_inv_jt, "J_n W^-1 J_n' (J_n must have full row rank)")
-    return gradient + w_inv_jt @ task.solve(qp.b - qp.A @ gradient)
+    return task_optimum(qp.P, qp.q, qp.A, qp.b, factor=_hessian(qp), certify=False).qdot
 
 
 def moore_penrose_particular(qp: QuadraticProgram) -> FloatArray:

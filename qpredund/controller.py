@@ -13,8 +13,8 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
 
   The shortcut every active-set method starts with, taken before the solver is called: the
   optimum of cost (3) on ``J_n qd = Xd_n`` alone (Eq. (21), one Cholesky factorisation of
-  ``Sigma1^``). When it lies within the bounds and every row, and ``Sigma1^`` is certified not
-  to need the eigenvalue floor, it *is* the optimum of the scaled QP, with ``s = 1`` and
+  ``Sigma1^``). When it lies within the bounds and every row, and ``Sigma1^`` does not need the
+  eigenvalue floor (a cheap certificate, or the eigenvalues when it fails), it *is* the optimum of the scaled QP, with ``s = 1`` and
   ``sigma = 0``: dropping the bounds and rows relaxes the convex QP, the relaxation's optimum
   has ``s = 1`` because ``w1`` exceeds the slope of cost (3) at ``s = 1``
   (:func:`~qpredund.formulation.cost_unit`), and an optimum of a relaxation that is feasible for
@@ -36,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import closed_form
-from .formulation import DenseQP, QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
+from .formulation import (DenseQP, QuadraticProgram, ScaledTaskProgram, floored_hessian, formulate,
+                          scaled_task_program)
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
@@ -144,8 +145,8 @@ class Controller:
                                                                                qp.b)
         except closed_form.NotPositiveDefinite:
             optimum = None
-        if (self.shortcut and optimum is not None and optimum.unfloored
-                and _feasible_at_full_task(qp, optimum.qdot)):
+        if (self.shortcut and optimum is not None and _feasible_at_full_task(qp, optimum.qdot)
+                and (optimum.unfloored or floored_hessian(qp.P) is qp.P)):
             return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True)
         program = scaled_task_program(qp, optimum)
         output, x = self._run(program)
@@ -215,10 +216,10 @@ class Controller:
         if problem.has_bounds:
             at_bound = _active_bounds(qp, qdot)
             if self.method is not Method.QP:
-                beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
-                if beyond.size:
-                    message = (f"{beyond.size} joint(s) beyond their velocity bounds "
-                               f"(the closed form ignores bounds): {beyond.tolist()}")
+                beyond = _beyond_bounds(qp, qdot)
+                if beyond:
+                    message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
+                               f"(the closed form ignores bounds): {list(beyond)}")
         return Result(qdot=qdot, status=answer.status, method=self.method, solver=self.solver,
                       message=message, task_scale=answer.task_scale,
                       ee_residual=math.sqrt(float(task_error @ task_error)),
@@ -233,7 +234,7 @@ class Controller:
 def _feasible_at_full_task(qp: QuadraticProgram, qdot: FloatArray) -> bool:
     """``qdot`` is within the bounds and every row exactly, and meets ``J_n qd = Xd_n`` to
     :data:`TASK_TOLERANCE` (False for a NaN anywhere)."""
-    if not ((qdot >= qp.lb).all() and (qdot <= qp.ub).all()):
+    if _beyond_bounds(qp, qdot, first=True):
         return False
     if qp.n_in and not (qp.G @ qdot <= qp.h).all():
         return False
@@ -267,10 +268,38 @@ def checked_solution(program: DenseQP, x: FloatArray | None, task: FloatArray) -
     return clipped
 
 
+#: Up to this many joints the bound tests run on Python floats (a few numpy calls on a 7-vector
+#: cost more than the loop); above it, vectorised. Both give the same answer.
+_SMALL = 24
+
+
+def _beyond_bounds(qp: QuadraticProgram, qdot: FloatArray, first: bool = False
+                   ) -> tuple[int, ...]:
+    """Joints with ``qd_j < lb_j`` or ``qd_j > ub_j`` (or NaN); ``first``: stop at the first."""
+    if qdot.shape[0] > _SMALL:
+        beyond = np.flatnonzero(~((qdot >= qp.lb) & (qdot <= qp.ub)))
+        return tuple(beyond[:1 if first else None].tolist())
+    found = []
+    for j, (x, low, high) in enumerate(zip(qdot.tolist(), qp.lb.tolist(), qp.ub.tolist())):
+        if not low <= x <= high:
+            found.append(j)
+            if first:
+                break
+    return tuple(found)
+
+
 def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
-    tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
-    at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
-    return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
+    """Joints within :data:`ACTIVE_TOLERANCE` ``(1 + |qd_j|)`` of (or beyond) a bound."""
+    if qdot.shape[0] > _SMALL:
+        tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
+        at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
+        return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
+    found = []
+    for j, (x, low, high) in enumerate(zip(qdot.tolist(), qp.lb.tolist(), qp.ub.tolist())):
+        tolerance = ACTIVE_TOLERANCE * (1.0 + abs(x))
+        if x <= low + tolerance or x >= high - tolerance:
+            found.append(j)
+    return tuple(found)
 
 
 def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,
