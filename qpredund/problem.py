@@ -369,6 +369,69 @@ class Problem:
                    inequality_matrix=inequality_matrix, inequality_bound=inequality_bound,
                    inequality_labels=inequality_labels)
 
+    @classmethod
+    def from_buffer(cls, buffer: FloatArray, dof: int, rows: list[int], weights: list[float],
+                    points: list[str], task_rows: int, qdot_min: FloatArray | None = None,
+                    qdot_max: FloatArray | None = None, ee_weight: float = 1.0
+                    ) -> "Problem | None":
+        """The problem whose numbers are all in one float64 ``buffer``, checked in one pass; or
+        ``None`` when it cannot be certified (then build it another way, which names the field).
+
+        ``buffer`` is ``[J (sum(rows) x dof), Xd (sum(rows)), J_n (task_rows x dof), Xd_n
+        (task_rows)]``, row-major, as one 1-D array the caller hands over: it is frozen and the
+        problem's arrays (``reference_*``, ``ee_*``, each term's) are views of it, no copies.
+        ``qdot_min`` / ``qdot_max``: float64 arrays handed over too (frozen, kept). The result
+        equals :meth:`from_stacked` with the same numbers; it has no extra rows.
+        """
+        count, total = len(rows), sum(rows)
+        jacobian_end = total * dof
+        velocity_end = jacobian_end + total
+        ee_end = velocity_end + task_rows * dof
+        if not (0 < dof <= MAX_DOF and 0 < task_rows <= MAX_TASK_ROWS and count <= MAX_TERMS
+                and len(weights) == count == len(points)
+                and type(buffer) is np.ndarray and buffer.dtype == np.float64
+                and buffer.shape == (ee_end + task_rows,)
+                and all(0 < r <= MAX_TASK_ROWS for r in rows)
+                and all(0.0 <= w <= MAX_MAGNITUDE for w in weights)  # False for NaN too
+                and 0.0 <= ee_weight <= MAX_MAGNITUDE and _certified(buffer)):
+            return None
+        bounds = [b for b in (qdot_min, qdot_max) if b is not None]
+        if bounds:
+            if (any(type(b) is not np.ndarray or b.dtype != np.float64 or b.shape != (dof,)
+                    for b in bounds) or not _certified(*bounds, limit_squared=_BOUND_SQUARED)):
+                return None
+            if qdot_min is not None and qdot_max is not None and not all(
+                    map(operator.le, qdot_min.tolist(), qdot_max.tolist())):
+                return None
+            for b in bounds:
+                b.setflags(write=False)
+        buffer.setflags(write=False)   # views taken after this are read-only too
+        jacobian = buffer[:jacobian_end].reshape(total, dof)
+        velocity = buffer[jacobian_end:velocity_end]
+        row_weights: list[float] = []
+        terms = []
+        start = 0
+        new = Term.__new__
+        for r, weight, point in zip(rows, weights, points):
+            term = new(Term)
+            term.__dict__.update(jacobian=jacobian[start:start + r],
+                                 velocity=velocity[start:start + r], weight=float(weight),
+                                 point=point)
+            terms.append(term)
+            row_weights += [float(weight)] * r
+            start += r
+        reference_weight = np.array(row_weights, dtype=np.float64)
+        reference_weight.setflags(write=False)
+        problem = cls.__new__(cls)
+        problem.__dict__.update(_OTHER_FIELDS)
+        problem.__dict__.update(
+            terms=tuple(terms), ee_jacobian=buffer[velocity_end:ee_end].reshape(task_rows, dof),
+            ee_velocity=buffer[ee_end:], qdot_min=qdot_min, qdot_max=qdot_max,
+            ee_weight=float(ee_weight), inequality_matrix=None, inequality_bound=None,
+            inequality_labels=(), reference_jacobian=jacobian, reference_velocity=velocity,
+            reference_weight=reference_weight)
+        return problem
+
     def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
         """Accept the common case in a few vectorised passes; False leaves every field as given.
 

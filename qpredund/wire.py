@@ -154,9 +154,9 @@ def ee_weight_from_request(request: pb.SolveRequest) -> float:
 def problem_from_request(request: pb.SolveRequest) -> Problem:
     """The :class:`Problem` of a raw-mode request (Jacobians in the message).
 
-    The common case reads every term's numbers into one list in one pass over the message and
-    hands them to :meth:`Problem.from_stacked` (one stacked matrix, checked in one pass);
-    anything else (a shape that does not fit, obstacles) goes field by field, which raises
+    The common case reads every number (the terms' Jacobians and velocities, ``J_n``, ``Xd_n``)
+    into one list in one pass over the message and hands it to :meth:`Problem.from_buffer` as
+    one array, checked in one pass (with extra rows: :meth:`Problem.from_stacked`); anything else (a shape that does not fit, obstacles) goes field by field, which raises
     :class:`InvalidRequest` / :class:`~qpredund.errors.InvalidProblem` naming the first bad
     field. Both read the parsed message, so the byte layout (field order, packed or not,
     repeated or merged sub-messages) does not matter.
@@ -164,23 +164,33 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     _check_raw_mode(request)
     ee_matrix = request.ee_jacobian
     dof = ee_matrix.cols
+    ee_data = ee_matrix.data
     gathered = (_gather_terms(request.terms, dof) if 0 < dof and not request.obstacles
                 and not request.HasField("constraints")
-                and ee_matrix.rows * dof == len(ee_matrix.data) <= MAX_MATRIX_VALUES else None)
-    if gathered is not None:
-        try:
-            matrix, bound, labels = inequalities_from_request(request, dof)
-        except InvalidRequest:
-            gathered = None  # raised below, in the order of the field-by-field checks
+                and ee_matrix.rows * dof == len(ee_data) <= MAX_MATRIX_VALUES else None)
     if gathered is None:
         return _problem_field_by_field(request)  # (the checks above run again: cheap, rare)
     values, velocities, rows, weights, points = gathered
     lower, upper = bounds_from_request(request)
+    ee_weight = ee_weight_from_request(request)
+    has_rows = request.HasField("inequality_matrix") or bool(request.inequality_bound)
+    if not has_rows and not request.inequality_labels:
+        # every number in one array, certified in one pass; the problem's arrays are views
+        numbers = np.array([*values, *velocities, *ee_data, *request.ee_velocity],
+                           dtype=np.float64)
+        problem = Problem.from_buffer(numbers, dof, rows, weights, points, ee_matrix.rows, lower,
+                                      upper, ee_weight)
+        if problem is not None:
+            return problem
+    try:
+        matrix, bound, labels = inequalities_from_request(request, dof)
+    except InvalidRequest:
+        return _problem_field_by_field(request)  # raised there, in the order of its checks
     return Problem.from_stacked(
         np.array(values, dtype=np.float64).reshape(len(velocities), dof),
         np.array(velocities, dtype=np.float64), rows, weights, points,
         matrix_from_proto(ee_matrix, "ee_jacobian"), floats_from_proto(request.ee_velocity),
-        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight_from_request(request),
+        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight,
         inequality_matrix=matrix, inequality_bound=bound, inequality_labels=labels)
 
 
