@@ -22,6 +22,8 @@ from qpredund.bench.sequences import planar_sequence
 STEP_METHODS = {"controller/osqp", "controller/proxsuite", "controller/daqp", "controller/closed-form",
                 "controller/osqp+problem", "controller/proxsuite+problem",
                 "controller/closed-form+problem", "qpsolvers/osqp", "qpsolvers/proxqp",
+                "controller/osqp,shortcut=False", "controller/proxsuite,shortcut=False",
+                "controller/daqp,shortcut=False",
                 "numpy/eq21"}
 STAT_KEYS = {"n", "median_us", "p99_us", "max_us", "mean_us", "min_us"}
 
@@ -100,7 +102,7 @@ def test_quick_writes_every_section(quick_run) -> None:
     assert rt["server_workers_only"]["exit_code"] == 0
     handler = rt["handler_in_process"]
     assert set(handler["stats"]) == {"handler", "parse", "problem", "solve", "response",
-                                     "qpsolvers/osqp"}
+                                     "model handler", "model problem", "qpsolvers/osqp"}
     for stats in handler["stats"].values():
         _finite_stats(stats)
     for side in ("serve", "serve-workers"):

@@ -8,6 +8,8 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.scaling`   3. planar arms of 3 to 60 links, every method, a plot;
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
+* :mod:`.handler`   4a. the server's request handler in process, raw and model mode, stage by
+  stage (also part of 4; ``--only handler`` runs it without Zenoh);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
 * :mod:`.restarts`  7. the gap in answers while a replica stops, crashes or is replaced (rolling
   restart), per topology;
@@ -29,7 +31,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
-            "harvest")
+            "harvest", "handler")
 
 
 @dataclass(frozen=True)
@@ -94,7 +96,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                                "started_unix": started}
     targets: list[dict[str, Any]] = []
     panda = None
-    if {"steps", "pink", "roundtrip", "memory"} & set(sections):
+    if {"steps", "pink", "roundtrip", "memory", "handler"} & set(sections):
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
 
@@ -132,6 +134,15 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
+    if "handler" in sections and "roundtrip" not in sections:  # (4 runs it too)
+        def in_process() -> dict[str, Any]:
+            from . import handler
+            from .roundtrip import payloads_of
+
+            return handler.run(panda, payloads_of(panda, 200)[1],
+                               count=max(1000, plan.rt_rounds * plan.rt_per_round),
+                               warmup=max(100, plan.rt_warmup))
+        section("handler", "4a. the request handler in process", in_process)
     if "memory" in sections:
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,

@@ -8,8 +8,13 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
 * the stages, each timed alone on the same payloads (so they add up to about the whole):
   ``parse`` (bytes to message), ``problem`` (message to a validated
   :class:`~qpredund.Problem`, :func:`~qpredund.wire.problem_from_request`), ``solve``
-  (``Controller.solve``: formulation, solver, answer checks, ``Result``), ``response``
-  (``Result`` to reply bytes);
+  (``Controller.solve`` with the server's default solver: formulation, the shortcut or the
+  solver, answer checks, ``Result``), ``response`` (``Result`` to reply bytes);
+* model mode, the same steps as a robot client sends them (the bundled Panda with the pose task,
+  :data:`~qpredund.bench.roundtrip.MODEL_CONFIG`: ``q``, five references, bounds):
+  ``model handler`` (bytes in, reply bytes out) and ``model problem``
+  (:func:`~qpredund.service.handlers.model_problem`: kinematics at ``q``, the terms, the bounds,
+  the rows);
 * the baseline, in the same run: ``qpsolvers/osqp``, the hand-written ``qpsolvers.solve_qp`` step
   of benchmark 1 on the same matrices (what a user would write without qpredund, without a
   wire in front of it).
@@ -45,6 +50,13 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     from ..wire import parse_request, problem_from_request, response_from_result
     from .baselines import qpsolvers_settings, qpsolvers_step
 
+    import tomllib
+
+    from ..client import model_request
+    from ..service.config import parse_config
+    from ..service.handlers import model_problem
+    from .roundtrip import CLIENT_ID, MODEL_CONFIG, MODEL_ROBOT
+
     config = ServeConfig()
     handler = RequestHandler({e.name: ServedRobot.load(e) for e in config.robots},
                              config.defaults, config.max_sessions)
@@ -52,7 +64,7 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     n = len(payloads)
     requests = [parse_request(p) for p in payloads]
     problems = [problem_from_request(r) for r in requests]
-    controller = Controller("qp", "osqp")
+    controller = Controller(config.defaults.method, config.defaults.solver)
     results = [controller.solve(p) for p in problems]
     raws = sequence.raw
     options = qpsolvers_settings("osqp")
@@ -62,8 +74,23 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
         "problem": lambda i: problem_from_request(requests[i % n]),
         "solve": lambda i: controller.solve(problems[i % n]),
         "response": lambda i: response_from_result(results[i % n], i).SerializeToString(),
-        "qpsolvers/osqp": lambda i: qpsolvers_step(raws[i % len(raws)], "osqp", options),
     }
+    if sequence.inputs:
+        model_config = parse_config(tomllib.loads(MODEL_CONFIG))
+        model_handler = RequestHandler({e.name: ServedRobot.load(e) for e in model_config.robots},
+                                       model_config.defaults, model_config.max_sessions)
+        served = model_handler.robots[MODEL_ROBOT]
+        model_payloads = [
+            model_request(MODEL_ROBOT, q, ee_velocity, references, sequence.weights,
+                          qdot_min=-sequence.bound, qdot_max=sequence.bound,
+                          client_id=CLIENT_ID + "-model", seq=k + 1).SerializeToString()
+            for k, (q, ee_velocity, references) in enumerate(sequence.inputs[:n])]
+        model_requests = [parse_request(p) for p in model_payloads]
+        m = len(model_payloads)
+        functions["model handler"] = lambda i: model_handler.handle(model_payloads[i % m], served,
+                                                                    pools)
+        functions["model problem"] = lambda i: model_problem(model_requests[i % m], served)
+    functions["qpsolvers/osqp"] = lambda i: qpsolvers_step(raws[i % len(raws)], "osqp", options)
     stats: dict[str, Stats] = {}
     with warnings.catch_warnings(), Progress(len(functions), "handler in process") as bar:
         warnings.simplefilter("ignore")
@@ -74,7 +101,9 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     return {
         "stats": {name: s.as_dict() for name, s in stats.items()},
         "stages_p50_us": {name: stats[name].median_us
-                          for name in ("parse", "problem", "solve", "response")},
+                          for name in ("parse", "problem", "solve", "response", "model problem")
+                          if name in stats},
+        "solver": config.defaults.solver.value,
         "ratios": {"handler p50 / qpsolvers/osqp p50":
                    ratio(handler_p50, stats["qpsolvers/osqp"].median_us)},
         "targets": [{"what": f"handler p50 <= {LIMIT_US:g} us (7-DoF raw request, in process)",

@@ -100,6 +100,12 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(["DoF"] + names,
                             ([size["dof"]] + [_us(size["stats"][n]["median_us"]) for n in names]
                              for size in scaling["sizes"])))
+    alone = results.get("handler")
+    if alone and "error" not in alone:
+        parts.append("## 4a. The request handler in process")
+        parts.append(handler_table(alone))
+        parts.append(_table(("target", "ratio", "status"),
+                            ((r["what"], _x(r["ratio"]), _met(r)) for r in alone["targets"])))
     rt = results.get("round_trip")
     if rt and "error" not in rt:
         parts.append("## 4. Round trip through `qpredund serve` (7-DoF raw request, TCP loopback)")
@@ -123,11 +129,7 @@ def markdown(results: dict[str, Any]) -> str:
                 parts.append(f"Server side: Controller.solve (reported in the replies) median "
                              f"{_us(rt['server_solve_time_us']['median_us'])}.")
             if handler:
-                parts.append("The request handler in process (7-DoF raw request, no Zenoh), "
-                             "whole and stage by stage:")
-                parts.append(_table(("stage", "p50", "p99"), (
-                    (name, _us(v["median_us"]), _us(v["p99_us"]))
-                    for name, v in handler["stats"].items())))
+                parts.append(handler_table(handler))
             through = rt["throughput"]
             rows = [(row["clients"], f"{row['serve']['requests_per_s']:.0f}",
                      f"{row['serve-workers']['requests_per_s']:.0f}",
@@ -213,6 +215,14 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(("target", "ratio", "status"),
                             ((t["what"], _x(t["ratio"]), _met(t)) for t in targets)))
     return "\n\n".join(parts) + "\n"
+
+
+def handler_table(handler: dict[str, Any]) -> str:
+    """The in-process handler's stages (benchmark 4a)."""
+    return ("The request handler in process (7-DoF request, no Zenoh; solver "
+            f"{handler.get('solver', '?')}), whole and stage by stage:\n\n"
+            + _table(("stage", "p50", "p99"), ((name, _us(v["median_us"]), _us(v["p99_us"]))
+                                               for name, v in handler["stats"].items())))
 
 
 def _fmt(value: float | None) -> str:

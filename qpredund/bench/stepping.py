@@ -11,6 +11,10 @@ Methods:
   ``Controller`` each, ``Controller.solve(problem)`` on a prebuilt :class:`~qpredund.Problem`
   (what the targets are about). The ``+problem`` variants also build the ``Problem`` from the
   arrays inside the timed call (validation included), the whole cost to a user.
+* ``controller/<solver>,shortcut=False``: the same with ``Controller(..., shortcut=False)``, so
+  that the solver is called on every step; the default Controller answers a step on which no bound
+  or row is active with Eq. (21) and no solver call (:mod:`qpredund.controller`), so these rows are
+  what the solver backends themselves cost.
 * ``qpsolvers/osqp``, ``qpsolvers/proxqp``: cost (3) written out with numpy and
   ``qpsolvers.solve_qp`` with equivalent tolerances (:mod:`~qpredund.bench.baselines`).
 * ``numpy/eq21``: Eq. (21) typed in from the paper with ``np.linalg.inv``.
@@ -55,6 +59,8 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         ("closed-form", ("closed-form",)),
         ("osqp+problem", ("qp", "osqp")), ("proxsuite+problem", ("qp", "proxsuite")),
         ("closed-form+problem", ("closed-form",)))}
+    controllers.update({f"{name},shortcut=False": Controller("qp", name, shortcut=False)
+                        for name in ("osqp", "proxsuite", "daqp")})
     osqp_options = qpsolvers_settings("osqp")
     proxqp_options = qpsolvers_settings("proxsuite")
 
@@ -71,6 +77,8 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         "controller/proxsuite": controller("proxsuite"),
         "controller/daqp": controller("daqp"),
         "controller/closed-form": controller("closed-form"),
+        **{f"controller/{name},shortcut=False": controller(f"{name},shortcut=False")
+           for name in ("osqp", "proxsuite", "daqp")},
         "controller/osqp+problem": controller_with_problem("osqp+problem"),
         "controller/proxsuite+problem": controller_with_problem("proxsuite+problem"),
         "controller/closed-form+problem": controller_with_problem("closed-form+problem"),
@@ -139,6 +147,9 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
                                                                   answers["controller/proxsuite"]),
         "controller/closed-form vs numpy/eq21": max_difference(answers["controller/closed-form"],
                                                                answers["numpy/eq21"]),
+        **{f"controller/{name} vs controller/{name},shortcut=False": max_difference(
+            answers[f"controller/{name}"], answers[f"controller/{name},shortcut=False"])
+           for name in ("osqp", "proxsuite", "daqp")},
     }
     return {
         "sequence": sequence.describe(),

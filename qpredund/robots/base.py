@@ -38,7 +38,7 @@ naming the name. Robot *descriptions* (URDF files, ``load_robot`` specs) raise
 
 from __future__ import annotations
 
-from typing import Mapping, Protocol, runtime_checkable
+from typing import Collection, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -81,8 +81,10 @@ class Robot(Protocol):
         """World position (workspace_dim,), m, of every control point at ``q`` (rad)."""
         ...
 
-    def point_jacobians(self, q: ArrayLike) -> dict[str, FloatArray]:
-        """Linear-velocity Jacobian ``J_i`` (workspace_dim x dof), m/rad, of every control point."""
+    def point_jacobians(self, q: ArrayLike,
+                        points: Collection[str] | None = None) -> dict[str, FloatArray]:
+        """Linear-velocity Jacobian ``J_i`` (workspace_dim x dof), m/rad, of every control point
+        (``points``: at least those; a robot may compute the others too)."""
         ...
 
     def ee_jacobian(self, q: ArrayLike) -> FloatArray:
@@ -157,18 +159,50 @@ def build_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike
             f"references: {robot.ee_point!r} is the end-effector, whose velocity is the constraint "
             f"(give it as ee_velocity)")
     q_checked = joint_positions(robot, q)
-    jacobians = robot.point_jacobians(q_checked) if references else {}
-    terms = tuple(
-        Term(jacobian=jacobians[point], velocity=velocity,
-             weight=as_weight(weights.get(point, 1.0), f"weights[{point!r}]"), point=point)
-        for point, velocity in references.items())
+    jacobians = robot.point_jacobians(q_checked, references.keys()) if references else {}
     lower = qdot_min
     upper = qdot_max
     if use_velocity_limits:
         lower = -robot.qdot_max if lower is None else lower
         upper = robot.qdot_max if upper is None else upper
-    return Problem(terms=terms, ee_jacobian=robot.ee_jacobian(q_checked),
+    ee_jacobian = robot.ee_jacobian(q_checked)
+    problem = _gathered_problem(jacobians, references, weights, ee_jacobian, ee_velocity,
+                                lower, upper, ee_weight)
+    if problem is not None:
+        return problem
+    # the long way, which names the first invalid field
+    terms = tuple(
+        Term(jacobian=jacobians[point], velocity=velocity,
+             weight=as_weight(weights.get(point, 1.0), f"weights[{point!r}]"), point=point)
+        for point, velocity in references.items())
+    return Problem(terms=terms, ee_jacobian=ee_jacobian,
                    ee_velocity=ee_velocity, qdot_min=lower, qdot_max=upper, ee_weight=ee_weight)
+
+
+def _gathered_problem(jacobians: Mapping[str, FloatArray], references: Mapping[str, ArrayLike],
+                      weights: Mapping[str, float], ee_jacobian: FloatArray,
+                      ee_velocity: ArrayLike, lower: ArrayLike | None, upper: ArrayLike | None,
+                      ee_weight: float) -> Problem | None:
+    """:func:`build_problem`'s problem from one array of every number
+    (:meth:`Problem.from_buffer`), or ``None`` where a shape, type or value is not certified."""
+    try:
+        dof = ee_jacobian.shape[1]
+        parts = [jacobians[point].ravel() for point in references]
+        velocities = [np.asarray(v, dtype=np.float64) for v in references.values()]
+        rows = [part.size // dof for part in parts]
+        if any(v.shape != (r,) for v, r in zip(velocities, rows)):
+            return None
+        ee = np.asarray(ee_velocity, dtype=np.float64)
+        buffer = np.concatenate([*parts, *velocities, ee_jacobian.ravel(), ee])
+        bounds = [None if b is None else np.array(b, dtype=np.float64) for b in (lower, upper)]
+        numbers = [float(weights.get(point, 1.0)) for point in references]
+        ee_weight = float(ee_weight)
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError):
+        return None
+    if ee.shape != ee_jacobian.shape[:1]:
+        return None
+    return Problem.from_buffer(buffer, dof, rows, numbers, list(references), ee.size, *bounds,
+                               ee_weight=ee_weight)
 
 
 def joint_limits(q_min: ArrayLike, q_max: ArrayLike, qdot_max: ArrayLike, dof: int,

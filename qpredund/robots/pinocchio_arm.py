@@ -37,7 +37,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Collection, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -314,13 +314,17 @@ class PinocchioArm:
             positions[EE_POINT] = np.array(frames[self._ee_frame_id].translation)
         return positions
 
-    def point_jacobians(self, q: ArrayLike) -> dict[str, FloatArray]:
-        """Linear-velocity Jacobian (3 x dof), m/rad, of every control frame and of ``ee``."""
+    def point_jacobians(self, q: ArrayLike,
+                        points: Collection[str] | None = None) -> dict[str, FloatArray]:
+        """Linear-velocity Jacobian (3 x dof), m/rad, of every control frame and of ``ee``
+        (``points``: of those only)."""
         with self._lock:
             self._load(q)
             jacobians = {point: self._frame_jacobian(fid, 3)
-                         for point, fid in self._control_frame_ids}
-            jacobians[EE_POINT] = self._frame_jacobian(self._ee_frame_id, 3)
+                         for point, fid in self._control_frame_ids
+                         if points is None or point in points}
+            if points is None or EE_POINT in points:
+                jacobians[EE_POINT] = self._frame_jacobian(self._ee_frame_id, 3)
         return jacobians
 
     def ee_jacobian(self, q: ArrayLike) -> FloatArray:

@@ -23,7 +23,7 @@ the end-effector at (-1, 2).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Collection, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -134,8 +134,10 @@ class PlanarArm:
         positions[EE_POINT] = ends[-1].copy()
         return positions
 
-    def point_jacobians(self, q: ArrayLike) -> dict[str, FloatArray]:
-        """``{linkk: J_k, ee: J_N}``, each (2 x N), m/rad (formula in the module docstring)."""
+    def point_jacobians(self, q: ArrayLike,
+                        points: Collection[str] | None = None) -> dict[str, FloatArray]:
+        """``{linkk: J_k, ee: J_N}``, each (2 x N), m/rad (formula in the module docstring); all of
+        them whatever ``points`` asks (they share one pass)."""
         origins, ends = self._joint_origins_and_ends(q)
         jacobians = {name: self._attached_jacobian(origins, ends[k], k)
                      for k, name in enumerate(self.link_names)}

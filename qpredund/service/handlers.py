@@ -21,6 +21,7 @@ State, and who shares it:
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -158,7 +159,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
             raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
         if term.HasField("jacobian"):
             raise InvalidRequest(f"{label}.jacobian: model mode computes it from q; leave it empty")
-        if not np.isfinite(term.weight) or term.weight < 0.0:
+        if not math.isfinite(term.weight) or term.weight < 0.0:
             raise InvalidRequest(f"{label}.weight: must be finite and >= 0, got {term.weight!r}")
         if len(term.velocity) != robot.workspace_dim:
             raise InvalidRequest(f"{label}.velocity: has {len(term.velocity)} values, expected "

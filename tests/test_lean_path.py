@@ -1,0 +1,149 @@
+"""The one-array ways in: Problem.from_buffer and build_problem equal the term-by-term problems,
+and everything they cannot certify goes the long way, which raises naming the field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from qpredund import InvalidProblem, Problem, Term
+from qpredund.robots import load_robot
+from qpredund.robots.base import build_problem
+
+from test_request_path import _same
+
+
+def _buffer(jacobian, velocity, ee, xd):
+    return np.concatenate([np.ravel(jacobian), velocity, np.ravel(ee), xd]).astype(np.float64)
+
+
+def test_from_buffer_equals_from_stacked_and_its_arrays_are_views() -> None:
+    rng = np.random.default_rng(11)
+    jacobian, velocity = rng.normal(size=(5, 4)), rng.normal(size=5)
+    ee, xd = rng.normal(size=(2, 4)), rng.normal(size=2)
+    lower, upper = -np.ones(4), np.ones(4)
+    buffer = _buffer(jacobian, velocity, ee, xd)
+    fast = Problem.from_buffer(buffer, 4, [3, 2], [0.5, 2.0], ["a", "b"], 2, lower.copy(),
+                               upper.copy(), ee_weight=3.0)
+    stacked = Problem.from_stacked(jacobian, velocity, [3, 2], [0.5, 2.0], ["a", "b"], ee, xd,
+                                   qdot_min=lower, qdot_max=upper, ee_weight=3.0)
+    assert fast is not None
+    _same(fast, stacked)
+    assert np.shares_memory(fast.reference_jacobian, buffer)
+    assert np.shares_memory(fast.ee_velocity, buffer) and not buffer.flags.writeable
+    assert [t.point for t in fast.terms] == ["a", "b"] and fast.terms[1].weight == 2.0
+
+
+@pytest.mark.parametrize("change", ["nan", "inf", "huge", "short", "weight", "nan weight",
+                                    "crossed", "infinite bound", "rows", "list"])
+def test_from_buffer_returns_none_for_what_it_cannot_certify(change: str) -> None:
+    rng = np.random.default_rng(12)
+    buffer = _buffer(rng.normal(size=(5, 4)), rng.normal(size=5), rng.normal(size=(2, 4)),
+                     rng.normal(size=2))
+    rows, weights, lower, upper = [3, 2], [0.5, 2.0], -np.ones(4), np.ones(4)
+    if change == "nan":
+        buffer[7] = np.nan
+    elif change == "inf":
+        buffer[-1] = np.inf
+    elif change == "huge":
+        buffer[3] = 2e6
+    elif change == "short":
+        buffer = buffer[:-1].copy()
+    elif change == "weight":
+        weights = [0.5, -1.0]
+    elif change == "nan weight":
+        weights = [np.nan, 1.0]
+    elif change == "crossed":
+        lower[2] = 2.0
+    elif change == "infinite bound":
+        upper[0] = np.inf
+    elif change == "rows":
+        rows = [5, 0]
+    elif change == "list":
+        buffer = buffer.tolist()
+    assert Problem.from_buffer(buffer, 4, rows, weights, ["a", "b"], 2, lower, upper) is None
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot({"kind": "panda", "ee_task": "pose"})
+
+
+def _by_terms(robot, q, references, weights, ee_velocity, **bounds) -> Problem | str:
+    """build_problem's problem term by term (the long way), or its error message."""
+    try:
+        jacobians = robot.point_jacobians(q)
+        terms = tuple(Term(jacobians[p], v, weights.get(p, 1.0), p) for p, v in references.items())
+        return Problem(terms, robot.ee_jacobian(q), ee_velocity, **bounds)
+    except InvalidProblem as exc:
+        return str(exc)
+
+
+def _built(*args, **kwargs) -> Problem | str:
+    try:
+        return build_problem(*args, **kwargs)
+    except InvalidProblem as exc:
+        return str(exc)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.integers(0, 4),
+       bounded=st.sampled_from(["none", "both", "lower"]))
+def test_build_problem_equals_the_term_by_term_problem(panda, seed: int, count: int,
+                                                      bounded: str) -> None:
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(panda.q_min, panda.q_max)
+    points = [p for p in panda.control_points if p != panda.ee_point][:count]
+    references = {p: rng.normal(size=3) for p in points}
+    weights = {p: float(rng.uniform(0.1, 3.0)) for p in points}
+    bounds = {"none": {}, "both": {"qdot_min": -np.ones(7), "qdot_max": np.ones(7)},
+              "lower": {"qdot_min": -np.ones(7)}}[bounded]
+    ee_velocity = rng.normal(size=6)
+    fast = build_problem(panda, q, references, weights, ee_velocity, use_velocity_limits=False,
+                         **bounds)
+    _same(fast, _by_terms(panda, q, references, weights, ee_velocity, **bounds))
+
+
+@pytest.mark.parametrize("bad", ["nested velocity", "short velocity", "nan velocity",
+                                 "negative weight", "text weight", "infinite bound",
+                                 "short ee velocity"])
+def test_build_problem_raises_what_the_term_by_term_problem_raises(panda, bad: str) -> None:
+    q = np.zeros(7)
+    references = {"panda_link4": [0.1, 0.0, 0.0], "panda_link5": [0.0, 0.1, 0.0]}
+    weights: dict = {"panda_link4": 1.0}
+    ee_velocity = [0.0] * 6
+    bounds = {"qdot_min": -np.ones(7), "qdot_max": np.ones(7)}
+    if bad == "nested velocity":
+        references["panda_link4"] = [[0.1, 0.0, 0.0]]
+    elif bad == "short velocity":
+        references["panda_link4"] = [0.1, 0.0]
+    elif bad == "nan velocity":
+        references["panda_link5"] = [0.0, np.nan, 0.0]
+    elif bad == "negative weight":
+        weights["panda_link5"] = -1.0
+    elif bad == "text weight":
+        weights["panda_link5"] = "heavy"
+    elif bad == "infinite bound":
+        bounds["qdot_max"] = np.full(7, np.inf)
+    elif bad == "short ee velocity":
+        ee_velocity = [0.0] * 5
+    built = _built(panda, q, references, weights, ee_velocity, use_velocity_limits=False,
+                   **bounds)
+    if bad == "infinite bound":   # valid: an unbounded side; built the long way
+        _same(built, _by_terms(panda, q, references, weights, ee_velocity, **bounds))
+        return
+    assert isinstance(built, str), built
+    if bad in ("negative weight", "text weight"):
+        assert built.startswith("weights['panda_link5']"), built
+    else:
+        assert built == _by_terms(panda, q, references, weights, ee_velocity, **bounds)
+
+
+def test_build_problem_leaves_the_callers_arrays_writable(panda) -> None:
+    lower, upper, velocity = -np.ones(7), np.ones(7), np.array([0.1, 0.0, 0.0])
+    problem = build_problem(panda, np.zeros(7), {"panda_link4": velocity}, {}, np.zeros(6),
+                            qdot_min=lower, qdot_max=upper)
+    assert lower.flags.writeable and upper.flags.writeable and velocity.flags.writeable
+    assert not problem.qdot_min.flags.writeable and not problem.terms[0].velocity.flags.writeable
