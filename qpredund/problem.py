@@ -211,10 +211,9 @@ class Term:
                 and _certified(jacobian, velocity)):
             jacobian.setflags(write=False)
             velocity.setflags(write=False)
-            object.__setattr__(self, "jacobian", jacobian)
-            object.__setattr__(self, "velocity", velocity)
-            object.__setattr__(self, "weight", weight)
-            object.__setattr__(self, "point", str(self.point))
+            # (a frozen dataclass's fields are its __dict__: one update instead of four setattrs)
+            self.__dict__.update(jacobian=jacobian, velocity=velocity, weight=weight,
+                                 point=str(self.point))
             return
         self._check_fields()
 
@@ -495,22 +494,17 @@ class Problem:
         for array in (ee_jacobian, ee_velocity, lower, upper, matrix, bound):
             if array is not None:
                 array.setflags(write=False)
-        set_field = object.__setattr__
-        set_field(self, "ee_jacobian", ee_jacobian)
-        set_field(self, "ee_velocity", ee_velocity)
-        set_field(self, "ee_weight", ee_weight)
-        set_field(self, "qdot_min", lower)
-        set_field(self, "qdot_max", upper)
-        set_field(self, "inequality_matrix", matrix)
-        set_field(self, "inequality_bound", bound)
-        set_field(self, "inequality_labels", labels)
+        self.__dict__.update(ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                             ee_weight=ee_weight, qdot_min=lower, qdot_max=upper,
+                             inequality_matrix=matrix, inequality_bound=bound,
+                             inequality_labels=labels)
         if stacked is None:
             self._stack_terms(dof)
         else:
-            for name, array in zip(("reference_jacobian", "reference_velocity",
-                                    "reference_weight"), stacked):
+            for array in stacked:
                 array.setflags(write=False)
-                set_field(self, name, array)
+            self.__dict__.update(zip(("reference_jacobian", "reference_velocity",
+                                      "reference_weight"), stacked))
         return True
 
     def _check_fields(self) -> None:
