@@ -75,6 +75,8 @@ class _Answer:
     iterations: int = 0
     relaxation: float = 0.0
     shortcut: bool = False
+    #: ``|J_n qd - s Xd_n|`` when already computed (the shortcut's check), else ``None``.
+    residual: float | None = None
 
 
 def relative_difference(a: FloatArray, b: FloatArray) -> float:
@@ -145,9 +147,11 @@ class Controller:
                                                                                qp.b)
         except closed_form.NotPositiveDefinite:
             optimum = None
-        if (self.shortcut and optimum is not None and _feasible_at_full_task(qp, optimum.qdot)
-                and (optimum.unfloored or floored_hessian(qp.P) is qp.P)):
-            return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True)
+        if self.shortcut and optimum is not None:
+            residual = _residual_if_feasible(qp, optimum.qdot)
+            if residual is not None and (optimum.unfloored or floored_hessian(qp.P) is qp.P):
+                return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True,
+                               residual=residual)
         program = scaled_task_program(qp, optimum)
         output, x = self._run(program)
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
@@ -204,13 +208,19 @@ class Controller:
                 difference: float | None) -> Result:
         qdot = answer.qdot
         if qdot is None:
-            return Result(qdot=None, status=answer.status, method=self.method, solver=self.solver,
-                          message=answer.message, task_scale=answer.task_scale,
-                          solve_time_s=elapsed, cross_check_max_diff=difference,
-                          iterations=answer.iterations, acceleration_relaxation=answer.relaxation,
-                          shortcut=answer.shortcut)
+            return _new_result(qdot=None, status=answer.status, method=self.method,
+                               solver=self.solver, message=answer.message,
+                               task_scale=answer.task_scale, ee_residual=0.0, cost=0.0,
+                               active_bounds=(), active_constraints=(), solve_time_s=elapsed,
+                               cross_check_max_diff=difference, iterations=answer.iterations,
+                               acceleration_relaxation=answer.relaxation,
+                               shortcut=answer.shortcut)
         qdot.setflags(write=False)
-        task_error = qp.A @ qdot - answer.task_scale * qp.b
+        residual = answer.residual
+        if residual is None:
+            task_error = qp.A @ qdot
+            task_error -= answer.task_scale * qp.b
+            residual = math.sqrt(float(task_error @ task_error))
         message = answer.message
         at_bound: tuple[int, ...] = ()
         if problem.has_bounds:
@@ -220,26 +230,39 @@ class Controller:
                 if beyond:
                     message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
                                f"(the closed form ignores bounds): {list(beyond)}")
-        return Result(qdot=qdot, status=answer.status, method=self.method, solver=self.solver,
-                      message=message, task_scale=answer.task_scale,
-                      ee_residual=math.sqrt(float(task_error @ task_error)),
-                      cost=qp.reference_cost(qdot), active_bounds=at_bound,
-                      active_constraints=_active_inequalities(problem, qp, qdot,
-                                                              answer.relaxation),
-                      solve_time_s=elapsed, cross_check_max_diff=difference,
-                      iterations=answer.iterations, acceleration_relaxation=answer.relaxation,
-                      shortcut=answer.shortcut)
+        return _new_result(qdot=qdot, status=answer.status, method=self.method,
+                           solver=self.solver, message=message, task_scale=answer.task_scale,
+                           ee_residual=residual, cost=qp.reference_cost(qdot),
+                           active_bounds=at_bound,
+                           active_constraints=_active_inequalities(problem, qp, qdot,
+                                                                   answer.relaxation),
+                           solve_time_s=elapsed, cross_check_max_diff=difference,
+                           iterations=answer.iterations,
+                           acceleration_relaxation=answer.relaxation, shortcut=answer.shortcut)
 
 
-def _feasible_at_full_task(qp: QuadraticProgram, qdot: FloatArray) -> bool:
-    """``qdot`` is within the bounds and every row exactly, and meets ``J_n qd = Xd_n`` to
-    :data:`TASK_TOLERANCE` (False for a NaN anywhere)."""
+def _new_result(**fields: object) -> Result:
+    """``Result(**fields)`` with every field given, without the frozen dataclass's ``__init__``
+    (one ``object.__setattr__`` per field, 2-3 µs of the 7-DoF step): a frozen dataclass's
+    fields are its instance ``__dict__``. tests/test_shortcut.py checks it equals ``Result(...)``."""
+    result = Result.__new__(Result)
+    result.__dict__.update(fields)
+    return result
+
+
+def _residual_if_feasible(qp: QuadraticProgram, qdot: FloatArray) -> float | None:
+    """``|J_n qd - Xd_n|`` when ``qdot`` is within the bounds and every row exactly and meets
+    the task to :data:`TASK_TOLERANCE` ``max(1, |Xd_n|)``; ``None`` otherwise (and for a NaN)."""
     if _beyond_bounds(qp, qdot, first=True):
-        return False
+        return None
     if qp.n_in and not (qp.G @ qdot <= qp.h).all():
-        return False
-    residual = qp.A @ qdot - qp.b
-    return bool(residual @ residual <= TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)))
+        return None
+    residual = qp.A @ qdot
+    residual -= qp.b
+    squared = float(residual @ residual)
+    if not squared <= TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)):
+        return None
+    return math.sqrt(squared)
 
 
 def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | None:

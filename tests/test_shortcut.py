@@ -111,3 +111,22 @@ def test_the_shortcut_is_deterministic_warm_or_cold() -> None:
     for problem, alone in zip(problems_, cold):
         assert alone.shortcut
         np.testing.assert_array_equal(warm.solve(problem).qdot, alone.qdot)
+
+
+@pytest.mark.parametrize("method, solver", [("qp", "daqp"), ("qp", "proxsuite"),
+                                            ("closed-form", "daqp")])
+def test_results_are_complete_dataclass_values(method: str, solver: str) -> None:
+    """The controller fills every field of its Results (built without the dataclass __init__)."""
+    from dataclasses import fields
+
+    from qpredund import Result
+
+    problems_ = [_one_row_problem(1.0), _one_row_problem(0.1),
+                 Problem([Term(np.eye(2), [0.0, 0.0])], np.array([[1.0, 1.0]]), [-0.5],
+                         [0.1, 0.1], [1.0, 1.0])]           # infeasible: no qdot
+    for problem in problems_:
+        result = Controller(method, solver).solve(problem)
+        names = {f.name for f in fields(Result)}
+        assert set(vars(result)) == names
+        rebuilt = Result(**{name: getattr(result, name) for name in names})
+        assert repr(rebuilt) == repr(result)
