@@ -109,11 +109,6 @@ def _hessian(qp: QuadraticProgram) -> Cholesky:
             f"control point off their axes (a tool tip or finger frame)") from None
 
 
-#: A bound on the condition number of ``Sigma1^`` at or below this certifies that no eigenvalue is
-#: below ``EIGENVALUE_FLOOR`` times the largest (:func:`_unfloored`).
-_CONDITION_CERTIFICATE = 1.0 / EIGENVALUE_FLOOR
-
-
 @dataclass(frozen=True)
 class TaskOptimum:
     """The optimum of cost (3) on the task ``J_n qd = s Xd_n`` alone (no bound, no row), Eq. (21).
@@ -134,14 +129,14 @@ class TaskOptimum:
 
 def task_optimum(hessian: FloatArray, linear: FloatArray, A: FloatArray, b: FloatArray,
                  name: str = "Sigma1^", *, factor: Cholesky | None = None,
-                 certify: bool = True) -> TaskOptimum:
+                 certify: bool = True, floor: float = EIGENVALUE_FLOOR) -> TaskOptimum:
     """:class:`TaskOptimum` of ``min 1/2 qd' W qd + linear' qd  s.t.  A qd = s b``, ``W = hessian``.
 
     ``g = -W^-1 linear``, ``direction = W^-1 A' (A W^-1 A')^-1 b`` and ``qdot = g + direction -
     W^-1 A' (A W^-1 A')^-1 A g``: one Cholesky factorisation of ``W`` (or ``factor``, given) and
     one of ``A W^-1 A'``, triangular solves only. ``certify``: also compute ``unfloored``
-    (:func:`_unfloored`: the inverse of the triangular factor, for its norm only); False leaves
-    it False.
+    (:func:`_unfloored` for the eigenvalue floor ``floor``, a fraction of the largest: the
+    inverse of the triangular factor, for its norm only); False leaves it False.
 
     Raises:
         NotPositiveDefinite: ``W`` or ``A W^-1 A'`` (``A`` without full row rank).
@@ -160,24 +155,26 @@ def task_optimum(hessian: FloatArray, linear: FloatArray, A: FloatArray, b: Floa
     direction = t[:, 0]
     qdot = gradient + direction
     qdot -= t[:, 1]
-    return TaskOptimum(qdot, direction, certify and _unfloored(hessian, upper))
+    return TaskOptimum(qdot, direction, certify and _unfloored(hessian, upper, floor))
 
 
-def _unfloored(hessian: FloatArray, upper: FloatArray) -> bool:
-    """``|W|_F |U^-1|_F^2 <= 1 / EIGENVALUE_FLOOR`` (``W = U'U``) and ``|W|_F >= 1e-12``.
+def _unfloored(hessian: FloatArray, upper: FloatArray, floor: float = EIGENVALUE_FLOOR) -> bool:
+    """``|W|_F |U^-1|_F^2 <= 1 / floor`` (``W = U'U``) and ``|W|_F >= 1e-12`` (True for no floor).
 
     ``lambda_max <= |W|_F`` and ``1 / lambda_min = |W^-1|_2 <= trace(W^-1) = |U^-1|_F^2``, so the
-    first implies ``lambda_min >= EIGENVALUE_FLOOR lambda_max``; with the second (``lambda_max >=
+    first implies ``lambda_min >= floor lambda_max``; with the second (``lambda_max >=
     |W|_F / sqrt(n) >= 1e-12`` for the floor's own lower limit, up to ``sqrt(n)``) it certifies
     that :func:`~qpredund.formulation.floored_hessian` returns ``W`` as it is. It overestimates
     the condition number by at most ``n^1.5``: False is not a verdict (the caller asks
     ``floored_hessian``)."""
+    if floor <= 0.0:
+        return True
     inverse_factor, info = dtrtri(upper, lower=0)
     if info != 0:  # pragma: no cover - a factor with positive pivots is invertible
         return False
     flat_w, flat_inverse = hessian.ravel(), inverse_factor.ravel()
     w_norm = math.sqrt(float(np.dot(flat_w, flat_w)))
-    return (w_norm * float(np.dot(flat_inverse, flat_inverse)) <= _CONDITION_CERTIFICATE
+    return (w_norm * float(np.dot(flat_inverse, flat_inverse)) * floor <= 1.0
             and w_norm >= math.sqrt(hessian.shape[0]) * 1e-12)
 
 
