@@ -25,12 +25,13 @@ def test_the_shortcut_answer_is_the_solvers_answer(solver: str, problem: Problem
     short = Controller("qp", solver).solve(problem)
     called = Controller("qp", solver, shortcut=False).solve(problem)
     assert not called.shortcut and called.status is Status.OK
-    assume(short.shortcut)        # (a floored or uncertified Sigma1^ falls through: tested below)
+    assume(short.shortcut)        # (a floored Sigma1^ falls through: tested below)
     assert short.status is Status.OK and short.iterations == 0 and short.task_scale == 1.0
     assert short.message == SHORTCUT_MESSAGE
     assert short.solver is called.solver
     assert short.active_bounds == () and short.active_constraints == ()
-    # DAQP is exact on its active set; ProxQP stops at residuals of 1e-8
+    # DAQP is exact on its active set (1e-8 held over 400 examples); ProxQP stops at residuals of
+    # 1e-8, which left 2e-7 on an ill-conditioned example with |qd| ~ 90 (the shortcut is Eq. (21))
     tolerance = {"daqp": 1e-8, "proxsuite": 1e-6}[solver]
     assert relative_difference(short.qdot, called.qdot) <= tolerance
     assert short.cost == pytest.approx(called.cost, rel=1e-6, abs=1e-9)
