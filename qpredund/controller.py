@@ -14,8 +14,9 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
   The shortcut every active-set method starts with, taken before the solver is called: the
   optimum of cost (3) on ``J_n qd = Xd_n`` alone (Eq. (21), one Cholesky factorisation of
   ``Sigma1^``). When it lies within the bounds and every row, and ``Sigma1^`` does not need the
-  eigenvalue floor (a cheap certificate, or the eigenvalues when it fails), it *is* the optimum of the scaled QP, with ``s = 1`` and
-  ``sigma = 0``: dropping the bounds and rows relaxes the convex QP, the relaxation's optimum
+  eigenvalue floor (a cheap certificate, or the eigenvalues when it fails), it *is* the optimum
+  of the scaled QP, with ``s = 1`` and ``sigma = 0``: dropping the bounds and rows relaxes the
+  convex QP, the relaxation's optimum
   has ``s = 1`` because ``w1`` exceeds the slope of cost (3) at ``s = 1``
   (:func:`~qpredund.formulation.cost_unit`), and an optimum of a relaxation that is feasible for
   the original problem is its optimum. Such an answer has ``Result.shortcut`` set, 0 iterations
@@ -36,8 +37,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import closed_form
-from .formulation import (DenseQP, QuadraticProgram, ScaledTaskProgram, floored_hessian, formulate,
-                          scaled_task_program)
+from .formulation import (
+    DenseQP,
+    QuadraticProgram,
+    ScaledTaskProgram,
+    floored_hessian,
+    formulate,
+    scaled_task_program,
+)
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
@@ -157,6 +164,7 @@ class Controller:
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
             # robust retry before believing it (DAQP and OSQP verdicts are certificates).
+            assert self._backend is not None  # _run solved with it
             output = self._backend.solve(program, robust=True)
             x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
         if x is None:

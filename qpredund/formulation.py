@@ -125,7 +125,7 @@ class QuadraticProgram(DenseQP):
     #: ``k_n`` of the end-effector term.
     ee_weight: float = 1.0
 
-    def with_task_scale(self, scale: float) -> "QuadraticProgram":
+    def with_task_scale(self, scale: float) -> QuadraticProgram:
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
 
         ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
@@ -167,6 +167,7 @@ def formulate(problem: Problem) -> QuadraticProgram:
     if problem.inequality_matrix is None:
         G, h = np.zeros((0, n)), np.zeros(0)
     else:
+        assert problem.inequality_bound is not None  # a Problem sets both or neither
         G, h = problem.inequality_matrix, problem.inequality_bound
     return QuadraticProgram(P=hessian, q=linear, A=problem.ee_jacobian, b=problem.ee_velocity,
                             lb=problem.lower_bounds(), ub=problem.upper_bounds(), G=G, h=h,
@@ -202,7 +203,7 @@ def floored_hessian(P: FloatArray) -> FloatArray:
 
 
 def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None,
-              optimum: "TaskOptimum | None" = None) -> float:
+              optimum: TaskOptimum | None = None) -> float:
     """The unit the task penalty's weights are counted in (dimension of cost (3)).
 
     The larger of 1, cost (3) at rest with the ``k_n`` term (``sum_i k_i |Xd_i|^2 + k_n |Xd_n|^2``)
@@ -259,7 +260,7 @@ class ScaledTaskProgram(DenseQP):
 
 
 def scaled_task_program(qp: QuadraticProgram,
-                        optimum: "TaskOptimum | None" = None) -> ScaledTaskProgram:
+                        optimum: TaskOptimum | None = None) -> ScaledTaskProgram:
     """The controller's QP for ``qp`` (module docstring): variables ``x = (qd, s[, sigma])``.
 
     ``optimum``: ``qp``'s :class:`~qpredund.closed_form.TaskOptimum` with ``Sigma1^`` when the

@@ -18,7 +18,6 @@ Invalid input raises :class:`~qpredund.errors.InvalidScenario` naming ``path.way
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -79,8 +78,8 @@ class Trajectory:
         object.__setattr__(self, "times", times)
 
     @classmethod
-    def through(cls, waypoints: ArrayLike, times: Sequence[float] | None = None, *,
-                duration: float | None = None) -> "Trajectory":
+    def through(cls, waypoints: ArrayLike, times: ArrayLike | None = None, *,
+                duration: float | None = None) -> Trajectory:
         """The path through ``waypoints``; ``times`` default to lengths spread over ``duration``."""
         if times is not None:
             return cls(np.asarray(waypoints, dtype=np.float64), np.asarray(times, dtype=np.float64))

@@ -23,7 +23,8 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
 from __future__ import annotations
 
 import gc
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from .common import Progress, Stats, ratio, time_call
 from .sequences import ControlSequence
@@ -36,25 +37,22 @@ def _time(function: Callable[[int], Any], count: int, warmup: int) -> Stats:
     for i in range(warmup):
         function(i)
     gc.collect()
-    return Stats.of([time_call(lambda: function(i))[0] for i in range(count)])
+    return Stats.of([time_call(lambda: function(i))[0] for i in range(count)])  # noqa: B023 - called at once
 
 
 def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup: int
         ) -> dict[str, Any]:
     """The section ``handler_in_process`` of benchmark 4."""
+    import tomllib
     import warnings
 
+    from ..client import model_request
     from ..controller import Controller
     from ..service import ServeConfig
-    from ..service.handlers import PoolCache, RequestHandler, ServedRobot
+    from ..service.config import parse_config
+    from ..service.handlers import PoolCache, RequestHandler, ServedRobot, model_problem
     from ..wire import parse_request, problem_from_request, response_from_result
     from .baselines import qpsolvers_settings, qpsolvers_step
-
-    import tomllib
-
-    from ..client import model_request
-    from ..service.config import parse_config
-    from ..service.handlers import model_problem
     from .roundtrip import CLIENT_ID, MODEL_CONFIG, MODEL_ROBOT
 
     config = ServeConfig()

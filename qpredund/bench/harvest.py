@@ -18,7 +18,8 @@ max <= 5 ms per step with DAQP and with ProxSuite.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,8 @@ def harvest_problems(name: str = "harvest_panda", steps: int | None = None) -> l
         from dataclasses import replace
         scenario = replace(scenario, duration=min(scenario.duration, steps * scenario.dt))
     options = scenario.constraints
+    if options is None:
+        raise ValueError(f"scenario {name!r}: no [constraints] (the constrained step is benchmarked)")
     controller = Controller(Method.QP, DEFAULT_SOLVER)
     previous = [np.zeros(scenario.robot.dof)]
     problems: list[Problem] = []

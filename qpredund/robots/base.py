@@ -38,7 +38,8 @@ naming the name. Robot *descriptions* (URDF files, ``load_robot`` specs) raise
 
 from __future__ import annotations
 
-from typing import Collection, Mapping, Protocol, runtime_checkable
+from collections.abc import Collection, Mapping
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -66,16 +67,27 @@ class Robot(Protocol):
         workspace_dim: 2 (planar) or 3 (spatial): rows of point positions and point Jacobians.
     """
 
-    name: str
-    dof: int
-    joint_names: tuple[str, ...]
-    q_min: FloatArray
-    q_max: FloatArray
-    qdot_max: FloatArray
-    control_points: tuple[str, ...]
-    ee_point: str
-    ee_task_size: int
-    workspace_dim: int
+    # read-only (properties), so that frozen dataclasses and plain attributes both conform
+    @property
+    def name(self) -> str: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def q_min(self) -> FloatArray: ...
+    @property
+    def q_max(self) -> FloatArray: ...
+    @property
+    def qdot_max(self) -> FloatArray: ...
+    @property
+    def control_points(self) -> tuple[str, ...]: ...
+    @property
+    def ee_point(self) -> str: ...
+    @property
+    def ee_task_size(self) -> int: ...
+    @property
+    def workspace_dim(self) -> int: ...
 
     def point_positions(self, q: ArrayLike) -> dict[str, FloatArray]:
         """World position (workspace_dim,), m, of every control point at ``q`` (rad)."""
@@ -194,15 +206,16 @@ def _gathered_problem(jacobians: Mapping[str, FloatArray], references: Mapping[s
             return None
         ee = np.asarray(ee_velocity, dtype=np.float64)
         buffer = np.concatenate([*parts, *velocities, ee_jacobian.ravel(), ee])
-        bounds = [None if b is None else np.array(b, dtype=np.float64) for b in (lower, upper)]
+        qdot_min = None if lower is None else np.array(lower, dtype=np.float64)  # (copies: the
+        qdot_max = None if upper is None else np.array(upper, dtype=np.float64)  # caller's stay)
         numbers = [float(weights.get(point, 1.0)) for point in references]
         ee_weight = float(ee_weight)
     except (TypeError, ValueError, KeyError, IndexError, AttributeError):
         return None
     if ee.shape != ee_jacobian.shape[:1]:
         return None
-    return Problem.from_buffer(buffer, dof, rows, numbers, list(references), ee.size, *bounds,
-                               ee_weight=ee_weight)
+    return Problem.from_buffer(buffer, dof, rows, numbers, list(references), ee.size, qdot_min,
+                               qdot_max, ee_weight)
 
 
 def joint_limits(q_min: ArrayLike, q_max: ArrayLike, qdot_max: ArrayLike, dof: int,

@@ -18,14 +18,16 @@ may be served under another name), else the robot the state names among the serv
 from __future__ import annotations
 
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..errors import InvalidScenario
 from ..geometry import Obstacle
+from ..geometry.obstacles import core_points
 from ..robots import Robot, load_robot
 from ..scenario import Scenario, load_scenario, scene_table
 from ..service.keys import DEFAULT_PREFIX
@@ -50,7 +52,7 @@ class LiveOptions:
 
     @classmethod
     def from_arguments(cls, connect: Sequence[str], prefix: str | None, scenario: str | None,
-                       robot: str | None = None) -> "LiveOptions":
+                       robot: str | None = None) -> LiveOptions:
         return cls(tuple(connect), prefix or DEFAULT_PREFIX,
                    load_scenario(scenario) if scenario else None, robot)
 
@@ -105,13 +107,13 @@ class LiveView:
             self.view.show_path(samples[0], samples=samples)
             self.view.frame_camera(np.array([lift(p) for p in samples]
                                             + [lift(c) for o in scenario.obstacles
-                                               for c in o.core()]))
+                                               for c in core_points(o)]))
         self.caption = server.gui.add_markdown(f"waiting for step states on `{options.key}`")
         config = zenoh_config(mode="client", connect=list(options.connect))
         config.insert_json5("listen/endpoints", "[]")
         try:
             self._session = zenoh.open(config)
-        except Exception as exc:  # zenoh.ZError: nothing reachable
+        except Exception as exc:  # noqa: BLE001 - zenoh.ZError: nothing reachable
             raise InvalidScenario(f"--connect: cannot open a Zenoh session to "
                                   f"{', '.join(options.connect)}: {exc}") from None
         self._subscriber = self._session.declare_subscriber(options.key, self._on_sample)
