@@ -122,6 +122,7 @@ def test_results_are_complete_dataclass_values(method: str, solver: str) -> None
 
     from qpredund import Result
 
+    assert not hasattr(Result, "__post_init__")    # _new_result would skip it
     problems_ = [_one_row_problem(1.0), _one_row_problem(0.1),
                  Problem([Term(np.eye(2), [0.0, 0.0])], np.array([[1.0, 1.0]]), [-0.5],
                          [0.1, 0.1], [1.0, 1.0])]           # infeasible: no qdot
