@@ -208,7 +208,7 @@ class Controller:
             qdot = _CLOSED_FORMS[self.method](qp)
         except closed_form.NotPositiveDefinite as exc:
             return _Answer(None, Status.SINGULAR, str(exc), 0.0)
-        if not np.all(np.isfinite(qdot)):
+        if not np.isfinite(qdot).all():
             return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)
         return _Answer(qdot, Status.OK, "", 1.0)
 
@@ -232,12 +232,10 @@ class Controller:
         message = answer.message
         at_bound: tuple[int, ...] = ()
         if problem.has_bounds:
-            at_bound = _active_bounds(qp, qdot)
-            if self.method is not Method.QP:
-                beyond = _beyond_bounds(qp, qdot)
-                if beyond:
-                    message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
-                               f"(the closed form ignores bounds): {list(beyond)}")
+            at_bound, beyond = _active_bounds(qp, qdot)
+            if beyond and self.method is not Method.QP:
+                message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
+                           f"(the closed form ignores bounds): {list(beyond)}")
         return _new_result(qdot=qdot, status=answer.status, method=self.method,
                            solver=self.solver, message=message, task_scale=answer.task_scale,
                            ee_residual=residual, cost=qp.reference_cost(qdot),
@@ -319,18 +317,23 @@ def _beyond_bounds(qp: QuadraticProgram, qdot: FloatArray, first: bool = False
     return tuple(found)
 
 
-def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
-    """Joints within :data:`ACTIVE_TOLERANCE` ``(1 + |qd_j|)`` of (or beyond) a bound."""
+def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``(at, beyond)``: the joints within :data:`ACTIVE_TOLERANCE` ``(1 + |qd_j|)`` of (or
+    beyond) a bound, and those strictly beyond one (the closed forms' message)."""
     if qdot.shape[0] > _SMALL:
         tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
         at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
-        return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
-    found = []
+        outside = (qdot < qp.lb) | (qdot > qp.ub)
+        return (tuple(np.flatnonzero(at).tolist()) if at.any() else (),
+                tuple(np.flatnonzero(outside).tolist()) if outside.any() else ())
+    found, beyond = [], []
     for j, (x, low, high) in enumerate(zip(qdot.tolist(), qp.lb.tolist(), qp.ub.tolist())):
         tolerance = ACTIVE_TOLERANCE * (1.0 + abs(x))
         if x <= low + tolerance or x >= high - tolerance:
             found.append(j)
-    return tuple(found)
+            if x < low or x > high:
+                beyond.append(j)
+    return tuple(found), tuple(beyond)
 
 
 def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,

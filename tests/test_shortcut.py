@@ -132,3 +132,25 @@ def test_results_are_complete_dataclass_values(method: str, solver: str) -> None
         assert set(vars(result)) == names
         rebuilt = Result(**{name: getattr(result, name) for name in names})
         assert repr(rebuilt) == repr(result)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dof=st.integers(1, 40))
+def test_bound_lists_on_python_floats_equal_the_vectorised_ones(seed: int, dof: int) -> None:
+    from unittest import mock
+
+    import qpredund.controller as module
+
+    rng = np.random.default_rng(seed)
+    lower = -rng.uniform(0.1, 1.0, dof)
+    upper = rng.uniform(0.1, 1.0, dof)
+    pick = rng.integers(0, 3, dof)          # near the lower bound, the upper one, or inside
+    qdot = np.where(pick == 0, lower, np.where(pick == 1, upper, 0.0))
+    qdot = qdot + rng.choice([0.0, 1e-7, -1e-7, 0.3, -0.3, 2.0], size=dof)
+    qp = formulate(Problem([], np.ones((1, dof)), [0.0], lower, upper))
+    answers = []
+    for small in (-1, 1000):      # always vectorised, always Python floats
+        with mock.patch.object(module, "_SMALL", small):
+            answers.append((module._active_bounds(qp, qdot),
+                            module._beyond_bounds(qp, qdot), module._beyond_bounds(qp, qdot, True)))
+    assert answers[0] == answers[1]
