@@ -58,8 +58,9 @@ class Result:
         acceleration_relaxation: ``sigma >= 0``: the acceleration intervals were widened by
             ``sigma qddot_max dt`` because even rest was infeasible within them (0 otherwise).
         shortcut: the QP's answer is the optimum on the task alone (Eq. (21)), which was within
-            every bound and row, so no bound or row is active and the solver was not called
-            (:class:`~qpredund.Controller`, ``shortcut``).
+            every bound and row, so none of them binds and the solver was not called
+            (:class:`~qpredund.Controller`, ``shortcut``); ``active_bounds`` and
+            ``active_constraints`` still list what lies within the activity tolerance of a limit.
     """
 
     qdot: FloatArray | None
