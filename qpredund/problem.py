@@ -336,6 +336,11 @@ class Problem:
             InvalidProblem: as the term-by-term construction does (then it is what runs).
         """
         rows, weights, points = list(rows), list(weights), [str(point) for point in points]
+        if inequality_matrix is None and inequality_bound is None and not inequality_labels:
+            gathered = _in_one_buffer(jacobian, velocity, rows, weights, points, ee_jacobian,
+                                      ee_velocity, qdot_min, qdot_max, ee_weight)
+            if gathered is not None:
+                return gathered
         stacked_jacobian: FloatArray | None
         stacked_velocity: FloatArray | None
         try:
@@ -637,6 +642,31 @@ class Problem:
         """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
         residual = self.reference_velocity - self.reference_jacobian @ np.asarray(qdot, dtype=np.float64)
         return float(self.reference_weight @ (residual * residual))
+
+
+def _in_one_buffer(jacobian: ArrayLike, velocity: ArrayLike, rows: list[int],
+                   weights: list[float], points: list[str], ee_jacobian: ArrayLike,
+                   ee_velocity: ArrayLike, qdot_min: ArrayLike | None,
+                   qdot_max: ArrayLike | None, ee_weight: float) -> Problem | None:
+    """:meth:`Problem.from_stacked` without extra rows: the four arrays copied into one buffer
+    (:meth:`Problem.from_buffer`), or ``None`` for anything it cannot certify."""
+    try:
+        stacked, speeds, task, task_speed = (np.asarray(a, dtype=np.float64) for a in
+                                             (jacobian, velocity, ee_jacobian, ee_velocity))
+        lower = None if qdot_min is None else np.array(qdot_min, dtype=np.float64)
+        upper = None if qdot_max is None else np.array(qdot_max, dtype=np.float64)
+        counts = [operator.index(r) for r in rows]
+        numbers = [float(w) for w in weights]
+        ee_weight = float(ee_weight)
+    except (TypeError, ValueError):
+        return None
+    if not (stacked.ndim == 2 and speeds.ndim == 1 and task.ndim == 2 and task_speed.ndim == 1
+            and stacked.shape[1] == task.shape[1] and speeds.shape[0] == stacked.shape[0]
+            and task_speed.shape[0] == task.shape[0] and sum(counts) == stacked.shape[0]):
+        return None
+    buffer = np.concatenate((stacked.ravel(), speeds, task.ravel(), task_speed))
+    return Problem.from_buffer(buffer, task.shape[1], counts, numbers, points, task.shape[0],
+                               lower, upper, ee_weight)
 
 
 #: The fields :meth:`Problem._certify` checks; a constructor field added later and not listed

@@ -23,7 +23,7 @@ STEP_METHODS = {"controller/osqp", "controller/proxsuite", "controller/daqp", "c
                 "controller/osqp+problem", "controller/proxsuite+problem",
                 "controller/closed-form+problem", "qpsolvers/osqp", "qpsolvers/proxqp",
                 "controller/osqp,shortcut=False", "controller/proxsuite,shortcut=False",
-                "controller/daqp,shortcut=False",
+                "controller/daqp,shortcut=False", "controller/daqp+stacked",
                 "numpy/eq21"}
 STAT_KEYS = {"n", "median_us", "p99_us", "max_us", "mean_us", "min_us"}
 

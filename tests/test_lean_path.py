@@ -147,3 +147,36 @@ def test_build_problem_leaves_the_callers_arrays_writable(panda) -> None:
                             qdot_min=lower, qdot_max=upper)
     assert lower.flags.writeable and upper.flags.writeable and velocity.flags.writeable
     assert not problem.qdot_min.flags.writeable and not problem.terms[0].velocity.flags.writeable
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # values past 1e154
+@settings(max_examples=200, deadline=None)
+@given(data=st.data(), dof=st.integers(1, 4), rows=st.lists(st.integers(1, 3), max_size=3),
+       task=st.integers(1, 3), bounded=st.sampled_from(["none", "lower", "both"]))
+def test_from_stacked_equals_the_term_by_term_problem_or_raises_the_same(data, dof, rows, task,
+                                                                         bounded) -> None:
+    from test_request_path import BOUND, VALUE, _outcome
+
+    draw = data.draw
+    total = sum(rows)
+    values = lambda count: np.array(draw(st.lists(VALUE, min_size=count, max_size=count)))  # noqa: E731
+    jacobian, velocity = values(total * dof).reshape(total, dof), values(total)
+    ee, xd = values(task * dof).reshape(task, dof), values(task)
+    weights = [draw(st.sampled_from([0.0, 1.0, 2.5, -1.0, np.nan, 2e6])) for _ in rows]
+    bounds = {}
+    if bounded != "none":
+        bounds["qdot_min"] = np.array(draw(st.lists(BOUND, min_size=dof, max_size=dof)))
+    if bounded == "both":
+        bounds["qdot_max"] = np.array(draw(st.lists(BOUND, min_size=dof, max_size=dof)))
+    points = [f"p{i}" for i in range(len(rows))]
+    starts = np.cumsum([0, *rows])
+    stacked = _outcome(lambda: Problem.from_stacked(jacobian, velocity, rows, weights, points,
+                                                    ee, xd, **bounds))
+    by_terms = _outcome(lambda: Problem(
+        tuple(Term(jacobian[a:b], velocity[a:b], w, p)
+              for a, b, w, p in zip(starts, starts[1:], weights, points)), ee, xd, **bounds))
+    _same(stacked, by_terms)
+    if not isinstance(stacked, str):
+        assert [(t.point, t.weight) for t in stacked.terms] == [
+            (t.point, t.weight) for t in by_terms.terms]
+        assert jacobian.flags.writeable     # the caller's arrays are copied, not frozen

@@ -10,7 +10,9 @@ Methods:
 * ``controller/osqp``, ``controller/proxsuite``, ``controller/daqp``, ``controller/closed-form``: one warm
   ``Controller`` each, ``Controller.solve(problem)`` on a prebuilt :class:`~qpredund.Problem`
   (what the targets are about). The ``+problem`` variants also build the ``Problem`` from the
-  arrays inside the timed call (validation included), the whole cost to a user.
+  arrays inside the timed call (validation included), the whole cost to a user;
+  ``controller/daqp+stacked`` builds it with :meth:`~qpredund.Problem.from_stacked` from the
+  terms' rows stacked in the timed call (the cheaper way in).
 * ``controller/<solver>,shortcut=False``: the same with ``Controller(..., shortcut=False)``, so
   that the solver is called on every step; the default Controller answers a step on which no bound
   or row is active with Eq. (21) and no solver call (:mod:`qpredund.controller`), so these rows are
@@ -52,6 +54,15 @@ def problem_from_raw(raw: Raw) -> Problem:
                    qdot_min=raw.lb, qdot_max=raw.ub, ee_weight=raw.ee_weight)
 
 
+def stacked_problem_from_raw(raw: Raw) -> Problem:
+    """The same problem through :meth:`Problem.from_stacked` (the terms' rows stacked by the
+    caller each step: the cheaper way in)."""
+    return Problem.from_stacked(np.vstack(raw.jacobians), np.concatenate(raw.velocities),
+                                [j.shape[0] for j in raw.jacobians], raw.weights,
+                                [""] * len(raw.jacobians), raw.ee_jacobian, raw.ee_velocity,
+                                qdot_min=raw.lb, qdot_max=raw.ub, ee_weight=raw.ee_weight)
+
+
 def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]:
     """One callable per method: step index -> joint velocity (or ``None`` on failure)."""
     problems, raws = sequence.problems, sequence.raw
@@ -59,7 +70,7 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         ("osqp", ("qp", "osqp")), ("proxsuite", ("qp", "proxsuite")), ("daqp", ("qp", "daqp")),
         ("closed-form", ("closed-form",)),
         ("osqp+problem", ("qp", "osqp")), ("proxsuite+problem", ("qp", "proxsuite")),
-        ("closed-form+problem", ("closed-form",)))}
+        ("closed-form+problem", ("closed-form",)), ("daqp+stacked", ("qp", "daqp")))}
     controllers.update({f"{name},shortcut=False": Controller("qp", name, shortcut=False)
                         for name in ("osqp", "proxsuite", "daqp")})
     osqp_options = qpsolvers_settings("osqp")
@@ -83,6 +94,8 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         "controller/osqp+problem": controller_with_problem("osqp+problem"),
         "controller/proxsuite+problem": controller_with_problem("proxsuite+problem"),
         "controller/closed-form+problem": controller_with_problem("closed-form+problem"),
+        "controller/daqp+stacked": lambda k: controllers["daqp+stacked"].solve(
+            stacked_problem_from_raw(raws[k])).qdot,
         "qpsolvers/osqp": lambda k: qpsolvers_step(raws[k], "osqp", osqp_options),
         "qpsolvers/proxqp": lambda k: qpsolvers_step(raws[k], "proxsuite", proxqp_options),
         "numpy/eq21": lambda k: numpy_eq21_step(raws[k]),
