@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -48,6 +48,7 @@ from .formulation import (
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
+from .solvers.polish import polish
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -165,8 +166,7 @@ class Controller:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
             # robust retry before believing it (DAQP and OSQP verdicts are certificates).
             assert self._backend is not None  # _run solved with it
-            output = self._backend.solve(program, robust=True)
-            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+            output, x = self._answer(program, self._backend.solve(program, robust=True))
         if x is None:
             if output.outcome is SolverOutcome.INFEASIBLE:
                 return _Answer(None, Status.INFEASIBLE,
@@ -193,13 +193,28 @@ class Controller:
     def _run(self, program: ScaledTaskProgram) -> tuple[SolverOutput, FloatArray | None]:
         """Solve ``program``; one cold retry when the solver fails (a stale warm start can stall)."""
         assert self._backend is not None
-        output = self._backend.solve(program)
-        x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        output, x = self._answer(program, self._backend.solve(program))
         if x is None and output.outcome is SolverOutcome.FAILED and self._backend.warm_starts:
             self._backend.reset()
-            output = self._backend.solve(program)
-            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+            output, x = self._answer(program, self._backend.solve(program))
         return output, x
+
+    def _answer(self, program: ScaledTaskProgram,
+                output: SolverOutput) -> tuple[SolverOutput, FloatArray | None]:
+        """``output`` and its checked solution. An iterative solver's iterate is first polished to
+        the exact optimum of its active set where the KKT conditions certify it
+        (:mod:`.solvers.polish`); so is an iterate at the iteration limit, which then counts as
+        solved."""
+        assert self._backend is not None
+        if output.x is None or output.outcome is SolverOutcome.INFEASIBLE:
+            return output, None
+        polished = None if self._backend.exact else polish(program, output.x)
+        if output.outcome is not SolverOutcome.SOLVED:
+            if polished is None:
+                return output, None
+            output = replace(output, outcome=SolverOutcome.SOLVED,
+                             detail=f"{output.detail}; its iterate's active set certified optimal")
+        return output, _checked(program, output.x if polished is None else polished)
 
     # -- the closed forms --------------------------------------------------------------------
 

@@ -405,9 +405,10 @@ def test_singular_problems_give_the_minimum_norm_optimum_warm_or_cold(solver: st
     warm = warm_controller.solve(problem)
     expected = _minimum_norm_optimum(problem)
     assume(np.max(np.abs(expected)) < 100.0)
-    # DAQP is exact on its active set; ProxQP stops at a residual of 1e-8, which along the
-    # floored direction (curvature 1e-6 of the largest) leaves ~1e-4.
-    tolerance = {"daqp": 1e-8, "proxsuite": 2e-4}[solver] * max(1.0, float(np.max(np.abs(expected))))
+    # DAQP is exact on its active set; the iterates of ProxQP and OSQP are polished to the exact
+    # optimum of their active set (solvers/polish.py): without the polish, ProxQP's residual of
+    # 1e-8 left ~1e-4 along the floored direction (curvature 1e-6 of the largest).
+    tolerance = 1e-8 * max(1.0, float(np.max(np.abs(expected))))
     assert np.max(np.abs(cold.qdot - expected)) <= tolerance
     assert np.max(np.abs(warm.qdot - cold.qdot)) <= tolerance
 

@@ -54,6 +54,9 @@ class QPSolver(Protocol):
     name: str
     #: Whether a solve starts from the previous one (then a failure is retried cold once).
     warm_starts: bool
+    #: Whether an answer is the exact optimum of its final active set (an active-set method);
+    #: an iterative solver's iterate is polished by the controller (:mod:`.polish`).
+    exact: bool
 
     def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
         """Solve ``qp``; ``robust``: the problem is known to be feasible and the last verdict was

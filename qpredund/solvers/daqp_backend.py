@@ -32,6 +32,7 @@ class DaqpSolver:
 
     name = "daqp"
     warm_starts = True
+    exact = True
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
@@ -68,7 +69,8 @@ class DaqpSolver:
             flag, _ = model.setup(np.ascontiguousarray(qp.P), qp.q, A, upper, lower, self._sense(qp))
             if flag < 0:
                 self.reset()
-                return SolverOutput(None, SolverOutcome.FAILED, 0, f"DAQP: setup failed (exit flag {flag})")
+                # -1 at set-up: a row or bound with lower > upper (e.g. a zero row with h < 0)
+                return SolverOutput(None, _setup_outcome(flag), 0, f"DAQP: setup failed (exit flag {flag})")
             model.settings = {"primal_tol": s.daqp_primal_tol, "iter_limit": s.daqp_iter_limit,
                               "eps_prox": 0.0}
             self._model, self._key, self._cold = model, key, False
@@ -79,7 +81,7 @@ class DaqpSolver:
                                       blower=lower, sense=sense)
             if flag < 0:
                 self.reset()
-                return SolverOutput(None, SolverOutcome.FAILED, 0, f"DAQP: update failed (exit flag {flag})")
+                return SolverOutput(None, _setup_outcome(flag), 0, f"DAQP: update failed (exit flag {flag})")
         x, _, exitflag, info = self._model.solve()
         iterations = int(info["iterations"])
         if exitflag > 0:
@@ -89,3 +91,7 @@ class DaqpSolver:
         self.reset()
         outcome = SolverOutcome.INFEASIBLE if exitflag == _INFEASIBLE else SolverOutcome.FAILED
         return SolverOutput(None, outcome, iterations, f"DAQP: exit flag {exitflag}")
+
+
+def _setup_outcome(flag: int) -> SolverOutcome:
+    return SolverOutcome.INFEASIBLE if flag == _INFEASIBLE else SolverOutcome.FAILED

@@ -91,6 +91,7 @@ class OsqpSolver:
 
     name = "osqp"
     warm_starts = True
+    exact = False
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
@@ -163,9 +164,13 @@ class OsqpSolver:
         status = osqp.SolverStatus(info.status_val)
         outcome = _OUTCOMES.get(status, SolverOutcome.FAILED)
         if outcome is not SolverOutcome.SOLVED:
+            # At the iteration limit the iterate usually has the right active set (OSQP stalls on
+            # thin feasible sets): the controller may certify it by the KKT polish.
+            iterate = (np.array(native.solution.x, dtype=np.float64)
+                       if status is osqp.SolverStatus.OSQP_MAX_ITER_REACHED else None)
             # A failed iterate is a poor start for the next, different problem.
             native.warm_start(np.zeros(qp.n), np.zeros(qp.n_eq + qp.n + qp.n_in))
-            return SolverOutput(None, outcome, int(info.iter), f"OSQP: {info.status}")
+            return SolverOutput(iterate, outcome, int(info.iter), f"OSQP: {info.status}")
         polished = "ok" if info.status_polish == 1 else "not applied"
         return SolverOutput(np.array(native.solution.x, dtype=np.float64), outcome, int(info.iter),
                             f"OSQP: {info.status}, polish {polished}")

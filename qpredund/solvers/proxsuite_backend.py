@@ -33,6 +33,7 @@ class ProxsuiteSolver:
 
     name = "proxsuite"
     warm_starts = False
+    exact = False
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
