@@ -55,6 +55,7 @@ exist)::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -237,6 +238,8 @@ class ScaledTaskProgram(DenseQP):
 
     source: QuadraticProgram
     task_weight: float
+    #: ``c``: the solver's variables are ``(qd, s / c[, sigma / c])`` (:func:`scaled_task_program`).
+    penalty_scale: float = 1.0
 
     @property
     def dof(self) -> int:
@@ -251,11 +254,11 @@ class ScaledTaskProgram(DenseQP):
 
     def scale(self, x: FloatArray) -> float:
         """``s`` of a solution ``x``."""
-        return float(x[self.dof])
+        return float(x[self.dof]) * self.penalty_scale
 
     def sigma(self, x: FloatArray) -> float:
         """``sigma`` of a solution ``x`` (0 without acceleration rows)."""
-        return float(x[self.dof + 1]) if self.has_relaxation else 0.0
+        return float(x[self.dof + 1]) * self.penalty_scale if self.has_relaxation else 0.0
 
 
 
@@ -299,5 +302,17 @@ def scaled_task_program(qp: QuadraticProgram,
         q[-1] = RELAXATION_WEIGHT * slope
         G[:, -1] = -relaxation
         ub[-1] = np.inf
+    # The penalties' curvature 2w is ~1e4 times cost (3)'s: posed in s, P's condition number
+    # reached 1e12 on a singular arm (floor 1e-6 of the largest eigenvalue) and DAQP's answer was
+    # 1.7 rad/s off the minimum-norm optimum. The solver works in (qd, s / c[, sigma / c]) with
+    # c = sqrt(mean diagonal of Sigma1~ / 2w): the same QP with curvatures of one size.
+    c = math.sqrt(max(float(np.mean(np.diag(hessian))) if n else 0.0, 1e-12) / (2.0 * weight))
+    P[n:, n:] *= c * c
+    P[:n, n:] *= c
+    P[n:, :n] *= c
+    q[n:] *= c
+    A[:, n:] *= c
+    G[:, n:] *= c
+    ub[n:] /= c
     return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=qp.h,
-                             source=qp, task_weight=weight)
+                             source=qp, task_weight=weight, penalty_scale=c)
