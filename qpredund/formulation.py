@@ -238,8 +238,6 @@ class ScaledTaskProgram(DenseQP):
 
     source: QuadraticProgram
     task_weight: float
-    #: ``c``: the solver's variables are ``(qd, s / c[, sigma / c])`` (:func:`scaled_task_program`).
-    penalty_scale: float = 1.0
 
     @property
     def dof(self) -> int:
@@ -254,11 +252,33 @@ class ScaledTaskProgram(DenseQP):
 
     def scale(self, x: FloatArray) -> float:
         """``s`` of a solution ``x``."""
-        return float(x[self.dof]) * self.penalty_scale
+        return float(x[self.dof])
 
     def sigma(self, x: FloatArray) -> float:
         """``sigma`` of a solution ``x`` (0 without acceleration rows)."""
-        return float(x[self.dof + 1]) * self.penalty_scale if self.has_relaxation else 0.0
+        return float(x[self.dof + 1]) if self.has_relaxation else 0.0
+
+    def penalty_normalisation(self) -> FloatArray:
+        """``d`` for :func:`column_scaled`: 1 for ``qd``, ``c = sqrt(mean diag Sigma1~ / 2w)`` for
+        ``s`` (and ``sigma``).
+
+        The penalties' curvature ``2w`` is ~1e4 times cost (3)'s, so posed in ``s`` the Hessian's
+        condition number reached 1e12 on a singular arm (floor 1e-6 of the largest eigenvalue) and
+        DAQP's answer was 1.7 rad/s off the minimum-norm optimum; in ``(qd, s / c)`` the
+        curvatures are of one size. (OSQP, a first-order method with its own scaling, did worse
+        on thin feasible sets with it: it solves the QP as posed.)
+        """
+        n = self.dof
+        d = np.ones(self.n)
+        mean = float(np.mean(np.diag(self.P)[:n])) if n else 0.0
+        d[n:] = math.sqrt(max(mean, 1e-12) / self.P[n, n])
+        return d
+
+
+def column_scaled(qp: DenseQP, d: FloatArray) -> DenseQP:
+    """``qp`` in the variables ``y = x / d`` (``x = d y``): the same QP with columns scaled."""
+    return DenseQP(P=qp.P * np.outer(d, d), q=qp.q * d, A=qp.A * d, b=qp.b, lb=qp.lb / d,
+                   ub=qp.ub / d, G=qp.G * d, h=qp.h)
 
 
 
@@ -302,17 +322,5 @@ def scaled_task_program(qp: QuadraticProgram,
         q[-1] = RELAXATION_WEIGHT * slope
         G[:, -1] = -relaxation
         ub[-1] = np.inf
-    # The penalties' curvature 2w is ~1e4 times cost (3)'s: posed in s, P's condition number
-    # reached 1e12 on a singular arm (floor 1e-6 of the largest eigenvalue) and DAQP's answer was
-    # 1.7 rad/s off the minimum-norm optimum. The solver works in (qd, s / c[, sigma / c]) with
-    # c = sqrt(mean diagonal of Sigma1~ / 2w): the same QP with curvatures of one size.
-    c = math.sqrt(max(float(np.mean(np.diag(hessian))) if n else 0.0, 1e-12) / (2.0 * weight))
-    P[n:, n:] *= c * c
-    P[:n, n:] *= c
-    P[n:, :n] *= c
-    q[n:] *= c
-    A[:, n:] *= c
-    G[:, n:] *= c
-    ub[n:] /= c
     return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=qp.h,
-                             source=qp, task_weight=weight, penalty_scale=c)
+                             source=qp, task_weight=weight)

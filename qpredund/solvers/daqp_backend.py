@@ -15,10 +15,12 @@ iteration count, never the answer of these strictly convex QPs).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import daqp
 import numpy as np
 
-from ..formulation import DenseQP
+from ..formulation import DenseQP, ScaledTaskProgram, column_scaled
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 #: DAQP exit flags: > 0 solved; -1 primal infeasible; -2 cycling; -3 unbounded; -4 iteration limit;
@@ -60,7 +62,19 @@ class DaqpSolver:
         return sense
 
     def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
-        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first."""
+        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first.
+
+        A :class:`~qpredund.formulation.ScaledTaskProgram` is solved in ``(qd, s / c[, sigma /
+        c])`` (:meth:`~qpredund.formulation.ScaledTaskProgram.penalty_normalisation`): a dual
+        method factorises the Hessian, and the penalties' curvature made it ill-conditioned.
+        """
+        if isinstance(qp, ScaledTaskProgram):
+            d = qp.penalty_normalisation()
+            output = self._solve(column_scaled(qp, d), robust)
+            return output if output.x is None else replace(output, x=output.x * d)
+        return self._solve(qp, robust)
+
+    def _solve(self, qp: DenseQP, robust: bool) -> SolverOutput:
         key = (qp.n, qp.n_eq, qp.n_in)
         A, upper, lower = self._data(qp)
         if robust or self._model is None or self._key != key:
