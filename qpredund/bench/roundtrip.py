@@ -72,7 +72,15 @@ PUBLISH_LIMIT = 1.1
 #: The model-mode robot of ``python-client/serve-model``: the bundled Panda with the pose task of
 #: :func:`~qpredund.bench.sequences.panda_sequence`, unbounded by default (the requests send bounds).
 MODEL_ROBOT = "panda-pose"
+#: The Rust model-mode control loop's robot (``--robot panda``): the bundled Panda as
+#: ``qpredund serve`` serves it without a config (its velocity limits on).
+CONTROL_ROBOT = "panda"
+#: The served robots of ``serve``: a config replaces the default list, so it names both.
 MODEL_CONFIG = f"""
+[[robots]]
+name = "{CONTROL_ROBOT}"
+kind = "panda"
+
 [[robots]]
 name = "{MODEL_ROBOT}"
 kind = "panda"
@@ -198,7 +206,7 @@ CONTROL_STEPS = 2000
 def control_loop(binary: str, endpoint: str, rate: float, steps: int = CONTROL_STEPS
                  ) -> dict[str, Any]:
     """The Rust client's model-mode control loop (``--robot panda --rate HZ``): late steps."""
-    done = subprocess.run([binary, "--connect", endpoint, "--robot", "panda", "--rate", f"{rate:g}",
+    done = subprocess.run([binary, "--connect", endpoint, "--robot", CONTROL_ROBOT, "--rate", f"{rate:g}",
                            "--requests", str(steps)], capture_output=True, text=True,
                           timeout=steps / rate + 120, check=False, env=child_env())
     late, rtt = _LATE_LINE.search(done.stdout), _RUST_LINE.search(done.stdout)
