@@ -28,8 +28,8 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
-            "harvest")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "stages", "control", "memory",
+            "pointcloud", "restarts", "harvest")
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                                "started_unix": started}
     targets: list[dict[str, Any]] = []
     panda = None
-    if {"steps", "pink", "roundtrip", "memory"} & set(sections):
+    if {"steps", "pink", "roundtrip", "stages", "memory"} & set(sections):
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
 
@@ -132,6 +132,24 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
+    if "stages" in sections:
+        def stage_breakdown() -> dict[str, Any]:
+            from . import stages
+
+            _, payloads = roundtrip.payloads_of(panda, 200)
+            return stages.run(panda, payloads, rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+                              warmup=plan.rt_warmup)
+        section("stages", "4b. round-trip stages", stage_breakdown)
+    if "control" in sections:
+        def control() -> dict[str, Any]:
+            binary, reason = roundtrip.find_rust_client()
+            if binary is None and build_rust and rust:
+                binary, reason = roundtrip.build_rust_client()
+            if binary is None or not rust:
+                return {"skipped": reason or "--no-rust"}
+            return roundtrip.control_section(binary, steps=200 if quick else
+                                             roundtrip.CONTROL_STEPS)
+        section("control", "4c. the Rust model-mode control loop", control)
     if "memory" in sections:
         section("memory", "5. memory",
                 lambda: memory.run(panda, sessions=plan.memory_sessions,

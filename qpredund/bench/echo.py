@@ -8,14 +8,19 @@ It prints ``echo ready`` on stderr and stops cleanly on SIGTERM/SIGINT.
 ``--via-thread`` (a diagnostic, not the baseline) hands each query to one worker thread through a
 ``queue.SimpleQueue`` and replies from there, as ``qpredund serve`` does: the difference to the bare
 echo is the cost of that hand-over.
+
+``--trace FILE`` (a diagnostic) keeps ``perf_counter_ns`` stamps of every query (``arrived``,
+``replied``, ``finalized``, as the server's ``--trace-stages``) and writes them to FILE on exit.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import threading
+import time
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,6 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--key", default="qpredund/solve")
     parser.add_argument("--via-thread", action="store_true",
                         help="reply from a worker thread fed by a queue (as the server does)")
+    parser.add_argument("--trace", metavar="FILE", help="write per-query timestamps to FILE")
     args = parser.parse_args(argv)
 
     import zenoh
@@ -36,10 +42,23 @@ def main(argv: list[str] | None = None) -> int:
     session = zenoh.open(zenoh_config(mode="peer", listen=args.listen, scout=False))
     key = args.key
 
-    def echo(query) -> None:
+    records: list[tuple[int, int, int]] = []
+    clock = time.perf_counter_ns
+
+    def reply(query) -> None:
         with query:
             payload = query.payload
             query.reply(key, b"" if payload is None else payload.to_bytes())
+
+    def traced(query) -> None:  # the same, with timestamps
+        arrived = clock()
+        with query:
+            payload = query.payload
+            query.reply(key, b"" if payload is None else payload.to_bytes())
+            replied = clock()
+        records.append((arrived, replied, clock()))
+
+    echo = traced if args.trace else reply
 
     if args.via_thread:
         import queue
@@ -63,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
         pass
     queryable.undeclare()
     session.close()
+    if args.trace:
+        with open(args.trace, "w", encoding="utf-8") as sink:
+            json.dump({"fields": ["arrived", "replied", "finalized"], "records": records}, sink)
     return 0
 
 

@@ -27,7 +27,10 @@ def start_server(*extra: str) -> ServerProcess:
     return _start_server(*extra, ready_timeout=READY_TIMEOUT_S)
 
 
-def start_echo(key: str, via_thread: bool = False) -> ServerProcess:
-    """The bare Zenoh echo queryable of :mod:`qpredund.bench.echo` on a free loopback port."""
-    return start_process(("qpredund.bench.echo", "--key", key) + (("--via-thread",) if via_thread else ()),
+def start_echo(key: str, via_thread: bool = False, trace: str | None = None) -> ServerProcess:
+    """The bare Zenoh echo queryable of :mod:`qpredund.bench.echo` on a free loopback port
+    (``trace``: its ``--trace FILE``)."""
+    return start_process(("qpredund.bench.echo", "--key", key)
+                         + (("--via-thread",) if via_thread else ())
+                         + (("--trace", trace) if trace else ()),
                          "echo ready", ready_timeout=READY_TIMEOUT_S)

@@ -155,6 +155,27 @@ def markdown(results: dict[str, Any]) -> str:
                      _us(r["p50_us"]) if "p50_us" in r else "-",
                      _us(r["p99_us"]) if "p99_us" in r else "-")
                     for name, records in loops.items() for r in records)))
+    stages = results.get("stages")
+    if stages and "error" not in stages:
+        pinned = stages.get("pinned")
+        parts.append("## 4b. Where a round trip goes (7-DoF raw request, bare querier, "
+                     + (f"servers on CPU {pinned['servers_cpu']}, client on CPU "
+                        f"{pinned['client_cpu']})" if pinned else "unpinned)"))
+        names = ("rtt", "in", "hand-over", "handler", "reply", "out", "final")
+        parts.append(_table(("path",) + names + ("rtt p99",), (
+            [path] + [_us(stages[path].get(n)) if n in stages[path] else "-" for n in names]
+            + [_us(stages[path]["rtt_p99"])] for path in ("serve", "echo"))))
+        parts.append(f"Handler CPU time in the server: {_us(stages['serve']['handler_cpu'])}; "
+                     "in process: " + ", ".join(f"{name} {_us(v['median_us'])}"
+                                              for name, v in stages["handler_idle"].items()) + ".")
+    control = results.get("control")
+    if control and "error" not in control and "skipped" not in control:
+        parts.append("## 4c. The Rust client's model-mode control loop on the Panda")
+        parts.append(_table(("server", "rate", "late", "p50", "p99"), (
+            (name, f"{r['rate_hz']:g} Hz", r.get("late", r.get("error", "-")),
+             _us(r["p50_us"]) if "p50_us" in r else "-",
+             _us(r["p99_us"]) if "p99_us" in r else "-")
+            for name, records in control["control_loop"].items() for r in records)))
     memory = results.get("memory")
     if memory and "error" not in memory:
         parts.append("## 5. Memory of a server with warm client sessions")

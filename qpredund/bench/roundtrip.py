@@ -221,6 +221,43 @@ def control_loop(binary: str, endpoint: str, rate: float, steps: int = CONTROL_S
     return record
 
 
+def control_loops(binary: str, endpoints: dict[str, str], steps: int = CONTROL_STEPS
+                  ) -> tuple[dict[str, list[dict[str, Any]]], list[dict[str, Any]]]:
+    """The control loop at every rate of :data:`CONTROL_RATES` against each server (name ->
+    endpoint; the rates interleaved across servers), and the targets of the first server."""
+    loops: dict[str, list[dict[str, Any]]] = {name: [] for name in endpoints}
+    for rate in CONTROL_RATES:
+        for name, endpoint in endpoints.items():
+            loops[name].append(control_loop(binary, endpoint, rate, steps))
+    targets = []
+    for record in loops[next(iter(endpoints))]:
+        if "late" in record and record["rate_hz"] in (500.0, 1000.0):
+            allowed = 0 if record["rate_hz"] == 500.0 else 0.01 * record["steps"]
+            targets.append({
+                "what": f"Rust Panda control loop at {record['rate_hz']:g} Hz: late "
+                        f"steps <= {allowed:g} of {record['steps']}",
+                "ratio": record["late"] / max(allowed, 1.0), "limit": 1.0,
+                "met": bool(record["late"] <= allowed), "late": record["late"]})
+    return loops, targets
+
+
+def control_section(binary: str, steps: int = CONTROL_STEPS) -> dict[str, Any]:
+    """``qpredund bench --only control``: the control loops alone, against a server and the
+    workers-only server started for it (the round trip's servers: the same config)."""
+    config_folder = tempfile.TemporaryDirectory(prefix="qpredund-bench-config-")
+    config = Path(config_folder.name) / "serve.toml"
+    config.write_text(MODEL_CONFIG)
+    server = start_server("--config", str(config))
+    workers_only = start_server("--config", str(config), "--inline-budget-ms", "0")
+    try:
+        loops, targets = control_loops(binary, {"serve": server.endpoint,
+                                                "serve-workers": workers_only.endpoint}, steps)
+    finally:
+        codes = {"serve": server.stop(), "serve-workers": workers_only.stop()}
+        config_folder.cleanup()
+    return {"binary": binary, "control_loop": loops, "targets": targets, "exit_codes": codes}
+
+
 def throughput(endpoint: str, key: str, payload_file: str, clients: int, duration: float,
                check: bool) -> dict[str, Any]:
     """``clients`` closed-loop processes started together for ``duration`` s: requests per second."""
@@ -388,18 +425,10 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
                           f"zenoh-get/serve+publish p50 <= {PUBLISH_LIMIT}x zenoh-get/serve p50")]
         if use_rust:
             say("round trip: the Rust model-mode control loop (Panda)")
-            loops = {name: [control_loop(rust_binary, endpoint, rate) for rate in CONTROL_RATES]
-                     for name, endpoint in (("serve", server.endpoint),
-                                            ("serve-workers", workers_only.endpoint))}
+            loops, loop_targets = control_loops(rust_binary, {
+                "serve": server.endpoint, "serve-workers": workers_only.endpoint})
             rust["control_loop"] = loops
-            for record in loops["serve"]:
-                if "late" in record and record["rate_hz"] in (500.0, 1000.0):
-                    allowed = 0 if record["rate_hz"] == 500.0 else 0.01 * record["steps"]
-                    targets_extra.append({
-                        "what": f"Rust Panda control loop at {record['rate_hz']:g} Hz: late "
-                                f"steps <= {allowed:g} of {record['steps']}",
-                        "ratio": record["late"] / max(allowed, 1.0), "limit": 1.0,
-                        "met": bool(record["late"] <= allowed), "late": record["late"]})
+            targets_extra += loop_targets
         if "rust-client/serve p50 / echo p50" in ratios:
             targets.append(target(ratios["rust-client/serve p50 / echo p50"], LIMIT,
                                   f"rust-client/serve p50 <= {LIMIT}x zenoh-get/echo p50 "

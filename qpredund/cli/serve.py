@@ -47,6 +47,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "on <prefix>/state/<robot> for `qpredund view --connect`")
     parser.add_argument("--publish-rate", type=float, default=30.0, metavar="HZ",
                         help="most published states per second per robot (default 30)")
+    parser.add_argument("--trace-stages", metavar="FILE",
+                        help="a diagnostic: timestamps of every solve query through the server "
+                             "(arrival, handler, reply, final), written to FILE as JSON on exit")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"),
                         help="stderr log level (debug logs every invalid request)")
     parser.set_defaults(func=run)
@@ -72,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
                                        server_id=args.server_id)
         from ..service.publish import PublishOptions
         publish = PublishOptions(rate_hz=args.publish_rate) if args.publish_state else None
-        server = Server(config, publish)
+        from ..service.trace import StageTrace
+        trace = StageTrace(args.trace_stages) if args.trace_stages else None
+        server = Server(config, publish, trace)
     except (QpredundError, ValueError, OSError) as exc:
         log.error("%s", exc)
         return 2

@@ -77,6 +77,7 @@ from .world import WorldStore, world_name_of_key, world_token_key, worlds_select
 from .keys import (FK_ENCODING, INFO_ENCODING, RESPONSE_ENCODING, robot_fk_key, robot_info_key,
                    robot_solve_key, robots_root, server_token_key, solve_key)
 from .publish import PublishOptions, StatePublisher
+from .trace import StageTrace
 
 log = logging.getLogger("qpredund.service")
 
@@ -110,9 +111,11 @@ class Server:
     Usable as a context manager (``with Server(config) as server: ...``), which starts and closes.
     """
 
-    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None) -> None:
+    def __init__(self, config: ServeConfig, publish: PublishOptions | None = None,
+                 trace: StageTrace | None = None) -> None:
         self.config = config
         self.publish = publish          # --publish-state: StepState per solved step (publish.py)
+        self.trace = trace              # --trace-stages: per-query timestamps (trace.py)
         self.publisher: StatePublisher | None = None
         self.robots = {entry.name: ServedRobot.load(entry) for entry in config.robots}
         for served in self.robots.values():
@@ -232,6 +235,8 @@ class Server:
         self._refuse_queued()
         if self.publisher is not None:
             self.publisher.close()
+        if self.trace is not None:
+            _quietly(self.trace.write)
         if self._session is not None:
             # Not undeclared first: see the module docstring (the other nodes drop this
             # replica's queryables with its connection, and recompute their routes).
@@ -274,7 +279,7 @@ class Server:
             except queue.Empty:
                 return
             if item is not None:
-                self._refuse(item[3], STOPPING_MESSAGE)  # (key_expr, key, served, query, data)
+                self._refuse(item[3], STOPPING_MESSAGE)  # (key_expr, key, served, query, ...)
 
     def __enter__(self) -> "Server":
         return self.start()
@@ -300,19 +305,21 @@ class Server:
         put, size, limit = self._queue.put, self._queue.qsize, self.config.max_pending
         key_expr = self._zenoh.KeyExpr(key)  # parsed once, not per reply
         inline, answer = self.costs.inline, self._answer
+        clock = time.perf_counter_ns
         pools = PoolCache()  # this queryable thread's own Controllers
         self.handler.warm_up(pools)
 
         def serve(query) -> None:
+            arrived = clock()
             payload = query.payload
             data = b"" if payload is None else payload.to_bytes()
             if inline(key, len(data)) and answer(key_expr, key, served, query, data, pools,
-                                                 block=False):
+                                                 block=False, arrived=arrived):
                 return
             if size() >= limit:
                 self._refuse(query, f"server busy: {limit} requests queued; retry later")
             else:
-                put((key_expr, key, served, query, data))
+                put((key_expr, key, served, query, data, arrived))
         return serve
 
     def _refuse(self, query, message: str) -> None:
@@ -409,15 +416,17 @@ class Server:
             item = get()
             if item is None:
                 return
-            key_expr, key, served, query, data = item
-            answer(key_expr, key, served, query, data, pools, block=True)
+            key_expr, key, served, query, data, arrived = item
+            answer(key_expr, key, served, query, data, pools, block=True, arrived=arrived)
 
     def _answer(self, key_expr, key: str, served: ServedRobot | None, query, data: bytes,
-                pools: PoolCache, *, block: bool) -> bool:
+                pools: PoolCache, *, block: bool, arrived: int = 0) -> bool:
         """Solve ``data`` and reply to ``query``; False (nothing sent) when ``block`` is False
-        and the request's session is in use on another thread."""
-        stats = self.stats
-        started = time.thread_time()  # this thread's CPU time: waits for the GIL do not count
+        and the request's session is in use on another thread. ``arrived``: the callback's
+        ``perf_counter_ns`` (for the stage trace)."""
+        stats, trace = self.stats, self.trace
+        handler_start = time.perf_counter_ns() if trace is not None else 0
+        started = time.thread_time_ns()  # this thread's CPU time: waits for the GIL do not count
         try:
             response, ok = self.handler.solve(data, served, pools, block=block)
         except SessionBusy:
@@ -429,14 +438,19 @@ class Server:
             response, ok = pb.SolveResponse(
                 status=pb.STATUS_SOLVER_FAILED,
                 message=f"internal error: {type(exc).__name__}: {exc}"), False
-        self.costs.record(key, len(data), time.thread_time() - started)
+        cpu_ns = time.thread_time_ns() - started
+        handler_end = time.perf_counter_ns() if trace is not None else 0
+        self.costs.record(key, len(data), cpu_ns * 1e-9)
         response.server_id = self.server_id
         body = response.SerializeToString()
+        replied = 0
         try:
             with query:
                 if ok:
                     stats.solved += 1
                     query.reply(key_expr, body, encoding=self._response_encoding)
+                    if trace is not None:
+                        replied = time.perf_counter_ns()
                     if self.publisher is not None:  # after the reply: never delays it
                         self.publisher.offer(served.name if served else "", data, response)
                 else:
@@ -446,6 +460,9 @@ class Server:
                     query.reply_err(body, encoding=self._response_encoding)
         except Exception as exc:  # noqa: BLE001 - e.g. the querier went away
             log.debug("reply on %s failed: %s", key, exc)
+        if trace is not None:
+            trace.add((arrived, handler_start, handler_end, replied, time.perf_counter_ns(),
+                       cpu_ns, int(not block)))
         return True
 
 
