@@ -296,3 +296,32 @@ def test_a_constructor_field_the_certification_does_not_know_goes_the_long_way(m
     monkeypatch.setattr(Problem, "_check_fields", lambda self: calls.append(1) or original(self))
     Problem([], np.eye(2), [0.0, 0.0], ee_weight=2.0)
     assert calls == [1]
+
+
+# -- the stage trace (serve --trace-stages): every solve query, in order, on both paths ----------
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("budget_ms", ["2", "0"])  # inline on the queryable's thread / workers
+def test_the_stage_trace_records_each_query_in_order(tmp_path, budget_ms):
+    from qpredund.service import trace
+
+    path = tmp_path / "stages.json"
+    server = start_server("--inline-budget-ms", budget_ms, "--trace-stages", str(path))
+    try:
+        with Client(connect=[server.endpoint], timeout=30.0, client_id="traced") as client:
+            for _ in range(5):
+                assert client.solve(_fast_problem()).status == pb.STATUS_OK
+            with pytest.raises(Exception):  # an invalid request is traced too (no normal reply)
+                client.solve_bytes("qpredund/solve", b"\xff\xff")
+    finally:
+        assert server.stop() == 0
+    # appended once finalised: a worker may finish a query after the client, answered, sent the
+    # next one to the other worker, so the file's order is the arrival order only nearly
+    records = sorted(trace.read(path), key=lambda r: r["arrived"])
+    assert len(records) == 6
+    for record in records:
+        assert (0 < record["arrived"] <= record["handler_start"] <= record["handler_end"]
+                <= record["finalized"]), record
+        assert record["handler_cpu_ns"] >= 0 and record["inline"] == (budget_ms != "0")
+    assert all(r["handler_end"] <= r["replied"] <= r["finalized"] for r in records[:5])
+    assert records[5]["replied"] == 0  # no normal reply: reply_err

@@ -317,11 +317,18 @@ async fn control_loop(client: &Client, o: &Options, robot: &str, rate: f64) -> b
                         );
                         answering = reply.server_id.clone();
                     }
+                    rtts.push(rtt.as_secs_f64() * 1e6);
+                    if rtt > period {
+                        // tokio's timers fire on a 1 ms wheel, so `timeout(period)` lets a reply
+                        // of up to about period + 1 ms through: one that came after the period
+                        // is late all the same (the step's command was due at its end).
+                        late += 1;
+                        continue; // zero commanded: q and the circle's clock stay
+                    }
                     tally.ok += 1;
                     if reply.status == qpredund_client::Status::Scaled as i32 {
                         tally.scaled += 1;
                     }
-                    rtts.push(rtt.as_secs_f64() * 1e6);
                     scale = reply.task_scale.clamp(0.0, 1.0);
                     referenced_points = reply.references.len();
                     for term in &reply.references {
