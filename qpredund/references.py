@@ -57,7 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import InvalidScenario
-from .geometry.distance import check_dimensions, point_proximity, segment_proximity
+from .geometry.distance import check_dimensions, point_proximities, segment_proximity
 from .geometry.obstacles import Obstacle
 from .problem import FloatArray
 from .robots.base import Robot
@@ -146,18 +146,23 @@ class ReferenceLaw:
                 raise InvalidScenario(
                     f"reference.point_speed_limits: unknown control point {point!r} of robot "
                     f"{robot.name!r} (known: {', '.join(robot.control_points)})")
-        references = {}
-        for point, position in robot.point_positions(q).items():
-            if point == robot.ee_point:
-                continue
-            limit = self.speed_limit(point)
-            velocity = np.zeros(robot.workspace_dim)
-            for obstacle in obstacles:
-                proximity = point_proximity(position, obstacle)
-                velocity += limit * self.speed_fraction(proximity.distance) * proximity.normal
-            speed = float(np.linalg.norm(velocity))
-            references[point] = velocity * (limit / speed) if speed > limit else velocity
-        return references
+        positions = robot.point_positions(q)
+        names = [point for point in positions if point != robot.ee_point]
+        if not names:
+            return {}
+        # every point at once, obstacle by obstacle: the same sums as point by point
+        points = np.array([positions[point] for point in names], dtype=np.float64)
+        limits = np.array([self.speed_limit(point) for point in names])
+        velocity = np.zeros((len(names), robot.workspace_dim))
+        for obstacle in obstacles:
+            distance, normal = point_proximities(points, obstacle)
+            u = np.clip((self.d_influence - distance) / (self.d_influence - self.d_safe), 0.0, 1.0)
+            fraction = u if self.profile == "linear" else u * u * (3.0 - 2.0 * u)
+            velocity += (limits * fraction)[:, None] * normal
+        speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
+        over = speed > limits
+        velocity[over] *= (limits[over] / speed[over])[:, None]
+        return dict(zip(names, velocity))
 
 
 @dataclass(frozen=True)

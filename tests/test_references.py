@@ -162,3 +162,36 @@ def test_explicit_references_normalise_and_scale() -> None:
 def test_bad_explicit_references_raise_invalid_scenario(directions, magnitudes, message) -> None:
     with pytest.raises(InvalidScenario, match=message):
         explicit_references(directions, magnitudes)
+
+
+def test_the_law_equals_point_by_point_proximities():
+    """``ReferenceLaw`` measures every control point against an obstacle in one array pass
+    (``point_proximities``); it gives the law's sum point by point (``point_proximity``), on
+    balls, capsules, a point cloud and a point on an obstacle's core (the fallback normal)."""
+    from qpredund.geometry.pointcloud import PointCloud
+    from qpredund.robots import load_robot
+
+    rng = np.random.default_rng(7)
+    robot = load_robot({"kind": "panda", "name": "panda"})
+    for k in range(40):
+        q = rng.uniform(-1.5, 1.5, robot.dof)
+        positions = robot.point_positions(q)
+        on_core = np.array(positions[robot.control_points[1]])
+        obstacles = [Sphere(rng.uniform(-0.6, 0.6, 3), 0.1, id="ball"),
+                     Capsule(on_core - 0.1, on_core + 0.1, 0.02, id="through a point"),
+                     Sphere(on_core, 0.05, id="centred on a point"),
+                     PointCloud(rng.uniform(-0.6, 0.6, (50, 3)), 0.01, id="cloud")][:1 + k % 4]
+        law = ReferenceLaw(d_influence=1.0, d_safe=0.05, v_max=0.05,
+                           profile=("linear", "smoothstep")[k % 2],
+                           point_speed_limits={robot.control_points[0]: 0.02})
+        computed = law(robot, q, obstacles)
+        assert list(computed) == [p for p in positions if p != robot.ee_point]
+        for point, velocity in computed.items():
+            limit = law.speed_limit(point)
+            expected = np.zeros(3)
+            for obstacle in obstacles:
+                proximity = point_proximity(positions[point], obstacle)
+                expected += limit * law.speed_fraction(proximity.distance) * proximity.normal
+            speed = float(np.linalg.norm(expected))
+            expected = expected * (limit / speed) if speed > limit else expected
+            np.testing.assert_allclose(velocity, expected, rtol=0, atol=1e-15)

@@ -228,6 +228,34 @@ def point_proximity(point: ArrayLike, obstacle: Obstacle) -> Proximity:
     return segment_proximity(point, point, obstacle)
 
 
+def point_proximities(points: FloatArray, obstacle: Obstacle) -> tuple[FloatArray, FloatArray]:
+    """Signed distances ``(k,)`` (m) and unit normals ``(k, dim)`` of ``k`` points (rows of
+    ``points``, m) to ``obstacle``: :func:`point_proximity` for all of them in a few array
+    operations (the reference law's control points: one call per obstacle, not per point).
+
+    The same projection onto the obstacle's core, ``t = clamp((p - a).(b - a) / |b - a|^2)``;
+    a point cloud (its nearest ball differs per point) and a point on the core (the fallback
+    normal) go through :func:`point_proximity`.
+    """
+    if getattr(obstacle, "nearest_core", None) is not None:
+        rows = [point_proximity(p, obstacle) for p in points]
+        return (np.array([r.distance for r in rows]), np.array([r.normal for r in rows]))
+    a, b = obstacle.core()
+    direction = b - a
+    length_sq = float(direction @ direction)
+    if length_sq > 0.0:
+        t = np.clip(((points - a) @ direction) / length_sq, 0.0, 1.0)
+        offset = points - (a + t[:, None] * direction)
+    else:
+        offset = points - a
+    core_distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    degenerate = core_distance <= DEGENERATE_DISTANCE
+    normal = offset / np.where(degenerate, 1.0, core_distance)[:, None]
+    for index in np.flatnonzero(degenerate):
+        normal[index] = point_proximity(points[index], obstacle).normal
+    return core_distance - obstacle.radius, normal
+
+
 def check_dimensions(obstacles: Sequence[Obstacle], workspace_dim: int, owner: str) -> None:
     """Every obstacle is ``workspace_dim``-D, or raise InvalidScenario naming it and ``owner``."""
     for index, obstacle in enumerate(obstacles):
