@@ -110,6 +110,16 @@ def test_quick_writes_every_section(quick_run) -> None:
         assert hol["slow"]["count"] >= 1 and hol["slow"]["errors"] == 0
     assert any(t["what"].startswith("handler p50") for t in rt["targets"])
 
+    stages = results["stages"]  # where a round trip goes: every stage measured, server and echo
+    assert stages["exit_codes"] == {"server": 0, "echo": 0}
+    for path, names in (("serve", ("rtt", "in", "hand-over", "handler", "reply", "final")),
+                        ("echo", ("rtt", "in", "reply", "final"))):
+        assert stages[path]["requests"] == 20
+        for name in names:
+            assert math.isfinite(stages[path][name]) and stages[path][name] >= 0, (path, name)
+    assert all(math.isfinite(v["median_us"]) for v in stages["handler_idle"].values())
+    assert results["control"] == {"skipped": "--quick"} or "skipped" in results["control"]
+
     memory = results["memory"]
     if "skipped" not in memory:
         assert memory["sessions"] == 100 and memory["server_exit_code"] == 0

@@ -8,6 +8,10 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.scaling`   3. planar arms of 3 to 60 links, every method, a plot;
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
+* :mod:`.stages`    4b. where a round trip's time goes: stamps through a traced server and a
+  traced echo (pinned), against the echo in the same run; the handler hot and after an idle gap;
+* ``control``       4c. the Rust client's model-mode control loop alone
+  (:func:`.roundtrip.control_section`);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
 * :mod:`.restarts`  7. the gap in answers while a replica stops, crashes or is replaced (rolling
   restart), per topology;
@@ -138,15 +142,16 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
 
             _, payloads = roundtrip.payloads_of(panda, 200)
             return stages.run(panda, payloads, rounds=plan.rt_rounds, per_round=plan.rt_per_round,
-                              warmup=plan.rt_warmup)
+                              warmup=plan.rt_warmup, idle_count=60 if quick else 600)
         section("stages", "4b. round-trip stages", stage_breakdown)
     if "control" in sections:
         def control() -> dict[str, Any]:
             binary, reason = roundtrip.find_rust_client()
             if binary is None and build_rust and rust:
                 binary, reason = roundtrip.build_rust_client()
-            if binary is None or not rust:
-                return {"skipped": reason or "--no-rust"}
+            if binary is None or not (rust and plan.rust):
+                return {"skipped": reason if binary is None else
+                        ("--quick" if quick else "--no-rust")}
             return roundtrip.control_section(binary, steps=200 if quick else
                                              roundtrip.CONTROL_STEPS)
         section("control", "4c. the Rust model-mode control loop", control)

@@ -94,7 +94,7 @@ def handler_idle(payloads: list[bytes], count: int, blocks: int = 6) -> dict[str
 
 
 def run(sequence: ControlSequence, payloads: list[bytes], *, rounds: int, per_round: int,
-        warmup: int) -> dict[str, Any]:
+        warmup: int, idle_count: int = 600) -> dict[str, Any]:
     """The ``stages`` section: see the module docstring."""
     from ..service.keys import solve_key
     from .roundtrip import _Querier
@@ -157,6 +157,6 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, rounds: int, per_ro
         "out": ("replied", "received"), "final": ("replied", "finalized")})
     folder.cleanup()
     say("stages: the handler in process, back to back and after an idle gap")
-    section["handler_idle"] = handler_idle(payloads, count=max(600, rounds * per_round))
+    section["handler_idle"] = handler_idle(payloads, count=max(idle_count, rounds * per_round))
     section["rounds"], section["requests_per_round"] = rounds, per_round
     return section

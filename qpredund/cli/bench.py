@@ -14,6 +14,8 @@ Measure, in one run, with medians and p99 over many repetitions after a warm-up:
   3. scaling with DoF (planar arms of 3, 7, 15, 30, 60 links), every method, a plot;
   4. the round trip through `qpredund serve` (Python and Rust clients) against a bare Zenoh echo,
      and the throughput with 1, 2 and 4 concurrent clients;
+     4b (stages). where a round trip's time goes, stage by stage, against the echo;
+     4c (control). the Rust client's model-mode control loop alone;
   5. the resident size of a server holding 100 warm client sessions.
 Prints markdown tables on stdout; progress (on a terminal only) on stderr. Nothing here fails on a
 slow machine: targets are reported as met or missed.
@@ -32,8 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", metavar="FILE", help="write every figure and ratio to FILE")
     parser.add_argument("--out", metavar="DIR", help="write the plots (and profiles) into DIR")
     parser.add_argument("--only", metavar="LIST",
-                        help="comma-separated sections: steps, pink, scaling, roundtrip, memory, "
-                             "pointcloud, restarts, harvest")
+                        help="comma-separated sections: steps, pink, scaling, roundtrip, stages, "
+                             "control, memory, pointcloud, restarts, harvest")
     parser.add_argument("--profile", action="store_true",
                         help="profile the qpredund side of every missed in-process target "
                              "(cProfile + pyinstrument; text files in --out)")
