@@ -19,8 +19,9 @@ field and the value; a constructed :class:`Problem` is immutable (read-only arra
 from __future__ import annotations
 
 import operator
+from collections.abc import Iterable, Sequence
 from dataclasses import MISSING, dataclass, field, fields
-from typing import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -158,12 +159,14 @@ def as_vector(value: ArrayLike, field_name: str, *, size: int | None = None,
         raise ValueError(f"allow: unknown value {allow!r}")
     if bad.any():
         index = int(np.flatnonzero(bad)[0])
-        raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} ({allow} required)")
+        raise InvalidProblem(f"{field_name}[{index}]: invalid value {float(vector[index])!r} "
+                             f"({allow} required)")
     huge = np.isfinite(vector) & (np.abs(vector) > limit)
     if huge.any():
         index = int(np.flatnonzero(huge)[0])
         raise InvalidProblem(f"{field_name}[{index}]: value {float(vector[index])!r} exceeds the "
-                             f"magnitude limit {limit:g}" + (" (use inf for no bound)" if limit == MAX_BOUND else ""))
+                             f"magnitude limit {limit:g}"
+                             + (" (use inf for no bound)" if limit == MAX_BOUND else ""))
     return _frozen(vector)
 
 
@@ -196,6 +199,10 @@ class Term:
     weight: float = 1.0
     point: str = ""
 
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, jacobian: ArrayLike, velocity: ArrayLike, weight: float = 1.0,
+                     point: str = "") -> None: ...
+
     def __post_init__(self) -> None:
         # The common case, in a few vectorised operations; anything it does not certify goes
         # through the per-field checks, the one source of the error messages.
@@ -211,10 +218,9 @@ class Term:
                 and _certified(jacobian, velocity)):
             jacobian.setflags(write=False)
             velocity.setflags(write=False)
-            object.__setattr__(self, "jacobian", jacobian)
-            object.__setattr__(self, "velocity", velocity)
-            object.__setattr__(self, "weight", weight)
-            object.__setattr__(self, "point", str(self.point))
+            # (a frozen dataclass's fields are its __dict__: one update instead of four setattrs)
+            self.__dict__.update(jacobian=jacobian, velocity=velocity, weight=weight,
+                                 point=str(self.point))
             return
         self._check_fields()
 
@@ -298,6 +304,13 @@ class Problem:
     reference_velocity: FloatArray = field(init=False, repr=False, compare=False)
     reference_weight: FloatArray = field(init=False, repr=False, compare=False)
 
+    if TYPE_CHECKING:  # what the generated __init__ accepts (__post_init__ converts and checks)
+        def __init__(self, terms: Iterable[Term], ee_jacobian: ArrayLike, ee_velocity: ArrayLike,
+                     qdot_min: ArrayLike | None = None, qdot_max: ArrayLike | None = None,
+                     ee_weight: float = 1.0, inequality_matrix: ArrayLike | None = None,
+                     inequality_bound: ArrayLike | None = None, inequality_labels: Sequence[str] = (),
+                     inequality_relaxation: ArrayLike | None = None) -> None: ...
+
     def __post_init__(self) -> None:
         if not self._certify():
             self._check_fields()
@@ -309,7 +322,7 @@ class Problem:
                      qdot_max: ArrayLike | None = None, ee_weight: float = 1.0,
                      inequality_matrix: ArrayLike | None = None,
                      inequality_bound: ArrayLike | None = None,
-                     inequality_labels: Sequence[str] = ()) -> "Problem":
+                     inequality_labels: Sequence[str] = ()) -> Problem:
         """The problem whose terms are consecutive row blocks of one stacked ``jacobian``.
 
         Term ``i`` is rows ``sum(rows[:i]) .. sum(rows[:i+1])`` of ``jacobian`` (``sum(rows) x
@@ -323,13 +336,20 @@ class Problem:
             InvalidProblem: as the term-by-term construction does (then it is what runs).
         """
         rows, weights, points = list(rows), list(weights), [str(point) for point in points]
+        if inequality_matrix is None and inequality_bound is None and not inequality_labels:
+            gathered = _in_one_buffer(jacobian, velocity, rows, weights, points, ee_jacobian,
+                                      ee_velocity, qdot_min, qdot_max, ee_weight)
+            if gathered is not None:
+                return gathered
+        stacked_jacobian: FloatArray | None
+        stacked_velocity: FloatArray | None
         try:
             stacked_jacobian = np.array(jacobian, dtype=np.float64)
             stacked_velocity = np.array(velocity, dtype=np.float64)
             numbers = [float(weight) for weight in weights]
         except (TypeError, ValueError):
             stacked_jacobian = stacked_velocity = None
-        if stacked_jacobian is not None:
+        if stacked_jacobian is not None and stacked_velocity is not None:
             terms = _stacked_terms(stacked_jacobian, stacked_velocity, rows, numbers, points)
             if terms is not None:
                 row_weights: list[float] = []
@@ -353,7 +373,7 @@ class Problem:
         if any(not isinstance(r, (int, np.integer)) or r < 1 for r in rows):
             raise InvalidProblem(f"rows: expected positive integers, got {_preview(rows)}")
         total = sum(rows)
-        stacked_rows = {"jacobian": jacobian, "velocity": velocity}
+        stacked_rows: dict[str, Any] = {"jacobian": jacobian, "velocity": velocity}  # any array-like
         for name, value in stacked_rows.items():
             try:
                 length = len(value)
@@ -362,12 +382,76 @@ class Problem:
             if length != total:
                 raise InvalidProblem(f"{name}: has {length} rows, expected sum(rows) = {total}")
         starts = np.cumsum([0, *rows]).tolist()
-        terms = tuple(Term(jacobian=jacobian[a:b], velocity=velocity[a:b], weight=w, point=p)
+        terms = tuple(Term(jacobian=stacked_rows["jacobian"][a:b], velocity=stacked_rows["velocity"][a:b],
+                           weight=w, point=p)
                       for a, b, w, p in zip(starts, starts[1:], weights, points))
         return cls(terms=terms, ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
                    qdot_min=qdot_min, qdot_max=qdot_max, ee_weight=ee_weight,
                    inequality_matrix=inequality_matrix, inequality_bound=inequality_bound,
                    inequality_labels=inequality_labels)
+
+    @classmethod
+    def from_buffer(cls, buffer: FloatArray, dof: int, rows: list[int], weights: list[float],
+                    points: list[str], task_rows: int, qdot_min: FloatArray | None = None,
+                    qdot_max: FloatArray | None = None, ee_weight: float = 1.0
+                    ) -> Problem | None:
+        """The problem whose numbers are all in one float64 ``buffer``, checked in one pass; or
+        ``None`` when it cannot be certified (then build it another way, which names the field).
+
+        ``buffer`` is ``[J (sum(rows) x dof), Xd (sum(rows)), J_n (task_rows x dof), Xd_n
+        (task_rows)]``, row-major, as one 1-D array the caller hands over: it is frozen and the
+        problem's arrays (``reference_*``, ``ee_*``, each term's) are views of it, no copies.
+        ``qdot_min`` / ``qdot_max``: float64 arrays handed over too (frozen, kept). The result
+        equals :meth:`from_stacked` with the same numbers; it has no extra rows.
+        """
+        count, total = len(rows), sum(rows)
+        jacobian_end = total * dof
+        velocity_end = jacobian_end + total
+        ee_end = velocity_end + task_rows * dof
+        if not (0 < dof <= MAX_DOF and 0 < task_rows <= MAX_TASK_ROWS and count <= MAX_TERMS
+                and len(weights) == count == len(points)
+                and type(buffer) is np.ndarray and buffer.dtype == np.float64
+                and buffer.shape == (ee_end + task_rows,)
+                and all(0 < r <= MAX_TASK_ROWS for r in rows)
+                and all(0.0 <= w <= MAX_MAGNITUDE for w in weights)  # False for NaN too
+                and 0.0 <= ee_weight <= MAX_MAGNITUDE and _certified(buffer)):
+            return None
+        bounds = [b for b in (qdot_min, qdot_max) if b is not None]
+        if bounds:
+            if (any(type(b) is not np.ndarray or b.dtype != np.float64 or b.shape != (dof,)
+                    for b in bounds) or not _certified(*bounds, limit_squared=_BOUND_SQUARED)):
+                return None
+            if qdot_min is not None and qdot_max is not None and not all(
+                    map(operator.le, qdot_min.tolist(), qdot_max.tolist())):
+                return None
+            for b in bounds:
+                b.setflags(write=False)
+        buffer.setflags(write=False)   # views taken after this are read-only too
+        jacobian = buffer[:jacobian_end].reshape(total, dof)
+        velocity = buffer[jacobian_end:velocity_end]
+        row_weights: list[float] = []
+        terms = []
+        start = 0
+        new = Term.__new__
+        for r, weight, point in zip(rows, weights, points):
+            term = new(Term)
+            term.__dict__.update(jacobian=jacobian[start:start + r],
+                                 velocity=velocity[start:start + r], weight=float(weight),
+                                 point=point)
+            terms.append(term)
+            row_weights += [float(weight)] * r
+            start += r
+        reference_weight = np.array(row_weights, dtype=np.float64)
+        reference_weight.setflags(write=False)
+        problem = cls.__new__(cls)
+        problem.__dict__.update(_OTHER_FIELDS)
+        problem.__dict__.update(
+            terms=tuple(terms), ee_jacobian=buffer[velocity_end:ee_end].reshape(task_rows, dof),
+            ee_velocity=buffer[ee_end:], qdot_min=qdot_min, qdot_max=qdot_max,
+            ee_weight=float(ee_weight), inequality_matrix=None, inequality_bound=None,
+            inequality_labels=(), reference_jacobian=jacobian, reference_velocity=velocity,
+            reference_weight=reference_weight)
+        return problem
 
     def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
         """Accept the common case in a few vectorised passes; False leaves every field as given.
@@ -432,22 +516,17 @@ class Problem:
         for array in (ee_jacobian, ee_velocity, lower, upper, matrix, bound):
             if array is not None:
                 array.setflags(write=False)
-        set_field = object.__setattr__
-        set_field(self, "ee_jacobian", ee_jacobian)
-        set_field(self, "ee_velocity", ee_velocity)
-        set_field(self, "ee_weight", ee_weight)
-        set_field(self, "qdot_min", lower)
-        set_field(self, "qdot_max", upper)
-        set_field(self, "inequality_matrix", matrix)
-        set_field(self, "inequality_bound", bound)
-        set_field(self, "inequality_labels", labels)
+        self.__dict__.update(ee_jacobian=ee_jacobian, ee_velocity=ee_velocity,
+                             ee_weight=ee_weight, qdot_min=lower, qdot_max=upper,
+                             inequality_matrix=matrix, inequality_bound=bound,
+                             inequality_labels=labels)
         if stacked is None:
             self._stack_terms(dof)
         else:
-            for name, array in zip(("reference_jacobian", "reference_velocity",
-                                    "reference_weight"), stacked):
+            for array in stacked:
                 array.setflags(write=False)
-                set_field(self, name, array)
+            self.__dict__.update(zip(("reference_jacobian", "reference_velocity",
+                                      "reference_weight"), stacked))
         return True
 
     def _check_fields(self) -> None:
@@ -563,6 +642,31 @@ class Problem:
         """Value of cost (3) at ``qdot``: ``sum_i k_i |Xd_i - J_i qd|^2`` over the reference terms."""
         residual = self.reference_velocity - self.reference_jacobian @ np.asarray(qdot, dtype=np.float64)
         return float(self.reference_weight @ (residual * residual))
+
+
+def _in_one_buffer(jacobian: ArrayLike, velocity: ArrayLike, rows: list[int],
+                   weights: list[float], points: list[str], ee_jacobian: ArrayLike,
+                   ee_velocity: ArrayLike, qdot_min: ArrayLike | None,
+                   qdot_max: ArrayLike | None, ee_weight: float) -> Problem | None:
+    """:meth:`Problem.from_stacked` without extra rows: the four arrays copied into one buffer
+    (:meth:`Problem.from_buffer`), or ``None`` for anything it cannot certify."""
+    try:
+        stacked, speeds, task, task_speed = (np.asarray(a, dtype=np.float64) for a in
+                                             (jacobian, velocity, ee_jacobian, ee_velocity))
+        lower = None if qdot_min is None else np.array(qdot_min, dtype=np.float64)
+        upper = None if qdot_max is None else np.array(qdot_max, dtype=np.float64)
+        counts = [operator.index(r) for r in rows]
+        numbers = [float(w) for w in weights]
+        ee_weight = float(ee_weight)
+    except (TypeError, ValueError):
+        return None
+    if not (stacked.ndim == 2 and speeds.ndim == 1 and task.ndim == 2 and task_speed.ndim == 1
+            and stacked.shape[1] == task.shape[1] and speeds.shape[0] == stacked.shape[0]
+            and task_speed.shape[0] == task.shape[0] and sum(counts) == stacked.shape[0]):
+        return None
+    buffer = np.concatenate((stacked.ravel(), speeds, task.ravel(), task_speed))
+    return Problem.from_buffer(buffer, task.shape[1], counts, numbers, points, task.shape[0],
+                               lower, upper, ee_weight)
 
 
 #: The fields :meth:`Problem._certify` checks; a constructor field added later and not listed

@@ -16,7 +16,8 @@ impact, position- and acceleration-limit rows (:func:`apply_request_constraints`
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from google.protobuf import json_format
@@ -39,7 +40,7 @@ MAX_MATRIX_VALUES = MAX_INEQUALITIES * MAX_DOF
 #: Largest number of obstacles in one request.
 MAX_OBSTACLES = 256
 
-METHOD_FROM_PROTO: dict[int, Method] = {
+METHOD_FROM_PROTO: dict[pb.Method, Method] = {
     pb.METHOD_UNSPECIFIED: Method.QP,
     pb.METHOD_QP: Method.QP,
     pb.METHOD_CLOSED_FORM: Method.CLOSED_FORM,
@@ -47,15 +48,15 @@ METHOD_FROM_PROTO: dict[int, Method] = {
     pb.METHOD_MOORE_PENROSE: Method.MOORE_PENROSE,
     pb.METHOD_MOORE_PENROSE_PARTICULAR: Method.MOORE_PENROSE_PARTICULAR,
 }
-METHOD_TO_PROTO: dict[Method, int] = {m: v for v, m in METHOD_FROM_PROTO.items() if v}
-SOLVER_FROM_PROTO: dict[int, Solver] = {
+METHOD_TO_PROTO: dict[Method, pb.Method] = {m: v for v, m in METHOD_FROM_PROTO.items() if v}
+SOLVER_FROM_PROTO: dict[pb.Solver, Solver] = {
     pb.SOLVER_UNSPECIFIED: DEFAULT_SOLVER,
     pb.SOLVER_OSQP: Solver.OSQP,
     pb.SOLVER_PROXSUITE: Solver.PROXSUITE,
     pb.SOLVER_DAQP: Solver.DAQP,
 }
-SOLVER_TO_PROTO: dict[Solver, int] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
-STATUS_TO_PROTO: dict[Status, int] = {
+SOLVER_TO_PROTO: dict[Solver, pb.Solver] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
+STATUS_TO_PROTO: dict[Status, pb.Status] = {
     Status.OK: pb.STATUS_OK,
     Status.SCALED: pb.STATUS_SCALED,
     Status.INFEASIBLE: pb.STATUS_INFEASIBLE,
@@ -154,9 +155,10 @@ def ee_weight_from_request(request: pb.SolveRequest) -> float:
 def problem_from_request(request: pb.SolveRequest) -> Problem:
     """The :class:`Problem` of a raw-mode request (Jacobians in the message).
 
-    The common case reads every term's numbers into one list in one pass over the message and
-    hands them to :meth:`Problem.from_stacked` (one stacked matrix, checked in one pass);
-    anything else (a shape that does not fit, obstacles) goes field by field, which raises
+    The common case reads every number (the terms' Jacobians and velocities, ``J_n``, ``Xd_n``)
+    into one list in one pass over the message and hands it to :meth:`Problem.from_buffer` as
+    one array, checked in one pass (with extra rows: :meth:`Problem.from_stacked`); anything
+    else (a shape that does not fit, obstacles) goes field by field, which raises
     :class:`InvalidRequest` / :class:`~qpredund.errors.InvalidProblem` naming the first bad
     field. Both read the parsed message, so the byte layout (field order, packed or not,
     repeated or merged sub-messages) does not matter.
@@ -164,23 +166,33 @@ def problem_from_request(request: pb.SolveRequest) -> Problem:
     _check_raw_mode(request)
     ee_matrix = request.ee_jacobian
     dof = ee_matrix.cols
-    gathered = (_gather_terms(request.terms, dof) if 0 < dof and not request.obstacles
+    ee_data = ee_matrix.data
+    gathered = (_gather_terms(request.terms, dof) if dof > 0 and not request.obstacles
                 and not request.HasField("constraints")
-                and ee_matrix.rows * dof == len(ee_matrix.data) <= MAX_MATRIX_VALUES else None)
-    if gathered is not None:
-        try:
-            matrix, bound, labels = inequalities_from_request(request, dof)
-        except InvalidRequest:
-            gathered = None  # raised below, in the order of the field-by-field checks
+                and ee_matrix.rows * dof == len(ee_data) <= MAX_MATRIX_VALUES else None)
     if gathered is None:
         return _problem_field_by_field(request)  # (the checks above run again: cheap, rare)
     values, velocities, rows, weights, points = gathered
     lower, upper = bounds_from_request(request)
+    ee_weight = ee_weight_from_request(request)
+    has_rows = request.HasField("inequality_matrix") or bool(request.inequality_bound)
+    if not has_rows and not request.inequality_labels:
+        # every number in one array, certified in one pass; the problem's arrays are views
+        numbers = np.array([*values, *velocities, *ee_data, *request.ee_velocity],
+                           dtype=np.float64)
+        problem = Problem.from_buffer(numbers, dof, rows, weights, points, ee_matrix.rows, lower,
+                                      upper, ee_weight)
+        if problem is not None:
+            return problem
+    try:
+        matrix, bound, labels = inequalities_from_request(request, dof)
+    except InvalidRequest:
+        return _problem_field_by_field(request)  # raised there, in the order of its checks
     return Problem.from_stacked(
         np.array(values, dtype=np.float64).reshape(len(velocities), dof),
         np.array(velocities, dtype=np.float64), rows, weights, points,
         matrix_from_proto(ee_matrix, "ee_jacobian"), floats_from_proto(request.ee_velocity),
-        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight_from_request(request),
+        qdot_min=lower, qdot_max=upper, ee_weight=ee_weight,
         inequality_matrix=matrix, inequality_bound=bound, inequality_labels=labels)
 
 
@@ -223,7 +235,8 @@ def _problem_field_by_field(request: pb.SolveRequest) -> Problem:
     terms = []
     for index, term in enumerate(request.terms):
         point = term.point
-        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)
+        # the label is made (if at all) within this iteration
+        terms.append(Term(jacobian=matrix_from_proto(term.jacobian, lambda: _term_label(index, point)  # noqa: B023
                                                      + ".jacobian"),
                           velocity=floats_from_proto(term.velocity), weight=term.weight,
                           point=point))
@@ -247,7 +260,7 @@ def _term_label(index: int, point: str) -> str:
 
 
 def inequalities_from_request(request: pb.SolveRequest, dof: int
-                              ) -> tuple[np.ndarray | None, list[float] | None, tuple[str, ...]]:
+                              ) -> tuple[np.ndarray | None, np.ndarray | None, tuple[str, ...]]:
     """``(G, h, labels)`` of the request's extra rows ``G qd <= h``, or ``(None, None, ())``.
 
     ``G`` must be ``k x dof`` (``rows * cols == len(data)``) and finite, ``h`` has ``k`` values,
@@ -282,7 +295,7 @@ def inequalities_from_request(request: pb.SolveRequest, dof: int
     if labels and len(labels) != rows:
         raise InvalidRequest(
             f"inequality_labels: has {len(labels)} names, expected {rows} (one per row) or none")
-    return matrix, bound, labels
+    return matrix, np.array(bound, dtype=np.float64), labels
 
 
 def _points(values: Sequence[float], field_name: str, sizes: tuple[int, ...]) -> list[float]:
@@ -310,8 +323,8 @@ def obstacles_from_proto(messages: Sequence[pb.Obstacle]) -> tuple[Obstacle, ...
             raise InvalidRequest(f"{key}.id: duplicate obstacle id {message.id!r}")
         seen.add(message.id)
         kind = message.WhichOneof("geometry")
-        common = dict(id=message.id, flexible=message.flexible,
-                      max_impact_speed=message.max_impact_speed)
+        common: dict[str, Any] = dict(id=message.id, flexible=message.flexible,
+                                      max_impact_speed=message.max_impact_speed)
         try:
             if kind == "sphere":
                 obstacle: Obstacle = Sphere(
@@ -364,13 +377,13 @@ def obstacle_to_proto(obstacle: Obstacle) -> pb.Obstacle:
     return message
 
 
-def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
+def constraints_to_proto(options: ConstraintOptions) -> pb.Constraints:
     """The ``Constraints`` message of ``options`` (every optional field set explicitly)."""
     message = pb.Constraints(collision=options.collision, position_limits=options.position_limits,
                              self_collision=options.self_collision,
                              **{name: getattr(options, name) for name in _OPTIONAL_CONSTRAINT_FIELDS})
     if options.qddot_max is not None:
-        message.qddot_max[:] = options.qddot_max.tolist()
+        message.qddot_max[:] = np.asarray(options.qddot_max).tolist()  # (dof,) once validated
     if options.qdot_previous is not None:
         message.qdot_previous[:] = options.qdot_previous.tolist()
     for link, radius in options.link_radii.items():
@@ -378,7 +391,7 @@ def constraints_to_proto(options: "ConstraintOptions") -> pb.Constraints:
     return message
 
 
-def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions":
+def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
     """The :class:`~qpredund.constraints.ConstraintOptions` of a ``Constraints`` message.
 
     ``collision`` and ``position_limits`` are as sent (opt-in); an unset optional number keeps the
@@ -390,8 +403,8 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
     """
     from .constraints import ConstraintOptions
 
-    values: dict[str, object] = {name: getattr(message, name)
-                                 for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
+    values: dict[str, Any] = {name: getattr(message, name)
+                              for name in _OPTIONAL_CONSTRAINT_FIELDS if message.HasField(name)}
     for name in ("qddot_max", "qdot_previous"):
         if len(getattr(message, name)) > MAX_DOF:
             raise InvalidRequest(f"constraints.{name}: {len(getattr(message, name))} values "
@@ -413,7 +426,7 @@ def constraint_options_from_proto(message: pb.Constraints) -> "ConstraintOptions
         raise InvalidRequest(str(exc)) from None
 
 
-def apply_request_constraints(request: pb.SolveRequest, robot: "Robot", problem: Problem,
+def apply_request_constraints(request: pb.SolveRequest, robot: Robot, problem: Problem,
                               obstacles: Sequence[Obstacle] | None = None) -> Problem:
     """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
 
@@ -479,6 +492,7 @@ def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
     if problem.qdot_max is not None:
         request.qdot_max[:] = problem.qdot_max.tolist()
     if problem.inequality_matrix is not None:
+        assert problem.inequality_bound is not None  # a Problem sets both or neither
         matrix_to_proto(problem.inequality_matrix, request.inequality_matrix)
         request.inequality_bound[:] = problem.inequality_bound.tolist()
         request.inequality_labels[:] = list(problem.inequality_labels)

@@ -12,6 +12,8 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
   traced echo (pinned), against the echo in the same run; the handler hot and after an idle gap;
 * ``control``       4c. the Rust client's model-mode control loop alone
   (:func:`.roundtrip.control_section`);
+* :mod:`.handler`   4a. the server's request handler in process, raw and model mode, stage by
+  stage (also part of 4; ``--only handler`` runs it without Zenoh);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
 * :mod:`.restarts`  7. the gap in answers while a replica stops, crashes or is replaced (rolling
   restart), per topology;
@@ -29,11 +31,12 @@ import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 SECTIONS = ("steps", "pink", "scaling", "roundtrip", "stages", "control", "memory",
-            "pointcloud", "restarts", "harvest")
+            "pointcloud", "restarts", "harvest", "handler")
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class Plan:
     harvest_steps: int | None = None     # None: the whole scene
 
     @classmethod
-    def of(cls, quick: bool) -> "Plan":
+    def of(cls, quick: bool) -> Plan:
         if quick:
             return cls(steps=40, warmup=10, rounds=2, scaling_steps=12, scaling_warmup=4,
                        rt_rounds=2, rt_per_round=10, rt_warmup=5, clients=(1, 2),
@@ -98,9 +101,13 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                                "started_unix": started}
     targets: list[dict[str, Any]] = []
     panda = None
-    if {"steps", "pink", "roundtrip", "stages", "memory"} & set(sections):
+    if {"steps", "pink", "roundtrip", "stages", "memory", "handler"} & set(sections):
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
+
+    def panda_sequence() -> sequences.ControlSequence:
+        assert panda is not None  # built above for every section that runs on it
+        return panda
 
     def section(key: str, label: str, body) -> None:
         """Run one benchmark; an exception is recorded (``error``) and the others still run."""
@@ -117,9 +124,10 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
 
     if "steps" in sections:
         section("step_time", "1. step time",
-                lambda: stepping.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+                lambda: stepping.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "pink" in sections:
-        section("pink", "2. Pink", lambda: peers.run(panda, warmup=plan.warmup, rounds=plan.rounds))
+        section("pink", "2. Pink",
+                lambda: peers.run(panda_sequence(), warmup=plan.warmup, rounds=plan.rounds))
     if "scaling" in sections:
         section("scaling", "3. scaling",
                 lambda: scaling.run(steps=plan.scaling_steps, warmup=plan.scaling_warmup,
@@ -132,7 +140,8 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
             if not (rust and plan.rust):
                 reason = "--quick" if quick else "--no-rust"
             return roundtrip.run(
-                panda, rounds=plan.rt_rounds, per_round=plan.rt_per_round, warmup=plan.rt_warmup,
+                panda_sequence(), rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+                warmup=plan.rt_warmup,
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
@@ -140,8 +149,8 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
         def stage_breakdown() -> dict[str, Any]:
             from . import stages
 
-            _, payloads = roundtrip.payloads_of(panda, 200)
-            return stages.run(panda, payloads, rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+            _, payloads = roundtrip.payloads_of(panda_sequence(), 200)
+            return stages.run(panda_sequence(), payloads, rounds=plan.rt_rounds, per_round=plan.rt_per_round,
                               warmup=plan.rt_warmup, idle_count=60 if quick else 600)
         section("stages", "4b. round-trip stages", stage_breakdown)
     if "control" in sections:
@@ -155,9 +164,19 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
             return roundtrip.control_section(binary, steps=200 if quick else
                                              roundtrip.CONTROL_STEPS)
         section("control", "4c. the Rust model-mode control loop", control)
+    if "handler" in sections and "roundtrip" not in sections:  # (4 runs it too)
+        def in_process() -> dict[str, Any]:
+            from . import handler
+            from .roundtrip import payloads_of
+
+            assert panda is not None  # built above for "handler"
+            return handler.run(panda, payloads_of(panda, 200)[1],
+                               count=max(1000, plan.rt_rounds * plan.rt_per_round),
+                               warmup=max(100, plan.rt_warmup))
+        section("handler", "4a. the request handler in process", in_process)
     if "memory" in sections:
         section("memory", "5. memory",
-                lambda: memory.run(panda, sessions=plan.memory_sessions,
+                lambda: memory.run(panda_sequence(), sessions=plan.memory_sessions,
                                    steps_per_session=plan.memory_steps))
     if "pointcloud" in sections:
         from . import pointcloud

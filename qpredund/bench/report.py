@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 
 def _us(value: float | None) -> str:
@@ -65,7 +66,7 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(("method", "median", "p99", "max"),
                             ((name, _us(v["median_us"]), _us(v["p99_us"]), _us(v["max_us"]))
                              for name, v in s.items())))
-        rows = []
+        rows: list[tuple[Any, ...]] = []  # table rows, of each table's width
         for record in steps["targets"]:
             method, baseline = record["what"].split(" <= ")[0], record["what"].split("x ")[1].split(" (")[0]
             with_problem = steps["ratios"].get(f"{method}+problem/{baseline}")
@@ -100,6 +101,12 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(["DoF"] + names,
                             ([size["dof"]] + [_us(size["stats"][n]["median_us"]) for n in names]
                              for size in scaling["sizes"])))
+    alone = results.get("handler")
+    if alone and "error" not in alone:
+        parts.append("## 4a. The request handler in process")
+        parts.append(handler_table(alone))
+        parts.append(_table(("target", "ratio", "status"),
+                            ((r["what"], _x(r["ratio"]), _met(r)) for r in alone["targets"])))
     rt = results.get("round_trip")
     if rt and "error" not in rt:
         parts.append("## 4. Round trip through `qpredund serve` (7-DoF raw request, TCP loopback)")
@@ -123,11 +130,7 @@ def markdown(results: dict[str, Any]) -> str:
                 parts.append(f"Server side: Controller.solve (reported in the replies) median "
                              f"{_us(rt['server_solve_time_us']['median_us'])}.")
             if handler:
-                parts.append("The request handler in process (7-DoF raw request, no Zenoh), "
-                             "whole and stage by stage:")
-                parts.append(_table(("stage", "p50", "p99"), (
-                    (name, _us(v["median_us"]), _us(v["p99_us"]))
-                    for name, v in handler["stats"].items())))
+                parts.append(handler_table(handler))
             through = rt["throughput"]
             rows = [(row["clients"], f"{row['serve']['requests_per_s']:.0f}",
                      f"{row['serve-workers']['requests_per_s']:.0f}",
@@ -161,10 +164,10 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append("## 4b. Where a round trip goes (7-DoF raw request, bare querier, "
                      + (f"servers on CPU {pinned['servers_cpu']}, client on CPU "
                         f"{pinned['client_cpu']})" if pinned else "unpinned)"))
-        names = ("rtt", "in", "hand-over", "handler", "reply", "out", "final")
-        parts.append(_table(("path",) + names + ("rtt p99",), (
-            [path] + [_us(stages[path].get(n)) if n in stages[path] else "-" for n in names]
-            + [_us(stages[path]["rtt_p99"])] for path in ("serve", "echo"))))
+        stage_names = ("rtt", "in", "hand-over", "handler", "reply", "out", "final")
+        parts.append(_table(("path", *stage_names, "rtt p99"), (
+            [path, *(_us(stages[path].get(n)) if n in stages[path] else "-" for n in stage_names),
+             _us(stages[path]["rtt_p99"])] for path in ("serve", "echo"))))
         parts.append(f"Handler CPU time in the server: {_us(stages['serve']['handler_cpu'])}; "
                      "in process: " + ", ".join(f"{name} {_us(v['median_us'])}"
                                               for name, v in stages["handler_idle"].items()) + ".")
@@ -234,6 +237,14 @@ def markdown(results: dict[str, Any]) -> str:
         parts.append(_table(("target", "ratio", "status"),
                             ((t["what"], _x(t["ratio"]), _met(t)) for t in targets)))
     return "\n\n".join(parts) + "\n"
+
+
+def handler_table(handler: dict[str, Any]) -> str:
+    """The in-process handler's stages (benchmark 4a)."""
+    return ("The request handler in process (7-DoF request, no Zenoh; solver "
+            f"{handler.get('solver', '?')}), whole and stage by stage:\n\n"
+            + _table(("stage", "p50", "p99"), ((name, _us(v["median_us"]), _us(v["p99_us"]))
+                                               for name, v in handler["stats"].items())))
 
 
 def _fmt(value: float | None) -> str:

@@ -27,8 +27,9 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from .sequences import ControlSequence
 IDLE_GAP_S = 5e-4
 
 
-def _median_us(values: list[float] | np.ndarray) -> float | None:
+def _median_us(values: Sequence[float] | np.ndarray) -> float | None:
     return float(np.median(values)) / 1e3 if len(values) else None
 
 

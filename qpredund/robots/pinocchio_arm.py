@@ -34,23 +34,32 @@ Pinocchio ``Data`` safe to use from several threads.
 
 from __future__ import annotations
 
+import itertools
 import threading
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import InvalidProblem, InvalidScenario
-from ..problem import FloatArray
 from ..geometry.distance import Clearance
 from ..geometry.obstacles import Obstacle
+from ..problem import FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
 from .collision_bodies import CollisionBodies
-from .model_build import (FrameSpec, add_frames, check_joints, configuration, frame_id, lock_joints,
-                          merge_frames)
+from .model_build import (
+    FrameSpec,
+    add_frames,
+    check_joints,
+    configuration,
+    frame_id,
+    lock_joints,
+    merge_frames,
+)
 
 #: End-effector task kinds and their number of rows. ``axis-x|y|z``: the position plus the direction
 #: of that tool-frame axis (5 rows, the roll about the axis left free; see ``ee_jacobian``).
@@ -278,7 +287,7 @@ class PinocchioArm:
         ee_joint = int(model.frames[self._ee_frame_id].parentJoint)
         chain = [int(j) for j in model.supports[ee_joint]]  # universe (0) ... ee_joint
         segments = []
-        for start, end in zip(chain[:-1], chain[1:]):
+        for start, end in itertools.pairwise(chain):
             if (np.linalg.norm(model.jointPlacements[end].translation) > MIN_SEGMENT_LENGTH
                     or start in carriers):
                 segments.append(_Segment(self._mount_link(model, end), start, end, None))
@@ -314,13 +323,17 @@ class PinocchioArm:
             positions[EE_POINT] = np.array(frames[self._ee_frame_id].translation)
         return positions
 
-    def point_jacobians(self, q: ArrayLike) -> dict[str, FloatArray]:
-        """Linear-velocity Jacobian (3 x dof), m/rad, of every control frame and of ``ee``."""
+    def point_jacobians(self, q: ArrayLike,
+                        points: Collection[str] | None = None) -> dict[str, FloatArray]:
+        """Linear-velocity Jacobian (3 x dof), m/rad, of every control frame and of ``ee``
+        (``points``: of those only)."""
         with self._lock:
             self._load(q)
             jacobians = {point: self._frame_jacobian(fid, 3)
-                         for point, fid in self._control_frame_ids}
-            jacobians[EE_POINT] = self._frame_jacobian(self._ee_frame_id, 3)
+                         for point, fid in self._control_frame_ids
+                         if points is None or point in points}
+            if points is None or EE_POINT in points:
+                jacobians[EE_POINT] = self._frame_jacobian(self._ee_frame_id, 3)
         return jacobians
 
     def ee_jacobian(self, q: ArrayLike) -> FloatArray:
@@ -384,7 +397,8 @@ class PinocchioArm:
                     for segment in self._segments]
 
     @staticmethod
-    def _segment_ends(segment: _Segment, joints, frames) -> tuple[FloatArray, FloatArray]:
+    def _segment_ends(segment: _Segment, joints: Any, frames: Any  # data.oMi, data.oMf (pin.SE3)
+                      ) -> tuple[FloatArray, FloatArray]:
         """World ends of a segment: its joint origins (or frame), or its fitted capsule axis."""
         if segment.local is not None:
             placement = joints[segment.start_joint]

@@ -25,8 +25,8 @@ class SolverSettings:
     The defaults make the QP agree with Eq. (21) to 1e-6 relative when no bound binds, also on
     Hessians with condition numbers near 1e6: OSQP's defaults (1e-3) are far too loose for that, so
     it runs at 1e-8 and polishes with 20 refinement steps (5 left 5e-5 errors there); ProxQP runs
-    at 1e-8 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set; ``daqp_primal_tol`` is
-    how far an inactive row may be violated.
+    at 1e-8 absolute (cold-started, see its module). DAQP (active set) is exact on its final active set;
+    ``daqp_primal_tol`` is how far an inactive row may be violated.
     """
 
     osqp_eps: float = 1e-8
@@ -54,6 +54,9 @@ class QPSolver(Protocol):
     name: str
     #: Whether a solve starts from the previous one (then a failure is retried cold once).
     warm_starts: bool
+    #: Whether an answer is the exact optimum of its final active set (an active-set method);
+    #: an iterative solver's iterate is polished by the controller (:mod:`.polish`).
+    exact: bool
 
     def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
         """Solve ``qp``; ``robust``: the problem is known to be feasible and the last verdict was
