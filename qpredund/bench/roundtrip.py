@@ -39,6 +39,11 @@ Throughput: 1, 2 and 4 client processes (:mod:`qpredund.bench.load`), each a clo
 ``client_id``, started together, for a fixed time, against the server, the workers-only server
 and the echo. Target: the server's 4-client throughput >= 3x the workers-only server's.
 
+The Rust client's model-mode control loop (:func:`control_loop`: ``--robot panda --rate HZ``,
+a reply after the period is late) at 100, 500 and 1000 Hz against both servers; alone, with
+servers of its own: ``qpredund bench --only control`` (:func:`control_section`). Where the round
+trip's time goes, stage by stage: ``--only stages`` (:mod:`.stages`).
+
 Head-of-line (:mod:`.headofline`): a 7-DoF client's round trips alone and beside a slow request
 looping on the same key, against both servers.
 """

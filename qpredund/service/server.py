@@ -33,6 +33,10 @@ Queryables (``complete=True``, so that with several replicas on a key one of the
 
 Every query is finalised (``with query:``), so a client never waits for its timeout after a reply.
 
+``Server(config, trace=StageTrace(path))`` (``qpredund serve --trace-stages FILE``) stamps every
+solve query through these threads (:mod:`.trace`: arrival, handler, reply, final); off, the path
+tests ``is None`` only.
+
 Stopping (:meth:`Server.close`, on SIGTERM/SIGINT) hands the service over to the other replicas
 before the session ends, without a query left unanswered:
 
