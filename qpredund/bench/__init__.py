@@ -8,6 +8,10 @@ One module per benchmark, each with ``run(...) -> dict`` (its JSON section):
 * :mod:`.scaling`   3. planar arms of 3 to 60 links, every method, a plot;
 * :mod:`.roundtrip` 4. ``qpredund serve`` against a bare Zenoh echo (:mod:`.echo`), throughput with
   concurrent clients (:mod:`.load`);
+* :mod:`.stages`    4b. where a round trip's time goes: stamps through a traced server and a
+  traced echo (pinned), against the echo in the same run; the handler hot and after an idle gap;
+* ``control``       4c. the Rust client's model-mode control loop alone
+  (:func:`.roundtrip.control_section`);
 * :mod:`.handler`   4a. the server's request handler in process, raw and model mode, stage by
   stage (also part of 4; ``--only handler`` runs it without Zenoh);
 * :mod:`.memory`    5. resident size of a server holding 100 warm sessions;
@@ -31,8 +35,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-SECTIONS = ("steps", "pink", "scaling", "roundtrip", "memory", "pointcloud", "restarts",
-            "harvest", "handler")
+SECTIONS = ("steps", "pink", "scaling", "roundtrip", "stages", "control", "memory",
+            "pointcloud", "restarts", "harvest", "handler")
 
 
 @dataclass(frozen=True)
@@ -97,7 +101,7 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                                "started_unix": started}
     targets: list[dict[str, Any]] = []
     panda = None
-    if {"steps", "pink", "roundtrip", "memory", "handler"} & set(sections):
+    if {"steps", "pink", "roundtrip", "stages", "memory", "handler"} & set(sections):
         say("building the 7-DoF control-loop sequence")
         panda = sequences.panda_sequence(plan.steps)
 
@@ -141,6 +145,25 @@ def run(*, quick: bool = False, sections: Sequence[str] = SECTIONS, out_dir: str
                 rust_runs=rust and plan.rust, rust_binary=binary, rust_reason=reason,
                 clients=plan.clients, duration=plan.throughput_s)
         section("round_trip", "4. round trip", round_trip)
+    if "stages" in sections:
+        def stage_breakdown() -> dict[str, Any]:
+            from . import stages
+
+            _, payloads = roundtrip.payloads_of(panda_sequence(), 200)
+            return stages.run(panda_sequence(), payloads, rounds=plan.rt_rounds, per_round=plan.rt_per_round,
+                              warmup=plan.rt_warmup, idle_count=60 if quick else 600)
+        section("stages", "4b. round-trip stages", stage_breakdown)
+    if "control" in sections:
+        def control() -> dict[str, Any]:
+            binary, reason = roundtrip.find_rust_client()
+            if binary is None and build_rust and rust:
+                binary, reason = roundtrip.build_rust_client()
+            if binary is None or not (rust and plan.rust):
+                return {"skipped": reason if binary is None else
+                        ("--quick" if quick else "--no-rust")}
+            return roundtrip.control_section(binary, steps=200 if quick else
+                                             roundtrip.CONTROL_STEPS)
+        section("control", "4c. the Rust model-mode control loop", control)
     if "handler" in sections and "roundtrip" not in sections:  # (4 runs it too)
         def in_process() -> dict[str, Any]:
             from . import handler

@@ -39,6 +39,11 @@ Throughput: 1, 2 and 4 client processes (:mod:`qpredund.bench.load`), each a clo
 ``client_id``, started together, for a fixed time, against the server, the workers-only server
 and the echo. Target: the server's 4-client throughput >= 3x the workers-only server's.
 
+The Rust client's model-mode control loop (:func:`control_loop`: ``--robot panda --rate HZ``,
+a reply after the period is late) at 100, 500 and 1000 Hz against both servers; alone, with
+servers of its own: ``qpredund bench --only control`` (:func:`control_section`). Where the round
+trip's time goes, stage by stage: ``--only stages`` (:mod:`.stages`).
+
 Head-of-line (:mod:`.headofline`): a 7-DoF client's round trips alone and beside a slow request
 looping on the same key, against both servers.
 """
@@ -73,7 +78,15 @@ PUBLISH_LIMIT = 1.1
 #: The model-mode robot of ``python-client/serve-model``: the bundled Panda with the pose task of
 #: :func:`~qpredund.bench.sequences.panda_sequence`, unbounded by default (the requests send bounds).
 MODEL_ROBOT = "panda-pose"
+#: The Rust model-mode control loop's robot (``--robot panda``): the bundled Panda as
+#: ``qpredund serve`` serves it without a config (its velocity limits on).
+CONTROL_ROBOT = "panda"
+#: The served robots of ``serve``: a config replaces the default list, so it names both.
 MODEL_CONFIG = f"""
+[[robots]]
+name = "{CONTROL_ROBOT}"
+kind = "panda"
+
 [[robots]]
 name = "{MODEL_ROBOT}"
 kind = "panda"
@@ -199,7 +212,7 @@ CONTROL_STEPS = 2000
 def control_loop(binary: str, endpoint: str, rate: float, steps: int = CONTROL_STEPS
                  ) -> dict[str, Any]:
     """The Rust client's model-mode control loop (``--robot panda --rate HZ``): late steps."""
-    done = subprocess.run([binary, "--connect", endpoint, "--robot", "panda", "--rate", f"{rate:g}",
+    done = subprocess.run([binary, "--connect", endpoint, "--robot", CONTROL_ROBOT, "--rate", f"{rate:g}",
                            "--requests", str(steps)], capture_output=True, text=True,
                           timeout=steps / rate + 120, check=False, env=child_env())
     late, rtt = _LATE_LINE.search(done.stdout), _RUST_LINE.search(done.stdout)
@@ -212,6 +225,43 @@ def control_loop(binary: str, endpoint: str, rate: float, steps: int = CONTROL_S
     if rtt is not None:
         record.update(p50_us=float(rtt.group(1)), p99_us=float(rtt.group(2)))
     return record
+
+
+def control_loops(binary: str, endpoints: dict[str, str], steps: int = CONTROL_STEPS
+                  ) -> tuple[dict[str, list[dict[str, Any]]], list[dict[str, Any]]]:
+    """The control loop at every rate of :data:`CONTROL_RATES` against each server (name ->
+    endpoint; the rates interleaved across servers), and the targets of the first server."""
+    loops: dict[str, list[dict[str, Any]]] = {name: [] for name in endpoints}
+    for rate in CONTROL_RATES:
+        for name, endpoint in endpoints.items():
+            loops[name].append(control_loop(binary, endpoint, rate, steps))
+    targets = []
+    for record in loops[next(iter(endpoints))]:
+        if "late" in record and record["rate_hz"] in (500.0, 1000.0):
+            allowed = 0 if record["rate_hz"] == 500.0 else 0.01 * record["steps"]
+            targets.append({
+                "what": f"Rust Panda control loop at {record['rate_hz']:g} Hz: late "
+                        f"steps <= {allowed:g} of {record['steps']}",
+                "ratio": record["late"] / max(allowed, 1.0), "limit": 1.0,
+                "met": bool(record["late"] <= allowed), "late": record["late"]})
+    return loops, targets
+
+
+def control_section(binary: str, steps: int = CONTROL_STEPS) -> dict[str, Any]:
+    """``qpredund bench --only control``: the control loops alone, against a server and the
+    workers-only server started for it (the round trip's servers: the same config)."""
+    config_folder = tempfile.TemporaryDirectory(prefix="qpredund-bench-config-")
+    config = Path(config_folder.name) / "serve.toml"
+    config.write_text(MODEL_CONFIG)
+    server = start_server("--config", str(config))
+    workers_only = start_server("--config", str(config), "--inline-budget-ms", "0")
+    try:
+        loops, targets = control_loops(binary, {"serve": server.endpoint,
+                                                "serve-workers": workers_only.endpoint}, steps)
+    finally:
+        codes = {"serve": server.stop(), "serve-workers": workers_only.stop()}
+        config_folder.cleanup()
+    return {"binary": binary, "control_loop": loops, "targets": targets, "exit_codes": codes}
 
 
 def throughput(endpoint: str, key: str, payload_file: str, clients: int, duration: float,
@@ -385,18 +435,10 @@ def run(sequence: ControlSequence, *, rounds: int, per_round: int, warmup: int, 
         if use_rust:
             assert rust_binary is not None  # use_rust
             say("round trip: the Rust model-mode control loop (Panda)")
-            loops = {name: [control_loop(rust_binary, endpoint, rate) for rate in CONTROL_RATES]
-                     for name, endpoint in (("serve", server.endpoint),
-                                            ("serve-workers", workers_only.endpoint))}
+            loops, loop_targets = control_loops(rust_binary, {
+                "serve": server.endpoint, "serve-workers": workers_only.endpoint})
             rust["control_loop"] = loops
-            for record in loops["serve"]:
-                if "late" in record and record["rate_hz"] in (500.0, 1000.0):
-                    allowed = 0 if record["rate_hz"] == 500.0 else 0.01 * record["steps"]
-                    targets_extra.append({
-                        "what": f"Rust Panda control loop at {record['rate_hz']:g} Hz: late "
-                                f"steps <= {allowed:g} of {record['steps']}",
-                        "ratio": record["late"] / max(allowed, 1.0), "limit": 1.0,
-                        "met": bool(record["late"] <= allowed), "late": record["late"]})
+            targets_extra += loop_targets
         if "rust-client/serve p50 / echo p50" in ratios:
             targets.append(target(ratios["rust-client/serve p50 / echo p50"], LIMIT,
                                   f"rust-client/serve p50 <= {LIMIT}x zenoh-get/echo p50 "
