@@ -42,16 +42,17 @@ def test_a_row_is_polished_like_a_bound() -> None:
 @settings(max_examples=40, deadline=None)
 @given(problem=problems(bounded="binding"))
 def test_polished_iterative_solvers_match_the_active_set_solver(problem: Problem) -> None:
-    """With binding bounds, ProxQP's polished answer is DAQP's (exact on its active set) to 1e-8;
-    an unpolished ProxQP iterate is typically 1e-7..1e-6 away."""
+    """With binding bounds, ProxQP's answer is DAQP's (exact on its active set) to 1e-6: to
+    rounding where the polish certifies its active set; a degenerate active set (more binding
+    rows than free variables) is not polished, and ProxQP's iterate stands, 1e-8..1e-7 away."""
     exact = Controller("qp", "daqp", shortcut=False).solve(problem)
     polished = Controller("qp", "proxsuite", shortcut=False).solve(problem)
     assert exact.status is polished.status
     if exact.ok:
         assert exact.qdot is not None and polished.qdot is not None
         scale = max(1.0, float(np.max(np.abs(exact.qdot))))
-        assert np.max(np.abs(polished.qdot - exact.qdot)) <= 1e-8 * scale
-        assert abs(polished.task_scale - exact.task_scale) <= 1e-8
+        assert np.max(np.abs(polished.qdot - exact.qdot)) <= 1e-6 * scale
+        assert abs(polished.task_scale - exact.task_scale) <= 1e-6
 
 
 def test_the_polish_is_certified_on_a_raw_solver_iterate() -> None:
