@@ -33,6 +33,11 @@ Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
   ``max_path_distance_m`` from the path's geometry, ``duration_s`` / ``nominal_duration_s`` /
   ``path_done`` and ``max_qdot_jump`` (largest ``|qd_k - qd_{k-1}|``, rad/s): the keys of
   :func:`qpredund.compare.row`;
+* ``final_target_error_m``: ``|x_N - x_path(end)|``, the end against the path's last point (the
+  fruit) whether or not the clock got there; ``velocity_limit_reversals``: chattering, the
+  (step, joint) pairs where a command went from one velocity limit to the opposite one
+  (:func:`velocity_limit_reversals`); :func:`done_when_misses` checks a row against issue 11's
+  "Done when";
 * ``exceeds_velocity_limit``, ``max_position_excess_rad`` (how far a joint went beyond its position
   limits), ``max_acceleration_ratio`` (largest ``|qd_k - qd_{k-1}| / (qddot_max dt)``; ``null``
   without acceleration limits): the limit violations;
@@ -67,6 +72,13 @@ from .simulation import Trace, progress_enabled, simulate
 IMPACT_TOLERANCE = 1e-6
 #: Relative slack on the acceleration check (the rows hold to the solver's tolerance).
 ACCELERATION_TOLERANCE = 1e-6
+#: A command within this fraction of a velocity limit is "at" it, for the chattering count
+#: (:func:`velocity_limit_reversals`).
+REVERSAL_FRACTION = 0.9
+#: Issue 11's "Done when": the largest final end-effector error at the path's end point (m) and
+#: the largest distance from the path (m) of a QP run.
+FINAL_TARGET_TOLERANCE = 2e-3
+PATH_DISTANCE_TOLERANCE = 5e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,6 +200,23 @@ def acceleration_intervals(trace: Trace, scenario: Scenario
     return lows, highs, relaxed
 
 
+def velocity_limit_reversals(trace: Trace) -> int:
+    """Chattering: how often a joint goes from one velocity limit to the opposite one in one step
+    (``qd_{k-1, j}`` within :data:`REVERSAL_FRACTION` of one limit, ``qd_{k, j}`` of the other),
+    over every joint and step."""
+    if trace.qdot.shape[0] < 2:
+        return 0
+    limit = REVERSAL_FRACTION * trace.qdot_limit
+    high, low = trace.qdot >= limit, trace.qdot <= -limit
+    return int(np.sum((high[1:] & low[:-1]) | (low[1:] & high[:-1])))
+
+
+def final_target_error(trace: Trace, scenario: Scenario) -> float:
+    """``|x_N - x_path(end)|`` (m): how far the run ended from the path's last point (the fruit),
+    whether or not its clock got there."""
+    return float(np.linalg.norm(trace.x[-1] - scenario.path.position(scenario.duration)))
+
+
 def constraint_violations(trace: Trace, scenario: Scenario) -> list[str]:
     """Where a constraint failed at a step the QP answered (``ok``/``scaled``); empty when none.
 
@@ -255,6 +284,8 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         "max_impact_speed_step_mps": step_impact_speed(trace),
         "impacts_over_limit": over,
         "final_ee_error_m": summary["final_ee_error_m"],
+        "final_target_error_m": final_target_error(trace, run.scenario),
+        "velocity_limit_reversals": velocity_limit_reversals(trace),
         "max_position_excess_rad": trace.max_position_excess,
         "max_acceleration_ratio": None if ratio is None else float(np.max(ratio, initial=0.0)),
         "mean_solve_us": trace.mean_solve_us,
@@ -266,6 +297,38 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         if run.method is Method.QP else None,
     })
     return base
+
+
+def done_when_misses(row: dict[str, Any]) -> list[str]:
+    """Which of issue 11's "Done when" criteria a QP scene row misses (empty: all met).
+
+    Every run: every step answered by the QP (``unanswered_steps`` 0); no limit violated at an
+    answered step (``constraint_violations`` 0: positions, velocities and, where ``qddot_max`` is
+    set, the acceleration interval widened by the reported relaxation); without an acceleration
+    limit, no chattering (``velocity_limit_reversals`` 0); the end at most
+    :data:`FINAL_TARGET_TOLERANCE` from the path's last point and the hand at most
+    :data:`PATH_DISTANCE_TOLERANCE` from the path. Runs with collision rows also: no rigid contact
+    and no impact above its limit. The closed forms are not held to them (``[]``).
+    """
+    if row["solver"] == "":
+        return []
+    misses = []
+    if row["unanswered_steps"]:
+        misses.append(f"{row['unanswered_steps']} unanswered steps")
+    if row["constraint_violations"]:
+        misses.append(f"{row['constraint_violations']} constraint violations")
+    if row["max_acceleration_ratio"] is None and row["velocity_limit_reversals"]:
+        misses.append(f"{row['velocity_limit_reversals']} jumps between opposite velocity limits")
+    if row["constraints"] == "collision+limits":
+        if row["rigid_contacts"]:
+            misses.append(f"{row['rigid_contacts']} rigid contacts")
+        if row["impacts_over_limit"]:
+            misses.append(f"{row['impacts_over_limit']} impacts over the limit")
+    if row["final_target_error_m"] > FINAL_TARGET_TOLERANCE:
+        misses.append(f"final error {row['final_target_error_m'] * 1e3:.2f} mm at the target")
+    if row["max_path_distance_m"] > PATH_DISTANCE_TOLERANCE:
+        misses.append(f"{row['max_path_distance_m'] * 1e3:.2f} mm off the path")
+    return misses
 
 
 def compare_scene(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
@@ -283,8 +346,9 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
 
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
                "(over step)", "max ee err mm", "final ee err mm", "lag mm", "off path mm",
-               "time s", "|qd| > limit", "q beyond limit rad", "max acc/limit", "max jump",
-               "scaled/no qd", "violations", "mean solve us", "trouble")
+               "time s", "to target mm", "|qd| > limit", "q beyond limit rad", "max acc/limit",
+               "max jump", "limit flips", "scaled/no qd", "violations", "mean solve us",
+               "trouble")
     body = []
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
@@ -293,9 +357,11 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      _fmt(r["max_impact_speed_mps"], "{:.3f}"),
                      _fmt(r["max_impact_speed_step_mps"], "{:.3f}"),
                      f"{r['max_ee_error_m'] * 1e3:.2f}", f"{r['final_ee_error_m'] * 1e3:.3f}",
-                     *path_cells(r), "YES" if r["exceeds_velocity_limit"] else "no",
+                     *path_cells(r), f"{r['final_target_error_m'] * 1e3:.3f}",
+                     "YES" if r["exceeds_velocity_limit"] else "no",
                      f"{r['max_position_excess_rad']:.3g}",
                      _fmt(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
+                     str(r["velocity_limit_reversals"]),
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}", "; ".join(r["trouble"]) or "-"))
