@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -331,6 +332,38 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
     return misses
 
 
+def checkout_configs() -> Path | None:
+    """The ``configs/`` folder of a source checkout (next to the package), or ``None``."""
+    folder = Path(__file__).resolve().parents[1] / "configs"
+    return folder if folder.is_dir() else None
+
+
+def bundled_scenes(configs: Path | None = None) -> list[tuple[str, Scenario]]:
+    """Every bundled scene as a constraint scene, ``(label, scenario)``: each built-in scenario
+    (each ``[sweep]`` magnitude as ``name:label``) and each scenario file in ``configs`` (default:
+    :func:`checkout_configs`; files with a ``[path]`` table), with its ``[constraints]`` or
+    :func:`default_constraints` (what ``compare --constraints`` runs)."""
+    import tomllib
+
+    from .scenario import builtin_names, load_scenario
+
+    scenes: list[tuple[str, Scenario]] = []
+    for name in builtin_names():
+        base = load_scenario(name)
+        variants = [(f"{name}:{label}", variant) for label, _, variant in base.sweep()]
+        for label, scenario in variants or [(name, base)]:
+            scenes.append((label, scenario))
+    folder = checkout_configs() if configs is None else configs
+    if folder is not None:
+        for path in sorted(folder.glob("*.toml")):
+            if "path" in tomllib.loads(path.read_text()):
+                scenario = load_scenario(path)
+                scenes.append((scenario.name, scenario))
+    return [(label, scenario if scenario.constraints is not None
+             else scenario.with_constraints(default_constraints(scenario)))
+            for label, scenario in scenes]
+
+
 def compare_scene(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
     """The rows of every run of :func:`scene_runs` on ``scenario``."""
     return [scene_row(run, trace) for run, trace in run_scene(scenario, progress=progress)]
@@ -365,4 +398,26 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
                      f"{r['mean_solve_us']:.0f}", "; ".join(r["trouble"]) or "-"))
+    return format_table(headers, body)
+
+
+def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
+    """The table of ``qpredund scenes``: one row per QP run with the "Done when" numbers."""
+    headers = ("scene", "run", "solver", "steps", "no qd", "rigid", "impacts over", "violations",
+               "max acc/limit", "relaxed", "max jump", "limit flips", "to target mm",
+               "off path mm", "time s", "misses")
+    body = []
+    for r in rows:
+        body.append((r["scene"], r["run"], r["solver"].removeprefix("SOLVER_").lower(),
+                     str(sum(r["statuses"].values())),
+                     str(r["unanswered_steps"]), str(r["rigid_contacts"]),
+                     str(r["impacts_over_limit"]), str(r["constraint_violations"]),
+                     _fmt(r["max_acceleration_ratio"], "{:.2f}"),
+                     "-" if r["acceleration_relaxed_steps"] is None
+                     else str(r["acceleration_relaxed_steps"]),
+                     f"{r['max_qdot_jump']:.3f}", str(r["velocity_limit_reversals"]),
+                     f"{r['final_target_error_m'] * 1e3:.3f}",
+                     f"{r['max_path_distance_m'] * 1e3:.3f}",
+                     f"{r['duration_s']:.2f}{'' if r['path_done'] else '!'}",
+                     "; ".join(r["misses"]) or "-"))
     return format_table(headers, body)
