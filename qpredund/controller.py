@@ -8,8 +8,11 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
   ``s``, then the least cost (3). ``s = 1``: status ``ok``; ``s < 1``: status ``scaled`` with
   ``task_scale = s``, or, with ``strict``, status ``infeasible`` and no ``qd``. Only when even rest
   is infeasible within the acceleration limits are they widened, by ``sigma`` (a variable of the
-  same QP, reported as ``acceleration_relaxation``); when the hard rows (dampers, impact rows,
-  the velocity/position box) exclude rest, status ``infeasible``.
+  same QP, reported as ``acceleration_relaxation``). A hard row that rest violates (a damper
+  below ``d_s`` demanding separation) scales its demand with ``s``
+  (:func:`~qpredund.formulation.demanding_rows`), so holding still with no approach is always an
+  answer; when the rest of the hard rows (impact rows, the velocity/position box) exclude
+  holding the end-effector still, status ``infeasible``.
 * the closed forms of :mod:`qpredund.closed_form` (Eq. (21) and the variants of Figs. 3-5), which
   ignore the bounds by construction: joints beyond a bound are listed in ``active_bounds``.
 

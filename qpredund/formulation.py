@@ -26,7 +26,7 @@ exist)::
 
     minimise    1/2 qd' Sigma1~ qd - Sigma2^' qd + w (1 - s)^2 + w1 (1 - s) [+ W sigma^2 + W1 sigma]
     subject to  J_n qd - s Xd_n = 0,   0 <= s <= 1,   lb <= qd <= ub
-                G qd - r sigma <= h,   sigma >= 0
+                G qd - r sigma <= h  (G_k qd <= s h_k where h_k < 0),   sigma >= 0
 
 * ``Sigma1~`` is ``Sigma1^`` with its eigenvalues below ``EIGENVALUE_FLOOR`` times the largest lifted
   to that floor. Where ``Sigma1^`` is singular (a joint that moves no control point, ``k_n = 0``),
@@ -42,6 +42,12 @@ exist)::
   the penalty follows the user's choice of ``k_i``); larger weights only worsen the conditioning.
   On ``J_n qd = s Xd_n`` the ``k_n`` term of ``Sigma1^`` adds ``k_n |Xd_n|^2 (1 - s)^2``: one more
   push towards ``s = 1``, nothing else.
+* A hard row that rest violates (``h_k < 0``: a damper whose clearance is already below ``d_s``
+  demands separation at ``-h_k`` m/s, a position row demands a return into the limits) reads
+  ``G_k qd <= s h_k``: the demanded motion is part of the task and scales with it, so ``s = 0``,
+  ``qd = 0`` stays feasible and the row still forbids any approach (``n' J_p qd >= 0`` at
+  ``s = 0``). At ``s = 1`` it is the row as given, and the feasible ``s`` of the rows as given
+  stay feasible, so only steps that rest alone could not answer change (:func:`demanding_rows`).
 * ``sigma >= 0`` (acceleration rows only, ``r_k = qddot_max_j dt`` on them, 0 elsewhere) widens the
   acceleration interval by ``sigma qddot_max dt``. Its linear weight ``W1`` is
   :data:`RELAXATION_WEIGHT` times the task penalty's largest slope ``2 w + w1``, so a unit of
@@ -280,10 +286,28 @@ def scaled_task_program(qp: QuadraticProgram) -> ScaledTaskProgram:
     ub[n] = 1.0
     G = np.zeros((qp.n_in, size))
     G[:, :n] = qp.G
+    h = qp.h
+    demanding = demanding_rows(qp)
+    if demanding.any():
+        # G qd <= s h on the rows rest violates: G qd - s h <= 0 (the demanded motion scales).
+        G[demanding, n] = -h[demanding]
+        h = np.where(demanding, 0.0, h)
     if relaxation is not None:
         P[-1, -1] = 2.0 * weight
         q[-1] = RELAXATION_WEIGHT * slope
         G[:, -1] = -relaxation
         ub[-1] = np.inf
-    return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=qp.h,
+    return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=h,
                              source=qp, task_weight=weight)
+
+
+def demanding_rows(qp: QuadraticProgram) -> np.ndarray:
+    """(n_in,) bool: the hard rows that rest violates, ``h < 0`` with no acceleration relaxation
+    (a damper below ``d_s`` demanding separation, a position row demanding a return into the
+    limits). In the controller's QP they read ``G qd <= s h``: see the module docstring."""
+    if not qp.n_in:
+        return np.zeros(0, dtype=bool)
+    demanding = np.isfinite(qp.h) & (qp.h < 0.0)
+    if qp.relaxation is not None:
+        demanding &= qp.relaxation <= 0.0
+    return demanding

@@ -44,10 +44,17 @@ def approach_speed(arm, q, obstacle, segment: str, qdot) -> tuple[float, float]:
     return found.distance, float(-(found.proximity.normal @ jacobian) @ qdot)
 
 
-def assert_rows_hold(problem: Problem, qdot, relaxation: float = 0.0) -> None:
-    """Every row within tolerance; acceleration rows widened by the reported ``relaxation``."""
+def assert_rows_hold(problem: Problem, qdot, relaxation: float = 0.0, scale: float = 1.0) -> None:
+    """Every row within tolerance; acceleration rows widened by the reported ``relaxation``; a row
+    that rest violates (``h < 0``, no relaxation: a damper below ``d_s``) at ``scale * h``, the
+    task scale of the answer (formulation.demanding_rows)."""
     finite = np.isfinite(problem.inequality_bound)
     bound = problem.inequality_bound
+    widening = (np.zeros_like(bound) if problem.inequality_relaxation is None
+                else problem.inequality_relaxation)
+    demanding = finite & (bound < 0.0) & (widening <= 0.0)
+    bound = bound.copy()
+    bound[demanding] *= scale
     if relaxation:
         bound = bound + relaxation * problem.inequality_relaxation
     excess = problem.inequality_matrix[finite] @ qdot - bound[finite]
@@ -313,7 +320,8 @@ def test_every_row_holds_whenever_there_is_an_answer(data) -> None:
             allowed.add(Status.SOLVER_FAILED)
         assert result.status in allowed, result.message
         if result.ok:
-            assert_rows_hold(problem, result.qdot, result.acceleration_relaxation)
+            assert_rows_hold(problem, result.qdot, result.acceleration_relaxation,
+                             result.task_scale)
             residual = problem.ee_jacobian @ result.qdot - result.task_scale * problem.ee_velocity
             assert np.linalg.norm(residual) <= 1e-5 * max(1.0, np.linalg.norm(problem.ee_velocity))
 
@@ -330,35 +338,70 @@ def test_a_task_into_a_rigid_obstacle_is_scaled_or_reported(arm) -> None:
     assert strict.status is Status.INFEASIBLE and strict.qdot is None
 
 
-def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
+def test_a_separation_demand_scales_with_the_task_instead_of_widening_acceleration(arm) -> None:
+    """1 cm inside d_s the damper demands separation; with no room in the acceleration box the
+    demand scales with the task (G qd <= s h): the link holds or moves away, the acceleration
+    limits hold, nothing is widened."""
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
     options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01)  # but no room
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch], options)
-    for solver in SOLVERS:
+    for solver in ACCURATE:
         result = Controller(solver=solver).solve(problem)
-        if solver == "osqp":
-            continue                         # not accurate on the task-scale QP (test_core.py)
-        assert result.ok and result.acceleration_relaxation > 0.0, result.message
-        assert "acceleration limits widened" in result.message
-        assert_rows_hold(problem, result.qdot, result.acceleration_relaxation)
-        assert_rows_hold(problem, result.qdot, result.acceleration_relaxation * (1 + 1e-6))
-        # The least widening: a slightly smaller one leaves the damper row unmet.
-        damper = [i for i, label in enumerate(problem.inequality_labels)
-                  if label.startswith("damper") and np.isfinite(problem.inequality_bound[i])]
-        slack = problem.inequality_bound[damper] - problem.inequality_matrix[damper] @ result.qdot
-        assert slack.min() == pytest.approx(0.0, abs=1e-6)
+        assert result.status is Status.SCALED and result.acceleration_relaxation == 0.0
+        assert 0.0 <= result.task_scale < 1.0
+        assert_rows_hold(problem, result.qdot, 0.0, result.task_scale)
+        _, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
+        assert speed <= 1e-9                                  # never towards the branch
     roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
                               ConstraintOptions(position_limits=False, qddot_max=50.0, dt=0.01))
     for solver in SOLVERS:
+        result = Controller(solver=solver).solve(roomy)
+        assert result.acceleration_relaxation == 0.0
+        if solver != "osqp":
+            assert result.status is Status.OK                 # the full separation rate fits
+
+
+def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
+    """Moving at 0.5 rad/s with 1 rad/s^2: within one step no command holds the ee still, so the
+    acceleration interval is widened by the least sigma that does."""
+    from scipy.optimize import linprog
+
+    previous = np.array([0.5, -0.5, 0.5])
+    options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01,
+                                qdot_previous=previous)
+    problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [], options)
+    for solver in ACCURATE:
+        result = Controller(solver=solver).solve(problem)
+        assert result.ok and result.acceleration_relaxation > 0.0, result.message
+        assert "acceleration limits widened" in result.message
+        assert_rows_hold(problem, result.qdot, result.acceleration_relaxation)
+        # The least widening: a narrower interval admits no qd with J_n qd = 0.
+        step = 1.0 * 0.01 * (1.0 + result.acceleration_relaxation * (1.0 - 1e-3))
+        narrower = linprog(np.zeros(3), A_eq=problem.ee_jacobian, b_eq=np.zeros(2),
+                           bounds=list(zip(previous - step, previous + step)))
+        assert narrower.status == 2                           # infeasible
+    roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [],
+                              replace(options, qddot_max=100.0))
+    for solver in ACCURATE:
         assert Controller(solver=solver).solve(roomy).acceleration_relaxation == 0.0
 
 
 def test_infeasible_even_at_rest_is_reported_not_raised(arm) -> None:
+    """A damper below d_s no longer excludes rest (its demand scales with the task: the link holds
+    and the step is answered); a velocity box that excludes every command holding the ee still
+    does, and is reported."""
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
                                 ONLY_COLLISION)
     tight = replace(problem, qdot_min=np.full(3, -1e-4), qdot_max=np.full(3, 1e-4))  # no room
-    for solver in ("osqp", "daqp"):      # ProxQP gives no infeasibility verdict (test_core.py)
+    for solver in ("daqp",):    # ProxQP calls this 1e-4 rad/s box infeasible (no certificate)
         result = Controller(solver=solver).solve(tight)
+        assert result.status is Status.SCALED and result.qdot is not None, result.message
+        _, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
+        assert speed <= 1e-9
+    # J_n qd = 0 needs qd_1 = 0 at Q0: a box with qd_1 >= 0.5 excludes it
+    pinned = replace(problem, qdot_min=np.full(3, 0.5), qdot_max=np.full(3, 0.6))
+    for solver in ("osqp", "daqp"):      # ProxQP gives no infeasibility verdict (test_core.py)
+        result = Controller(solver=solver).solve(pinned)
         assert result.status is Status.INFEASIBLE and result.qdot is None
         assert result.message
