@@ -117,8 +117,8 @@ def test_every_bundled_scene_is_listed():
 @pytest.mark.xfail(strict=True, reason=(
     "ur5_branch (13 cm down, branch at z = 0.42 m) with the default collision rows: the best "
     "posture at the target within 1 rad of q0 clears the branch by 0.7 mm (SLSQP), less than "
-    "d_s = 20 mm, so the arm must stop short (measured: 50.9 mm at the 3x step cap); on the way "
-    "the max-s vertex swings the wrists between +-3.2 rad/s (3092 flips, no acceleration limit). "
+    "d_s = 20 mm, so the arm must stop short (measured: 28.7 mm at the 3x step cap); on the way "
+    "the max-s vertex swings the wrists between +-3.2 rad/s (3083 flips, no acceleration limit). "
     "docs/one-qp.md, 'Scenes that miss'"))
 def test_ur5_branch_with_the_default_rows_meets_every_criterion():
     scenario = _scene("ur5_branch")
