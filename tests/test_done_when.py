@@ -126,3 +126,18 @@ def test_ur5_branch_with_the_default_rows_meets_every_criterion():
             and r.solver is DEFAULT_SOLVER]
     (run, trace), = run_scene(scenario, runs)
     assert done_when_misses(scene_row(run, trace)) == []
+
+
+def test_a_link_inside_the_safety_distance_no_longer_stops_the_arm():
+    """ur5_forearm_branch with the default rows: the forearm dips 0.3 mm inside d_s where the
+    self-motion can separate it at only 1.058 of the 1.085 mm/s the damper demands. The demand
+    now scales with the task (formulation.demanding_rows): every step is answered (963 were held
+    still outside the QP before) and the forearm never touches the branch."""
+    scenario = _scene("ur5_forearm_branch")
+    runs = [r for r in scene_runs(scenario) if r.constraints == "collision+limits"
+            and r.solver is DEFAULT_SOLVER]
+    (run, trace), = run_scene(scenario, runs)
+    row = scene_row(run, trace)
+    assert row["unanswered_steps"] == 0 and row["rigid_contacts"] == 0
+    assert row["constraint_violations"] == 0
+    assert min(trace.clearance.min(axis=(0, 1))) > 0.0
