@@ -141,3 +141,18 @@ def test_a_link_inside_the_safety_distance_no_longer_stops_the_arm():
     assert row["unanswered_steps"] == 0 and row["rigid_contacts"] == 0
     assert row["constraint_violations"] == 0
     assert min(trace.clearance.min(axis=(0, 1))) > 0.0
+
+
+def test_scenes_cli_checks_the_rows(capsys):
+    import json
+
+    from qpredund.cli import main
+
+    assert main(["scenes", "--only", "paper_fig7d", "--json", "--check"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [(r["run"], r["solver"]) for r in rows] == [
+        ("qp+limits", "SOLVER_DAQP"), ("qp+collision", "SOLVER_DAQP"),
+        ("qp+collision", "SOLVER_PROXSUITE")]
+    assert all(r["misses"] == [] and r["scene"] == "paper_fig7d" for r in rows)
+    assert main(["scenes", "--only", "nope"]) == 2
+    assert "unknown nope" in capsys.readouterr().err
