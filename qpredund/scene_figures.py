@@ -13,12 +13,13 @@ Built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot state,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from .geometry import Capsule, Circle, Sphere
+from .geometry.obstacles import core_points
 from .result import Solver
 from .scenario import Scenario
 from .scenes import SceneRun, run_scene
@@ -76,7 +77,7 @@ def _draw_obstacles_3d(ax, scenario: Scenario) -> None:
             surface = a[None, None, :] + along[:, None, None] * axis + r * ring[None, :, :]
             ax.plot_surface(surface[..., 0], surface[..., 1], surface[..., 2], color=colour,
                             alpha=alpha, linewidth=0, shade=True)
-        ax.text(*(obstacle.center if isinstance(obstacle, Sphere) else obstacle.b),
+        ax.text(*core_points(obstacle)[-1],
                 f" {obstacle.id}", fontsize=6, color=colour)
 
 
@@ -119,7 +120,7 @@ def sweep_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario, 
     chains_all = []
     for index, (run, trace) in enumerate(panels):
         ax = figure.add_subplot(1, len(panels), index + 1, projection="3d" if spatial else None)
-        every = max(1, int(round(every_s / trace.dt)))
+        every = max(1, round(every_s / trace.dt))
         states = list(range(0, trace.q.shape[0], every))
         if states[-1] != trace.q.shape[0] - 1:
             states.append(trace.q.shape[0] - 1)

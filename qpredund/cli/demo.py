@@ -28,6 +28,11 @@ the runs go on; the demo needs no browser) and stops the viewer at the end.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,14 +67,13 @@ def run(args: argparse.Namespace) -> int:
 
     from ..client import Client
     from ..compare import RUNS
+    from ..errors import InvalidScenario
     from ..scenario import load_scenario
-    from ..service.process import start_server
+    from ..service import load_config
     from ..service.config import default_robots
+    from ..service.process import start_server
     from ..service.remote import check_robot, compare_table, serve_config_text, simulate_remote
     from ..simulation import simulate
-
-    from ..errors import InvalidScenario
-    from ..service import load_config
 
     scenario = load_scenario(args.scenario)
     # the served robots are known before the server starts: an unknown --robot is a usage error
@@ -86,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
     runs = (("closed-form", None), ("qp", "daqp"), ("qp", "proxsuite"))
     # the nominal scenario, and its largest swept reference magnitude (Fig. 7d) when it has one:
     # there the velocity limits bind, which Eq. (21) cannot respect and the QP does
-    variants = [(f"{scenario.name}", scenario, everything, args.robot)]
+    # (title, scenario, the (method, solver) runs, the served robot)
+    variants: list[tuple[str, Scenario, Sequence[tuple[str, str | None]], str]] = [
+        (f"{scenario.name}", scenario, everything, args.robot)]
     sweep = scenario.sweep()
     if sweep:
         label, magnitude, strongest = max(sweep, key=lambda item: item[1])

@@ -24,8 +24,9 @@ other can conflict, and then the controller scales the end-effector speed or rep
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import replace
-from typing import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -103,6 +104,7 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
     own = problem.inequality_count
     relaxation = rows.relaxation
     if own:
+        assert problem.inequality_matrix is not None  # own rows: a matrix and its bound
         labels = problem.inequality_labels or tuple(f"row{i}" for i in range(own))
         matrix = np.vstack([problem.inequality_matrix, rows.matrix])
         bound = np.concatenate([problem.inequality_bound, rows.bound])
@@ -121,7 +123,7 @@ def apply_constraints(problem: Problem, robot: Robot, q: ArrayLike, obstacles: I
 def build_constrained_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike],
                               weights: Mapping[str, float], ee_velocity: ArrayLike,
                               obstacles: Iterable[Obstacle], options: ConstraintOptions,
-                              **problem_options) -> Problem:
+                              **problem_options: Any) -> Problem:
     """:func:`~qpredund.robots.build_problem` followed by :func:`apply_constraints`.
 
     ``problem_options`` are ``build_problem``'s keywords (``qdot_min``, ``qdot_max``,

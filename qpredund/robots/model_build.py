@@ -1,4 +1,5 @@
-"""Building the Pinocchio model of an arm as the user describes it: joints checked, frames added, joints locked.
+"""Building the Pinocchio model of an arm as the user describes it: joints checked, frames added, joints
+locked.
 
 The steps, in this order (each a function on a ``pin.Model``; none needs a URDF file):
 
@@ -18,8 +19,10 @@ The steps, in this order (each a function on a ``pin.Model``; none needs a URDF 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -38,7 +41,7 @@ class FrameSpec:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
-    def from_mapping(cls, table: Any, where: str) -> "FrameSpec":
+    def from_mapping(cls, table: Any, where: str) -> FrameSpec:
         """Read ``{name, parent, xyz?, rpy?}`` (raises InvalidScenario naming ``where`` and the key)."""
         if not isinstance(table, Mapping):
             raise InvalidScenario(f"{where}: expected a table with name, parent, xyz, rpy")
@@ -51,20 +54,20 @@ class FrameSpec:
             if not isinstance(value, str) or not value:
                 raise InvalidScenario(f"{where}.{key}: required, a non-empty string, got {value!r}")
             texts[key] = value
-        triples = {}
+        triples: dict[str, tuple[float, float, float]] = {}
         for key in ("xyz", "rpy"):
             value = table.get(key, (0.0, 0.0, 0.0))
             if (isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 3
                     or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                and math.isfinite(v) for v in value)):
                 raise InvalidScenario(f"{where}.{key}: expected 3 finite numbers, got {value!r}")
-            triples[key] = tuple(float(v) for v in value)
+            triples[key] = (float(value[0]), float(value[1]), float(value[2]))
         return cls(texts["name"], texts["parent"], triples["xyz"], triples["rpy"])
 
 
 def frame_specs(value: Any, where: str) -> tuple[FrameSpec, ...]:
     """``[[robot.frames]]`` tables as :class:`FrameSpec` values (raises InvalidScenario)."""
-    if isinstance(value, Mapping) or isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+    if isinstance(value, (Mapping, str, bytes)) or not isinstance(value, Sequence):
         raise InvalidScenario(f"{where}: expected an array of tables ([[robot.frames]])")
     return tuple(FrameSpec.from_mapping(table, f"{where}[{index}]")
                  for index, table in enumerate(value))
@@ -192,7 +195,7 @@ def srdf_disabled_pairs(path: str) -> tuple[tuple[str, str], ...]:
                  for e in root.iter("disable_collisions") if e.get("link1") and e.get("link2"))
 
 
-def urdf_collision_model(path, package_dirs: Sequence[str]) -> pin.GeometryModel:
+def urdf_collision_model(path: str | Path, package_dirs: Sequence[str]) -> pin.GeometryModel:
     """The ``<collision>`` geometry of a URDF (meshes found through ``package_dirs``)."""
     model = pin.buildModelFromUrdf(str(path))
     try:

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..dispatch import ControllerPool, answer_request
@@ -34,14 +35,26 @@ from ..errors import InvalidProblem, InvalidRequest
 from ..problem import FloatArray, Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
-from ..robots.base import (Robot, build_problem, continuous_joints, is_ee_name, locked_joints,
-                           segment_names)
+from ..robots.base import Robot, build_problem, continuous_joints, is_ee_name, locked_joints, segment_names
 from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
-from ..wire import (_check_counts, apply_request_constraints, bounds_from_request,
-                    ee_weight_from_request, invalid_response, parse_request, problem_from_request)
+from ..wire import (
+    _check_counts,
+    apply_request_constraints,
+    bounds_from_request,
+    ee_weight_from_request,
+    invalid_response,
+    parse_request,
+    problem_from_request,
+)
 from .config import Defaults, RobotEntry
-from .scene import (Scene, describe_scene, referencable_points, reject_in_raw_mode, request_scene,
-                    server_references)
+from .scene import (
+    Scene,
+    describe_scene,
+    referencable_points,
+    reject_in_raw_mode,
+    request_scene,
+    server_references,
+)
 from .world import StaleWorld, WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
@@ -63,7 +76,7 @@ class ServedRobot:
     unseen_joints: tuple[str, ...] = ()   # joints no control point sees (observability.py)
 
     @classmethod
-    def load(cls, entry: RobotEntry) -> "ServedRobot":
+    def load(cls, entry: RobotEntry) -> ServedRobot:
         spec = dict(entry.spec)
         spec.setdefault("name", entry.name)
         robot = load_robot(spec, base_dir=entry.base_dir)
@@ -140,7 +153,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
                              "(or send the request to the raw-mode key)")
     if not request.q:
         raise InvalidRequest(f"q: missing (model mode needs the {robot.dof} joint positions, rad)")
-    references: dict[str, list[float]] = {}
+    given: dict[str, list[float]] = {}
     weights: dict[str, float] = {}
     for index, term in enumerate(request.terms):
         label = f"terms[{index}]"
@@ -154,7 +167,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if point not in served.control_points:
             raise InvalidRequest(f"{label}.point: unknown control point {point!r} of robot "
                                  f"{served.name!r} (known: {', '.join(robot.control_points)})")
-        if point in references:
+        if point in given:
             raise InvalidRequest(f"{label}.point: control point {point!r} appears twice")
         if term.HasField("jacobian"):
             raise InvalidRequest(f"{label}.jacobian: model mode computes it from q; leave it empty")
@@ -163,8 +176,9 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if len(term.velocity) != robot.workspace_dim:
             raise InvalidRequest(f"{label}.velocity: has {len(term.velocity)} values, expected "
                                  f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
-        references[point] = list(term.velocity)
+        given[point] = list(term.velocity)
         weights[point] = term.weight
+    references: Mapping[str, ArrayLike] = given
     if request.HasField("references"):
         if request.terms:
             raise InvalidRequest("terms: given with references (the server computes the terms "
