@@ -32,8 +32,14 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..result import Method
-    from ..scenes import (bundled_scenes, done_when_misses, format_done_when_rows, run_scene,
-                          scene_row, scene_runs)
+    from ..scenes import (
+        bundled_scenes,
+        done_when_misses,
+        format_done_when_rows,
+        run_scene,
+        scene_row,
+        scene_runs,
+    )
 
     scenes = bundled_scenes()
     if args.only:
