@@ -156,3 +156,18 @@ def test_scenes_cli_checks_the_rows(capsys):
     assert all(r["misses"] == [] and r["scene"] == "paper_fig7d" for r in rows)
     assert main(["scenes", "--only", "nope"]) == 2
     assert "unknown nope" in capsys.readouterr().err
+
+
+def test_the_issues_ur5_case_with_an_acceleration_limit():
+    """The issue's UR5 run "with qddot_max set" hit 20x the limit and then stopped dead: with
+    3 rad/s^2 every step is answered, within the limit, nothing relaxed (DAQP and ProxSuite)."""
+    from dataclasses import replace
+
+    base = _scene("ur5_branch_down")
+    scenario = base.with_constraints(replace(base.constraints, qddot_max=3.0))
+    runs = [r for r in scene_runs(scenario) if r.constraints == "collision+limits"]
+    for run, trace in run_scene(scenario, runs):
+        row = scene_row(run, trace)
+        assert done_when_misses(row) == [], (run.solver, done_when_misses(row))
+        assert row["max_acceleration_ratio"] <= 1.0 + 1e-6
+        assert row["acceleration_relaxed_steps"] == 0
