@@ -13,6 +13,17 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
   (:func:`~qpredund.formulation.demanding_rows`), so holding still with no approach is always an
   answer; when the rest of the hard rows (impact rows, the velocity/position box) exclude
   holding the end-effector still, status ``infeasible``.
+
+  The shortcut every active-set method starts with, taken before the solver is called: the
+  optimum of cost (3) on ``J_n qd = Xd_n`` alone (Eq. (21), one Cholesky factorisation of
+  ``Sigma1^``). When it lies within the bounds and every row, and ``Sigma1^`` does not need the
+  eigenvalue floor (a cheap certificate, or the eigenvalues when it fails), it *is* the optimum
+  of the scaled QP, with ``s = 1`` and ``sigma = 0``: dropping the bounds and rows relaxes the
+  convex QP, the relaxation's optimum
+  has ``s = 1`` because ``w1`` exceeds the slope of cost (3) at ``s = 1``
+  (:func:`~qpredund.formulation.cost_unit`), and an optimum of a relaxation that is feasible for
+  the original problem is its optimum. Such an answer has ``Result.shortcut`` set, 0 iterations
+  and a message saying so; ``shortcut=False`` always calls the solver.
 * the closed forms of :mod:`qpredund.closed_form` (Eq. (21) and the variants of Figs. 3-5), which
   ignore the bounds by construction: joints beyond a bound are listed in ``active_bounds``.
 
@@ -24,15 +35,23 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import closed_form
-from .formulation import DenseQP, QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
+from .formulation import (
+    DenseQP,
+    QuadraticProgram,
+    ScaledTaskProgram,
+    floored_hessian,
+    formulate,
+    scaled_task_program,
+)
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
+from .solvers.polish import polish
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -46,6 +65,9 @@ ACTIVE_TOLERANCE = 1e-6
 SCALE_TOLERANCE = 1e-7
 #: An acceleration relaxation below this is solver noise and reported as 0.
 RELAXATION_NOISE = 1e-9
+#: The message of an answer of the shortcut (module docstring).
+SHORTCUT_MESSAGE = ("no bound or row active: the optimum on the task alone, Eq. (21), is the QP's "
+                    "(solver not called)")
 
 _CLOSED_FORMS = {
     Method.CLOSED_FORM: closed_form.weighted_closed_form,
@@ -63,6 +85,9 @@ class _Answer:
     task_scale: float
     iterations: int = 0
     relaxation: float = 0.0
+    shortcut: bool = False
+    #: ``|J_n qd - s Xd_n|`` when already computed (the shortcut's check), else ``None``.
+    residual: float | None = None
 
 
 def relative_difference(a: FloatArray, b: FloatArray) -> float:
@@ -80,12 +105,16 @@ class Controller:
         strict: infeasible bounds give status ``infeasible`` instead of a scaled task.
         cross_check: also evaluate Eq. (21) and report the largest difference.
         settings: solver tolerances.
+        shortcut: answer with Eq. (21) without calling the solver when no bound or row is active
+            (module docstring); False always calls the solver (tests and benchmarks of the
+            solvers themselves).
     """
 
     def __init__(self, method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER, *,
                  strict: bool = False, cross_check: bool = False,
-                 settings: SolverSettings | None = None) -> None:
+                 settings: SolverSettings | None = None, shortcut: bool = True) -> None:
         self.method = Method(method)
+        self.shortcut = shortcut
         self.solver = Solver(solver) if self.method is Method.QP else None
         self.strict = strict
         self.cross_check = cross_check
@@ -124,14 +153,23 @@ class Controller:
     # -- the QP ------------------------------------------------------------------------------
 
     def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
-        program = scaled_task_program(qp)
+        try:
+            optimum: closed_form.TaskOptimum | None = closed_form.task_optimum(qp.P, qp.q, qp.A,
+                                                                               qp.b)
+        except closed_form.NotPositiveDefinite:
+            optimum = None
+        if self.shortcut and optimum is not None:
+            residual = _residual_if_feasible(qp, optimum.qdot)
+            if residual is not None and (optimum.unfloored or floored_hessian(qp.P) is qp.P):
+                return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True,
+                               residual=residual)
+        program = scaled_task_program(qp, optimum)
         output, x = self._run(program)
         if x is None and output.outcome is SolverOutcome.INFEASIBLE:
             # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
             # robust retry before believing it (DAQP and OSQP verdicts are certificates).
             assert self._backend is not None  # _run solved with it
-            output = self._backend.solve(program, robust=True)
-            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+            output, x = self._answer(program, self._backend.solve(program, robust=True))
         if x is None:
             if output.outcome is SolverOutcome.INFEASIBLE:
                 return _Answer(None, Status.INFEASIBLE,
@@ -158,13 +196,28 @@ class Controller:
     def _run(self, program: ScaledTaskProgram) -> tuple[SolverOutput, FloatArray | None]:
         """Solve ``program``; one cold retry when the solver fails (a stale warm start can stall)."""
         assert self._backend is not None
-        output = self._backend.solve(program)
-        x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+        output, x = self._answer(program, self._backend.solve(program))
         if x is None and output.outcome is SolverOutcome.FAILED and self._backend.warm_starts:
             self._backend.reset()
-            output = self._backend.solve(program)
-            x = _checked(program, output.x) if output.outcome is SolverOutcome.SOLVED else None
+            output, x = self._answer(program, self._backend.solve(program))
         return output, x
+
+    def _answer(self, program: ScaledTaskProgram,
+                output: SolverOutput) -> tuple[SolverOutput, FloatArray | None]:
+        """``output`` and its checked solution. An iterative solver's iterate is first polished to
+        the exact optimum of its active set where the KKT conditions certify it
+        (:mod:`.solvers.polish`); so is an iterate at the iteration limit, which then counts as
+        solved."""
+        assert self._backend is not None
+        if output.x is None or output.outcome is SolverOutcome.INFEASIBLE:
+            return output, None
+        polished = None if self._backend.exact else polish(program, output.x)
+        if output.outcome is not SolverOutcome.SOLVED:
+            if polished is None:
+                return output, None
+            output = replace(output, outcome=SolverOutcome.SOLVED,
+                             detail=f"{output.detail}; its iterate's active set certified optimal")
+        return output, _checked(program, output.x if polished is None else polished)
 
     # -- the closed forms --------------------------------------------------------------------
 
@@ -173,7 +226,7 @@ class Controller:
             qdot = _CLOSED_FORMS[self.method](qp)
         except closed_form.NotPositiveDefinite as exc:
             return _Answer(None, Status.SINGULAR, str(exc), 0.0)
-        if not np.all(np.isfinite(qdot)):
+        if not np.isfinite(qdot).all():
             return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)
         return _Answer(qdot, Status.OK, "", 1.0)
 
@@ -181,29 +234,59 @@ class Controller:
                 difference: float | None) -> Result:
         qdot = answer.qdot
         if qdot is None:
-            return Result(qdot=None, status=answer.status, method=self.method, solver=self.solver,
-                          message=answer.message, task_scale=answer.task_scale,
-                          solve_time_s=elapsed, cross_check_max_diff=difference,
-                          iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
+            return _new_result(qdot=None, status=answer.status, method=self.method,
+                               solver=self.solver, message=answer.message,
+                               task_scale=answer.task_scale, ee_residual=0.0, cost=0.0,
+                               active_bounds=(), active_constraints=(), solve_time_s=elapsed,
+                               cross_check_max_diff=difference, iterations=answer.iterations,
+                               acceleration_relaxation=answer.relaxation,
+                               shortcut=answer.shortcut)
         qdot.setflags(write=False)
-        task_error = qp.A @ qdot - answer.task_scale * qp.b
+        residual = answer.residual
+        if residual is None:
+            task_error = qp.A @ qdot
+            task_error -= answer.task_scale * qp.b
+            residual = math.sqrt(float(task_error @ task_error))
         message = answer.message
         at_bound: tuple[int, ...] = ()
         if problem.has_bounds:
-            at_bound = _active_bounds(qp, qdot)
-            if self.method is not Method.QP:
-                beyond = np.flatnonzero((qdot < qp.lb) | (qdot > qp.ub))
-                if beyond.size:
-                    message = (f"{beyond.size} joint(s) beyond their velocity bounds "
-                               f"(the closed form ignores bounds): {beyond.tolist()}")
-        return Result(qdot=qdot, status=answer.status, method=self.method, solver=self.solver,
-                      message=message, task_scale=answer.task_scale,
-                      ee_residual=math.sqrt(float(task_error @ task_error)),
-                      cost=qp.reference_cost(qdot), active_bounds=at_bound,
-                      active_constraints=_active_inequalities(problem, qp, qdot,
-                                                              answer.relaxation),
-                      solve_time_s=elapsed, cross_check_max_diff=difference,
-                      iterations=answer.iterations, acceleration_relaxation=answer.relaxation)
+            at_bound, beyond = _active_bounds(qp, qdot)
+            if beyond and self.method is not Method.QP:
+                message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
+                           f"(the closed form ignores bounds): {list(beyond)}")
+        return _new_result(qdot=qdot, status=answer.status, method=self.method,
+                           solver=self.solver, message=message, task_scale=answer.task_scale,
+                           ee_residual=residual, cost=qp.reference_cost(qdot),
+                           active_bounds=at_bound,
+                           active_constraints=_active_inequalities(problem, qp, qdot,
+                                                                   answer.relaxation),
+                           solve_time_s=elapsed, cross_check_max_diff=difference,
+                           iterations=answer.iterations,
+                           acceleration_relaxation=answer.relaxation, shortcut=answer.shortcut)
+
+
+def _new_result(**fields: object) -> Result:
+    """``Result(**fields)`` with every field given, without the frozen dataclass's ``__init__``
+    (one ``object.__setattr__`` per field, 2-3 µs of the 7-DoF step): a frozen dataclass's
+    fields are its instance ``__dict__``. tests/test_shortcut.py checks it equals ``Result(...)``."""
+    result = Result.__new__(Result)
+    result.__dict__.update(fields)
+    return result
+
+
+def _residual_if_feasible(qp: QuadraticProgram, qdot: FloatArray) -> float | None:
+    """``|J_n qd - Xd_n|`` when ``qdot`` is within the bounds and every row exactly and meets
+    the task to :data:`TASK_TOLERANCE` ``max(1, |Xd_n|)``; ``None`` otherwise (and for a NaN)."""
+    if _beyond_bounds(qp, qdot, first=True):
+        return None
+    if qp.n_in and not (qp.G @ qdot <= qp.h).all():
+        return None
+    residual = qp.A @ qdot
+    residual -= qp.b
+    squared = float(residual @ residual)
+    if not squared <= TASK_TOLERANCE ** 2 * max(1.0, float(qp.b @ qp.b)):
+        return None
+    return math.sqrt(squared)
 
 
 def _checked(program: ScaledTaskProgram, x: FloatArray | None) -> FloatArray | None:
@@ -232,10 +315,43 @@ def checked_solution(program: DenseQP, x: FloatArray | None, task: FloatArray) -
     return clipped
 
 
-def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[int, ...]:
-    tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
-    at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
-    return tuple(np.flatnonzero(at).tolist()) if at.any() else ()
+#: Up to this many joints the bound tests run on Python floats (a few numpy calls on a 7-vector
+#: cost more than the loop); above it, vectorised. Both give the same answer.
+_SMALL = 24
+
+
+def _beyond_bounds(qp: QuadraticProgram, qdot: FloatArray, first: bool = False
+                   ) -> tuple[int, ...]:
+    """Joints with ``qd_j < lb_j`` or ``qd_j > ub_j`` (or NaN); ``first``: stop at the first."""
+    if qdot.shape[0] > _SMALL:
+        beyond = np.flatnonzero(~((qdot >= qp.lb) & (qdot <= qp.ub)))
+        return tuple(beyond[:1 if first else None].tolist())
+    found = []
+    for j, (x, low, high) in enumerate(zip(qdot.tolist(), qp.lb.tolist(), qp.ub.tolist())):
+        if not low <= x <= high:
+            found.append(j)
+            if first:
+                break
+    return tuple(found)
+
+
+def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``(at, beyond)``: the joints within :data:`ACTIVE_TOLERANCE` ``(1 + |qd_j|)`` of (or
+    beyond) a bound, and those strictly beyond one (the closed forms' message)."""
+    if qdot.shape[0] > _SMALL:
+        tolerance = ACTIVE_TOLERANCE * (1.0 + np.abs(qdot))
+        at = (qdot <= qp.lb + tolerance) | (qdot >= qp.ub - tolerance)
+        outside = (qdot < qp.lb) | (qdot > qp.ub)
+        return (tuple(np.flatnonzero(at).tolist()) if at.any() else (),
+                tuple(np.flatnonzero(outside).tolist()) if outside.any() else ())
+    found, beyond = [], []
+    for j, (x, low, high) in enumerate(zip(qdot.tolist(), qp.lb.tolist(), qp.ub.tolist())):
+        tolerance = ACTIVE_TOLERANCE * (1.0 + abs(x))
+        if x <= low + tolerance or x >= high - tolerance:
+            found.append(j)
+            if x < low or x > high:
+                beyond.append(j)
+    return tuple(found), tuple(beyond)
 
 
 def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,

@@ -10,7 +10,13 @@ Methods:
 * ``controller/osqp``, ``controller/proxsuite``, ``controller/daqp``, ``controller/closed-form``: one warm
   ``Controller`` each, ``Controller.solve(problem)`` on a prebuilt :class:`~qpredund.Problem`
   (what the targets are about). The ``+problem`` variants also build the ``Problem`` from the
-  arrays inside the timed call (validation included), the whole cost to a user.
+  arrays inside the timed call (validation included), the whole cost to a user;
+  ``controller/daqp+stacked`` builds it with :meth:`~qpredund.Problem.from_stacked` from the
+  terms' rows stacked in the timed call (the cheaper way in).
+* ``controller/<solver>,shortcut=False``: the same with ``Controller(..., shortcut=False)``, so
+  that the solver is called on every step; the default Controller answers a step on which no bound
+  or row is active with Eq. (21) and no solver call (:mod:`qpredund.controller`), so these rows are
+  what the solver backends themselves cost.
 * ``qpsolvers/osqp``, ``qpsolvers/proxqp``: cost (3) written out with numpy and
   ``qpsolvers.solve_qp`` with equivalent tolerances (:mod:`~qpredund.bench.baselines`).
 * ``numpy/eq21``: Eq. (21) typed in from the paper with ``np.linalg.inv``.
@@ -48,6 +54,15 @@ def problem_from_raw(raw: Raw) -> Problem:
                    qdot_min=raw.lb, qdot_max=raw.ub, ee_weight=raw.ee_weight)
 
 
+def stacked_problem_from_raw(raw: Raw) -> Problem:
+    """The same problem through :meth:`Problem.from_stacked` (the terms' rows stacked by the
+    caller each step: the cheaper way in)."""
+    return Problem.from_stacked(np.vstack(raw.jacobians), np.concatenate(raw.velocities),
+                                [j.shape[0] for j in raw.jacobians], raw.weights,
+                                [""] * len(raw.jacobians), raw.ee_jacobian, raw.ee_velocity,
+                                qdot_min=raw.lb, qdot_max=raw.ub, ee_weight=raw.ee_weight)
+
+
 def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]:
     """One callable per method: step index -> joint velocity (or ``None`` on failure)."""
     problems, raws = sequence.problems, sequence.raw
@@ -55,7 +70,9 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         ("osqp", ("qp", "osqp")), ("proxsuite", ("qp", "proxsuite")), ("daqp", ("qp", "daqp")),
         ("closed-form", ("closed-form",)),
         ("osqp+problem", ("qp", "osqp")), ("proxsuite+problem", ("qp", "proxsuite")),
-        ("closed-form+problem", ("closed-form",)))}
+        ("closed-form+problem", ("closed-form",)), ("daqp+stacked", ("qp", "daqp")))}
+    controllers.update({f"{name},shortcut=False": Controller("qp", name, shortcut=False)
+                        for name in ("osqp", "proxsuite", "daqp")})
     osqp_options = qpsolvers_settings("osqp")
     proxqp_options = qpsolvers_settings("proxsuite")
 
@@ -72,9 +89,13 @@ def step_functions(sequence: ControlSequence) -> dict[str, Callable[[int], Any]]
         "controller/proxsuite": controller("proxsuite"),
         "controller/daqp": controller("daqp"),
         "controller/closed-form": controller("closed-form"),
+        **{f"controller/{name},shortcut=False": controller(f"{name},shortcut=False")
+           for name in ("osqp", "proxsuite", "daqp")},
         "controller/osqp+problem": controller_with_problem("osqp+problem"),
         "controller/proxsuite+problem": controller_with_problem("proxsuite+problem"),
         "controller/closed-form+problem": controller_with_problem("closed-form+problem"),
+        "controller/daqp+stacked": lambda k: controllers["daqp+stacked"].solve(
+            stacked_problem_from_raw(raws[k])).qdot,
         "qpsolvers/osqp": lambda k: qpsolvers_step(raws[k], "osqp", osqp_options),
         "qpsolvers/proxqp": lambda k: qpsolvers_step(raws[k], "proxsuite", proxqp_options),
         "numpy/eq21": lambda k: numpy_eq21_step(raws[k]),
@@ -140,6 +161,9 @@ def run(sequence: ControlSequence, *, warmup: int, rounds: int) -> dict[str, Any
                                                                   answers["controller/proxsuite"]),
         "controller/closed-form vs numpy/eq21": max_difference(answers["controller/closed-form"],
                                                                answers["numpy/eq21"]),
+        **{f"controller/{name} vs controller/{name},shortcut=False": max_difference(
+            answers[f"controller/{name}"], answers[f"controller/{name},shortcut=False"])
+           for name in ("osqp", "proxsuite", "daqp")},
     }
     return {
         "sequence": sequence.describe(),
