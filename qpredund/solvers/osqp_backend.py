@@ -97,7 +97,9 @@ def _bounds(qp: DenseQP, lower: np.ndarray | None = None,
 def task_scale_variable(qp: DenseQP) -> tuple[int, float] | None:
     """``(index of s, c)`` of ``t = c s`` for a :class:`ScaledTaskProgram` (module docstring),
     else ``None``."""
-    if not isinstance(qp, ScaledTaskProgram) or qp.dof == 0:
+    if not isinstance(qp, ScaledTaskProgram) or qp.dof == 0 or qp.has_relaxation:
+        # With acceleration rows sigma keeps the penalty-sized weights: measured worse rescaled
+        # (harvest_panda 2.7e-3 rad/s off DAQP against 2.6e-9 as posed).
         return None
     n = qp.dof
     joints = float(np.mean(np.diag(qp.P)[:n]))
