@@ -6,12 +6,14 @@ fixed per dimension triple ``(n, n_eq, n_in)`` (dense ``A`` and ``G`` blocks, th
 triangle of ``P``), so a later call with the same dimensions only updates the values and OSQP
 warm-starts from its previous iterate.
 
-On the controller's task-scale QP (:class:`~qpredund.formulation.ScaledTaskProgram`) OSQP solves
-for ``t = c s`` instead of ``s``, ``c = sqrt(P_ss / mean diag Sigma1~)``: the penalty's curvature
-and slope (~1e4 times cost (3)'s) otherwise set OSQP's relative tolerances, and its answer is off
-along nearly flat directions of cost (3) (a UR5's wrist roll: 0.077 rad/s; rescaled: 5e-9). Where
-that variant reaches its iteration limit (thin feasible sets of scaled steps) the same step is
-solved once more unscaled. Measured in docs/one-qp.md ("OSQP on the one QP"); OSQP is still not
+On the controller's task-scale QP (:class:`~qpredund.formulation.ScaledTaskProgram`) without
+acceleration rows OSQP solves for ``t = c s`` instead of ``s``, ``c = sqrt(P_ss / mean diag
+Sigma1~)``: the penalty's curvature and slope (~1e4 times cost (3)'s) otherwise set OSQP's
+relative tolerances, and its answer is off along nearly flat directions of cost (3) (a UR5's wrist
+roll: 7e-2 rad/s, 6e-3 after the controller's KKT polish; rescaled: 5e-14). Where that variant
+fails (thin feasible sets of scaled steps) the same step is solved once more as posed. With
+acceleration rows ``sigma`` keeps the penalty-sized weights and the rescaled variant was worse, so
+that QP is solved as posed. Measured in docs/one-qp.md ("OSQP on the one QP"); OSQP is still not
 held to the controller's accuracy tests.
 """
 
