@@ -5,16 +5,6 @@ stacked as ``C = [A; I; G]``, ``l = [b; lb; -inf]``, ``u = [b; ub; h]``. The spa
 fixed per dimension triple ``(n, n_eq, n_in)`` (dense ``A`` and ``G`` blocks, the identity, the upper
 triangle of ``P``), so a later call with the same dimensions only updates the values and OSQP
 warm-starts from its previous iterate.
-
-On the controller's task-scale QP (:class:`~qpredund.formulation.ScaledTaskProgram`) without
-acceleration rows OSQP solves for ``t = c s`` instead of ``s``, ``c = sqrt(P_ss / mean diag
-Sigma1~)``: the penalty's curvature and slope (~1e4 times cost (3)'s) otherwise set OSQP's
-relative tolerances, and its answer is off along nearly flat directions of cost (3) (a UR5's wrist
-roll: 7e-2 rad/s, 6e-3 after the controller's KKT polish; rescaled: 5e-14). Where that variant
-fails (thin feasible sets of scaled steps) the same step is solved once more as posed. With
-acceleration rows ``sigma`` keeps the penalty-sized weights and the rescaled variant was worse, so
-that QP is solved as posed. Measured in docs/one-qp.md ("OSQP on the one QP"); OSQP is still not
-held to the controller's accuracy tests.
 """
 
 from __future__ import annotations
@@ -23,7 +13,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from ..formulation import DenseQP, ScaledTaskProgram
+from ..formulation import DenseQP
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 _INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent
@@ -96,51 +86,6 @@ def _bounds(qp: DenseQP, lower: np.ndarray | None = None,
     return lower, upper
 
 
-def task_scale_variable(qp: DenseQP) -> tuple[int, float] | None:
-    """``(index of s, c)`` of ``t = c s`` for a :class:`ScaledTaskProgram` (module docstring),
-    else ``None``."""
-    if not isinstance(qp, ScaledTaskProgram) or qp.dof == 0 or qp.has_relaxation:
-        # With acceleration rows sigma keeps the penalty-sized weights: measured worse rescaled
-        # (harvest_panda 2.7e-3 rad/s off DAQP against 2.6e-9 as posed).
-        return None
-    n = qp.dof
-    joints = float(np.mean(np.diag(qp.P)[:n]))
-    if not joints > 0.0 or not qp.P[n, n] > 0.0:
-        return None
-    return n, float(np.sqrt(qp.P[n, n] / joints))
-
-
-def rescaled(qp: DenseQP, index: int, factor: float) -> DenseQP:
-    """``qp`` in ``x'`` with ``x_index = x'_index / factor`` (the other variables unchanged)."""
-    D = np.ones(qp.n)
-    D[index] = 1.0 / factor
-    return DenseQP(P=D[:, None] * qp.P * D[None, :], q=qp.q * D, A=qp.A * D[None, :], b=qp.b,
-                   lb=qp.lb / D, ub=qp.ub / D, G=qp.G * D[None, :] if qp.n_in else qp.G, h=qp.h)
-
-
-def _to_scaled(iterate: tuple[np.ndarray, np.ndarray], qp: DenseQP, index: int,
-               factor: float) -> tuple[np.ndarray, np.ndarray]:
-    """An iterate ``(x, y)`` of ``qp`` as posed, for ``rescaled(qp, index, factor)``: ``t = c s``,
-    and the dual of the bound row ``lb <= s <= ub`` divided by ``c``."""
-    x, y = iterate[0].copy(), iterate[1].copy()
-    if x.shape != (qp.n,) or y.shape != (qp.n_eq + qp.n + qp.n_in,):
-        return x, y
-    x[index] *= factor
-    y[qp.n_eq + index] /= factor
-    return x, y
-
-
-def _from_scaled(iterate: tuple[np.ndarray, np.ndarray] | None, qp: DenseQP, index: int,
-                 factor: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """The inverse of :func:`_to_scaled`."""
-    if iterate is None:
-        return None
-    x, y = iterate[0].copy(), iterate[1].copy()
-    x[index] /= factor
-    y[qp.n_eq + index] *= factor
-    return x, y
-
-
 class OsqpSolver:
     """A persistent OSQP workspace (see the module docstring)."""
 
@@ -153,13 +98,10 @@ class OsqpSolver:
         self._pattern: _Pattern | None = None
         self._workspace: osqp.OSQP | None = None
         self._fresh = False
-        #: the last answer's primal and dual iterate in the posed coordinates (task-scale QPs)
-        self._iterate: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
         self._pattern = None
         self._workspace = None
-        self._iterate = None
 
     def clear_warm_start(self) -> None:
         """The next solve starts cold but keeps the set-up workspace (no new factorisation).
@@ -167,7 +109,6 @@ class OsqpSolver:
         OSQP's adaptive step size rho persists between solves and steers the next one, so it goes
         back to its set-up value along with a zero iterate.
         """
-        self._iterate = None
         if self._workspace is None or self._pattern is None:
             return
         native = self._workspace._solver
@@ -193,40 +134,7 @@ class OsqpSolver:
         self._fresh = True  # set up with this QP's values: the first solve needs no update
 
     def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
-        """Solve ``qp`` (a task-scale QP in ``t = c s``, then as posed if that fails: module
-        docstring); ``robust`` sets up afresh (a cold start) first."""
-        variable = task_scale_variable(qp)
-        if variable is None:
-            self._iterate = None
-            return self._solve(qp, robust=robust)
-        index, factor = variable
-        # The last answer, in the posed coordinates, warm-starts both variants consistently
-        # (c changes from step to step).
-        start = None if robust else self._iterate
-        output = self._solve(rescaled(qp, index, factor), robust=robust,
-                             start=None if start is None else _to_scaled(start, qp, index, factor))
-        if output.outcome is SolverOutcome.SOLVED and output.x is not None:
-            self._iterate = _from_scaled(self._native_iterate(), qp, index, factor)
-            x = output.x.copy()
-            x[index] /= factor
-            return SolverOutput(x, output.outcome, output.iterations, output.detail)
-        if output.outcome is SolverOutcome.INFEASIBLE:
-            self._iterate = None
-            return output
-        retry = self._solve(qp, start=start)
-        self._iterate = (self._native_iterate() if retry.outcome is SolverOutcome.SOLVED
-                         else None)
-        return SolverOutput(retry.x, retry.outcome, output.iterations + retry.iterations,
-                            f"{retry.detail} (rescaled task scale: {output.detail})")
-
-    def _native_iterate(self) -> tuple[np.ndarray, np.ndarray] | None:
-        if self._workspace is None:
-            return None
-        solution = self._workspace._solver.solution
-        return np.array(solution.x, dtype=np.float64), np.array(solution.y, dtype=np.float64)
-
-    def _solve(self, qp: DenseQP, *, robust: bool = False,
-               start: tuple[np.ndarray, np.ndarray] | None = None) -> SolverOutput:
+        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first."""
         if robust:
             self.reset()
         if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
@@ -251,9 +159,6 @@ class OsqpSolver:
                 self.reset()
                 return SolverOutput(None, SolverOutcome.FAILED, 0,
                                     f"OSQP: update rejected the data (exit flags {flags})")
-        if start is not None and start[0].shape == (qp.n,) and start[1].shape == (
-                qp.n_eq + qp.n + qp.n_in,):
-            native.warm_start(start[0], start[1])
         native.solve()
         info = native.info
         status = osqp.SolverStatus(info.status_val)
