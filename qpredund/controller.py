@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,6 +54,11 @@ from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
 from .solvers.polish import polish
+
+if TYPE_CHECKING:
+    from .limits.base import Limit
+    from .state import StepState
+    from .terms.base import CostTerm
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -135,7 +142,19 @@ class Controller:
               cross_check: bool | None = None) -> Result:
         """Joint velocities for ``problem``; see the module docstring."""
         started = time.perf_counter()
-        qp = formulate(problem)
+        return self._solve(formulate(problem), started, strict, cross_check, problem.has_bounds)
+
+    def solve_step(self, state: StepState, terms: Sequence[CostTerm],
+                   limits: Sequence[Limit], *, strict: bool | None = None,
+                   cross_check: bool | None = None) -> Result:
+        """Joint velocities for ``formulate(state, terms, limits)``
+        (:func:`~qpredund.formulation.formulate`): the same answer as :meth:`solve` of the
+        problem built from the same robot, references and limits."""
+        started = time.perf_counter()
+        return self._solve(formulate(state, terms, limits), started, strict, cross_check, True)
+
+    def _solve(self, qp: QuadraticProgram, started: float, strict: bool | None,
+               cross_check: bool | None, bounded: bool) -> Result:
         if self.method is Method.QP:
             answer = self._solve_qp(qp, self.strict if strict is None else strict)
         else:
@@ -148,19 +167,20 @@ class Controller:
             except closed_form.NotPositiveDefinite:
                 difference = None
         elapsed = time.perf_counter() - started
-        return self._result(problem, qp, answer, elapsed, difference)
+        return self._result(qp, answer, elapsed, difference, bounded)
 
     # -- the QP ------------------------------------------------------------------------------
 
     def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
         try:
-            optimum: closed_form.TaskOptimum | None = closed_form.task_optimum(qp.P, qp.q, qp.A,
-                                                                               qp.b)
+            optimum: closed_form.TaskOptimum | None = closed_form.task_optimum(
+                qp.P, qp.q, qp.A, qp.b, floor=qp.eigenvalue_floor)
         except closed_form.NotPositiveDefinite:
             optimum = None
         if self.shortcut and optimum is not None:
             residual = _residual_if_feasible(qp, optimum.qdot)
-            if residual is not None and (optimum.unfloored or floored_hessian(qp.P) is qp.P):
+            if residual is not None and (
+                    optimum.unfloored or floored_hessian(qp.P, qp.eigenvalue_floor) is qp.P):
                 return _Answer(optimum.qdot, Status.OK, SHORTCUT_MESSAGE, 1.0, shortcut=True,
                                residual=residual)
         program = scaled_task_program(qp, optimum)
@@ -230,8 +250,8 @@ class Controller:
             return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)
         return _Answer(qdot, Status.OK, "", 1.0)
 
-    def _result(self, problem: Problem, qp: QuadraticProgram, answer: _Answer, elapsed: float,
-                difference: float | None) -> Result:
+    def _result(self, qp: QuadraticProgram, answer: _Answer, elapsed: float,
+                difference: float | None, bounded: bool) -> Result:
         qdot = answer.qdot
         if qdot is None:
             return _new_result(qdot=None, status=answer.status, method=self.method,
@@ -249,7 +269,7 @@ class Controller:
             residual = math.sqrt(float(task_error @ task_error))
         message = answer.message
         at_bound: tuple[int, ...] = ()
-        if problem.has_bounds:
+        if bounded:
             at_bound, beyond = _active_bounds(qp, qdot)
             if beyond and self.method is not Method.QP:
                 message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
@@ -258,8 +278,7 @@ class Controller:
                            solver=self.solver, message=message, task_scale=answer.task_scale,
                            ee_residual=residual, cost=qp.reference_cost(qdot),
                            active_bounds=at_bound,
-                           active_constraints=_active_inequalities(problem, qp, qdot,
-                                                                   answer.relaxation),
+                           active_constraints=_active_inequalities(qp, qdot, answer.relaxation),
                            solve_time_s=elapsed, cross_check_max_diff=difference,
                            iterations=answer.iterations,
                            acceleration_relaxation=answer.relaxation, shortcut=answer.shortcut)
@@ -354,7 +373,7 @@ def _active_bounds(qp: QuadraticProgram, qdot: FloatArray) -> tuple[tuple[int, .
     return tuple(found), tuple(beyond)
 
 
-def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArray,
+def _active_inequalities(qp: QuadraticProgram, qdot: FloatArray,
                          relaxation: float) -> tuple[str, ...]:
     if not qp.n_in:
         return ()
@@ -364,7 +383,7 @@ def _active_inequalities(problem: Problem, qp: QuadraticProgram, qdot: FloatArra
     # A row with h = +inf is absent (an inactive constraint row); it is never active.
     active = np.flatnonzero(np.isfinite(qp.h)
                             & (slack <= ACTIVE_TOLERANCE * np.maximum(1.0, np.abs(qp.h))))
-    labels = problem.inequality_labels or tuple(f"row{i}" for i in range(qp.n_in))
+    labels = qp.labels or tuple(f"row{i}" for i in range(qp.n_in))
     return tuple(labels[i] for i in active)
 
 
