@@ -381,7 +381,7 @@ def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
                            bounds=list(zip(previous - step, previous + step)))
         assert narrower.status == 2                           # infeasible
     roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [],
-                              replace(options, qddot_max=100.0))
+                              options.replace(qddot_max=100.0))
     for solver in ACCURATE:
         assert Controller(solver=solver).solve(roomy).acceleration_relaxation == 0.0
 

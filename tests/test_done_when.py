@@ -161,10 +161,9 @@ def test_scenes_cli_checks_the_rows(capsys):
 def test_the_issues_ur5_case_with_an_acceleration_limit():
     """The issue's UR5 run "with qddot_max set" hit 20x the limit and then stopped dead: with
     3 rad/s^2 every step is answered, within the limit, nothing relaxed (DAQP and ProxSuite)."""
-    from dataclasses import replace
 
     base = _scene("ur5_branch_down")
-    scenario = base.with_constraints(replace(base.constraints, qddot_max=3.0))
+    scenario = base.with_constraints(base.constraints.replace(qddot_max=3.0))
     runs = [r for r in scene_runs(scenario) if r.constraints == "collision+limits"]
     for run, trace in run_scene(scenario, runs):
         row = scene_row(run, trace)
