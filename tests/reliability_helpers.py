@@ -40,7 +40,7 @@ import numpy as np
 from qpredund import Controller
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.controller import INEQUALITY_TOLERANCE, TASK_TOLERANCE
-from qpredund.formulation import formulate
+from qpredund.formulation import demanding_rows, formulate
 from qpredund.problem import Problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -89,9 +89,14 @@ def qp_violations(problem: Problem, response: pb.SolveResponse) -> list[str]:
     if not _norm(residual) <= allowed * (1.0 + 1e-9):
         problems.append(f"|J_n qd - s Xd_n| = {_norm(residual):.3g} > {allowed:.3g}")
     if qp.n_in:
-        finite = np.isfinite(qp.h)
-        excess = qp.G[finite] @ qdot - qp.h[finite]
-        limit = INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(qp.h[finite])) * (1.0 + 1e-9)
+        # The rows as the controller poses them: a row that rest violates (h < 0, not relaxable)
+        # reads G qd <= s h, acceleration rows widen by sigma r (formulation module docstring).
+        bound = np.where(demanding_rows(qp), scale * qp.h, qp.h)
+        if qp.relaxation is not None:
+            bound = bound + response.acceleration_relaxation * qp.relaxation
+        finite = np.isfinite(bound)
+        excess = qp.G[finite] @ qdot - bound[finite]
+        limit = INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(bound[finite])) * (1.0 + 1e-9)
         if (excess > limit).any():
             problems.append(f"inequality rows violated by up to {float(excess.max()):.3g}")
     return problems
