@@ -323,11 +323,8 @@ def checked_solution(program: DenseQP, x: FloatArray | None, task: FloatArray) -
     clipped = np.clip(x, program.lb, program.ub)
     if (np.abs(clipped - x) > BOUND_NOISE * (1.0 + np.abs(x))).any():
         return None
-    if program.n_in:
-        finite = np.isfinite(program.h)
-        excess = program.G[finite] @ clipped - program.h[finite]
-        if (excess > INEQUALITY_TOLERANCE * np.maximum(1.0, np.abs(program.h[finite]))).any():
-            return None
+    if not program.rows_hold(clipped, INEQUALITY_TOLERANCE):
+        return None
     residual = program.A @ clipped - program.b
     if residual @ residual > TASK_TOLERANCE ** 2 * max(1.0, float(task @ task)):
         return None

@@ -119,6 +119,15 @@ class DenseQP:
     def n_in(self) -> int:
         return int(self.G.shape[0])
 
+    def rows_hold(self, x: FloatArray, tolerance: float) -> bool:
+        """Whether ``G x <= h`` holds on every finite row to ``tolerance * max(1, |h_k|)``
+        (rows with ``h = +inf`` are absent)."""
+        if not self.n_in:
+            return True
+        finite = np.isfinite(self.h)
+        excess = self.G[finite] @ x - self.h[finite]
+        return not (excess > tolerance * np.maximum(1.0, np.abs(self.h[finite]))).any()
+
 
 @dataclass(frozen=True)
 class QuadraticProgram(DenseQP):

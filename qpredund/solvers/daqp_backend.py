@@ -84,7 +84,7 @@ class DaqpSolver:
             if flag < 0:
                 self.reset()
                 # -1 at set-up: a row or bound with lower > upper (e.g. a zero row with h < 0)
-                return SolverOutput(None, _setup_outcome(flag), 0, f"DAQP: setup failed (exit flag {flag})")
+                return SolverOutput(None, _outcome(flag), 0, f"DAQP: setup failed (exit flag {flag})")
             model.settings = {"primal_tol": s.daqp_primal_tol, "iter_limit": s.daqp_iter_limit,
                               "eps_prox": 0.0}
             self._model, self._key, self._cold = model, key, False
@@ -95,7 +95,7 @@ class DaqpSolver:
                                       blower=lower, sense=sense)
             if flag < 0:
                 self.reset()
-                return SolverOutput(None, _setup_outcome(flag), 0, f"DAQP: update failed (exit flag {flag})")
+                return SolverOutput(None, _outcome(flag), 0, f"DAQP: update failed (exit flag {flag})")
         x, _, exitflag, info = self._model.solve()
         iterations = int(info["iterations"])
         if exitflag > 0:
@@ -103,9 +103,10 @@ class DaqpSolver:
                                 "DAQP: solved")
         # A failed solve leaves a poor active set for the next, different problem.
         self.reset()
-        outcome = SolverOutcome.INFEASIBLE if exitflag == _INFEASIBLE else SolverOutcome.FAILED
-        return SolverOutput(None, outcome, iterations, f"DAQP: exit flag {exitflag}")
+        return SolverOutput(None, _outcome(exitflag), iterations, f"DAQP: exit flag {exitflag}")
 
 
-def _setup_outcome(flag: int) -> SolverOutcome:
+def _outcome(flag: int) -> SolverOutcome:
+    """A failed set-up, update or solve: -1 (at set-up, a row or bound with lower > upper) is
+    primal infeasibility, a certificate; anything else a failure."""
     return SolverOutcome.INFEASIBLE if flag == _INFEASIBLE else SolverOutcome.FAILED

@@ -86,9 +86,6 @@ def polish(qp: DenseQP, x: FloatArray) -> FloatArray | None:
     tolerance = FEASIBILITY_NOISE * (1.0 + np.abs(polished))
     if ((polished < lb - tolerance) | (polished > ub + tolerance)).any():
         return None
-    if qp.n_in:
-        finite = np.isfinite(qp.h)
-        excess = qp.G[finite] @ polished - qp.h[finite]
-        if (excess > FEASIBILITY_NOISE * np.maximum(1.0, np.abs(qp.h[finite]))).any():
-            return None
+    if not qp.rows_hold(polished, FEASIBILITY_NOISE):
+        return None
     return np.clip(polished, lb, ub)
