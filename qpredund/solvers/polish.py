@@ -69,10 +69,17 @@ def polish(qp: DenseQP, x: FloatArray) -> FloatArray | None:
     kkt[:n, n:] = C.T
     kkt[n:, :n] = C
     rhs = np.concatenate([-qp.q, d])
+    # One symmetric equilibration (E K E) (E^-1 y) = E rhs: the task scale's penalty curvature is
+    # ~1e4 times cost (3)'s, and unequilibrated the system looked singular to LAPACK's condition
+    # estimate on singular arms (floored curvature 1e-6 of the largest), so nothing was polished.
+    largest = np.max(np.abs(kkt), axis=1)
+    equilibration = 1.0 / np.sqrt(np.where(largest > 0.0, largest, 1.0))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
-            solution = scipy.linalg.solve(kkt, rhs, assume_a="sym", check_finite=False)
+            solution = equilibration * scipy.linalg.solve(
+                kkt * np.outer(equilibration, equilibration), rhs * equilibration,
+                assume_a="sym", check_finite=False)
     except (np.linalg.LinAlgError, scipy.linalg.LinAlgWarning, ValueError):
         return None
     polished, multipliers = solution[:n], solution[n:]
