@@ -37,6 +37,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -262,32 +263,47 @@ class Controller:
                                acceleration_relaxation=answer.relaxation,
                                shortcut=answer.shortcut)
         qdot.setflags(write=False)
-        residual = answer.residual
-        if residual is None:
-            task_error = qp.A @ qdot
-            task_error -= answer.task_scale * qp.b
-            residual = math.sqrt(float(task_error @ task_error))
-        message = answer.message
-        at_bound: tuple[int, ...] = ()
-        if bounded:
-            at_bound, beyond = _active_bounds(qp, qdot)
-            if beyond and self.method is not Method.QP:
-                message = (f"{len(beyond)} joint(s) beyond their velocity bounds "
-                           f"(the closed form ignores bounds): {list(beyond)}")
+        closed = self.method is not Method.QP
+        fields: dict[str, object] = {}
+        if not (bounded and closed):
+            fields["message"] = answer.message      # else it may name joints beyond a bound
         return _new_result(qdot=qdot, status=answer.status, method=self.method,
-                           solver=self.solver, message=message, task_scale=answer.task_scale,
-                           ee_residual=residual, cost=qp.reference_cost(qdot),
-                           active_bounds=at_bound,
-                           active_constraints=_active_inequalities(qp, qdot, answer.relaxation),
+                           solver=self.solver, task_scale=answer.task_scale,
                            solve_time_s=elapsed, cross_check_max_diff=difference,
                            iterations=answer.iterations,
-                           acceleration_relaxation=answer.relaxation, shortcut=answer.shortcut)
+                           acceleration_relaxation=answer.relaxation, shortcut=answer.shortcut,
+                           _derivation=partial(_derived_fields, qp, qdot, answer, bounded,
+                                               closed), **fields)
+
+
+def _derived_fields(qp: QuadraticProgram, qdot: FloatArray, answer: _Answer, bounded: bool,
+                    closed: bool) -> dict[str, object]:
+    """The :class:`Result` fields derived from ``qdot`` and ``qp`` (computed on first read:
+    :class:`~qpredund.result.Result`): ``ee_residual``, ``cost``, ``active_bounds``,
+    ``active_constraints`` and, for a closed form with bounds, ``message``."""
+    residual = answer.residual
+    if residual is None:
+        task_error = qp.A @ qdot
+        task_error -= answer.task_scale * qp.b
+        residual = math.sqrt(float(task_error @ task_error))
+    derived: dict[str, object] = {
+        "ee_residual": residual, "cost": qp.reference_cost(qdot),
+        "active_bounds": (), "active_constraints": _active_inequalities(qp, qdot,
+                                                                        answer.relaxation)}
+    if bounded:
+        derived["active_bounds"], beyond = _active_bounds(qp, qdot)
+        if closed:
+            derived["message"] = (f"{len(beyond)} joint(s) beyond their velocity bounds "
+                                  f"(the closed form ignores bounds): {list(beyond)}"
+                                  if beyond else answer.message)
+    return derived
 
 
 def _new_result(**fields: object) -> Result:
-    """``Result(**fields)`` with every field given, without the frozen dataclass's ``__init__``
-    (one ``object.__setattr__`` per field, 2-3 µs of the 7-DoF step): a frozen dataclass's
-    fields are its instance ``__dict__``. tests/test_shortcut.py checks it equals ``Result(...)``."""
+    """``Result(**fields)`` with every field given (or a ``_derivation`` of the derived ones),
+    without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field, 2-3 µs of
+    the 7-DoF step): a frozen dataclass's fields are its instance ``__dict__``.
+    tests/test_shortcut.py checks it equals ``Result(...)``."""
     result = Result.__new__(Result)
     result.__dict__.update(fields)
     return result

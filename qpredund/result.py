@@ -3,9 +3,16 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any, Generic, TypeVar, cast
 
 from .problem import FloatArray
+
+T = TypeVar("T")
+#: What a :class:`Result` built by the controller holds until a derived field is read: a
+#: callable giving those fields (``name -> value``) from ``qd`` and the step's QP.
+Derivation = Callable[[], dict[str, Any]]
 
 
 class Method(enum.Enum):
@@ -37,6 +44,40 @@ class Status(enum.Enum):
     INVALID_REQUEST = "invalid_request"
 
 
+class _Derived(Generic[T]):
+    """A :class:`Result` field that the controller computes on first read (a non-data descriptor:
+    once the value is in the instance ``__dict__`` it is an ordinary attribute).
+
+    A Result the controller builds carries ``_derivation`` (:data:`Derivation`) instead of the
+    derived fields; the first read of any of them computes all of them at once, stores them and
+    drops the derivation (and the QP it holds). Two threads reading at once compute the same
+    values (deterministic), and either's store is the other's. A Result built with
+    ``Result(...)`` has every field set by ``__init__`` and never reaches :meth:`__get__` for an
+    instance.
+    """
+
+    def __init__(self, default: T) -> None:
+        self.default = default
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance: object, owner: type | None = None) -> T:
+        if instance is None:
+            return self.default     # the dataclass reads its default from the class
+        state = instance.__dict__
+        derivation = state.get("_derivation")
+        if derivation is not None:
+            state.update(derivation())
+            state.pop("_derivation", None)
+        return cast(T, state[self.name])
+
+
+def _derived(default: T) -> T:
+    """A field default that is a :class:`_Derived` descriptor (typed as the field's value)."""
+    return cast(T, _Derived(default))
+
+
 @dataclass(frozen=True)
 class Result:
     """Outcome of one solve.
@@ -61,23 +102,34 @@ class Result:
             every bound and row, so none of them binds and the solver was not called
             (:class:`~qpredund.Controller`, ``shortcut``); ``active_bounds`` and
             ``active_constraints`` still list what lies within the activity tolerance of a limit.
+
+    ``message``, ``ee_residual``, ``cost``, ``active_bounds`` and ``active_constraints`` are
+    derived from ``qdot`` and the step's QP: a Result from :class:`~qpredund.Controller`
+    computes them when one of them is first read (a caller reading only ``qdot`` does not pay
+    for them), and until then keeps the step's QP (its arrays are mostly views of the
+    problem's). It is a value all the same: equality, ``repr``, ``dataclasses.replace``, pickling
+    and copying read (and so compute) every field.
     """
 
     qdot: FloatArray | None
     status: Status
     method: Method
     solver: Solver | None
-    message: str = ""
+    message: str = _derived("")
     task_scale: float = 1.0
-    ee_residual: float = 0.0
-    cost: float = 0.0
-    active_bounds: tuple[int, ...] = ()
-    active_constraints: tuple[str, ...] = ()
+    ee_residual: float = _derived(0.0)
+    cost: float = _derived(0.0)
+    active_bounds: tuple[int, ...] = _derived(())
+    active_constraints: tuple[str, ...] = _derived(())
     solve_time_s: float = 0.0
     cross_check_max_diff: float | None = None
     iterations: int = 0
     acceleration_relaxation: float = 0.0
     shortcut: bool = False
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Every field computed (pickle and copy keep values, not the derivation)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @property
     def ok(self) -> bool:

@@ -129,8 +129,9 @@ def test_results_are_complete_dataclass_values(method: str, solver: str) -> None
     for problem in problems_:
         result = Controller(method, solver).solve(problem)
         names = {f.name for f in fields(Result)}
-        assert set(vars(result)) == names
+        assert set(vars(result)) <= names | {"_derivation"}    # derived fields: on first read
         rebuilt = Result(**{name: getattr(result, name) for name in names})
+        assert set(vars(result)) == names                      # all computed, derivation dropped
         assert repr(rebuilt) == repr(result)
 
 
