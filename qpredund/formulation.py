@@ -64,16 +64,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from functools import partial
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import InvalidProblem
+from .lazy import derived, materialised
 from .problem import FloatArray, Problem
 from .terms.base import CostTerm, Objective
-from .terms.reference import reference_objective
 from .terms.regularisation import EIGENVALUE_FLOOR, floored_hessian
-from .terms.task import task_objective
 
 if TYPE_CHECKING:   # the limits and the state import the robots (Pinocchio): loaded when used
     from .limits.base import Limit
@@ -134,12 +134,17 @@ class QuadraticProgram(DenseQP):
     """Cost (3) as a :class:`DenseQP` in ``qd`` with the fixed task ``J_n qd = Xd_n``.
 
     Also keeps ``sigma1`` and ``sigma2`` (reference terms only, Eq. (9)) because the Moore-Penrose
-    variants of Figs. 4-5 use them, and the stacked reference terms (``reference_jacobian``,
+    variants of Figs. 4-5 use them (:func:`formulate` of a problem computes them on first read:
+    :mod:`qpredund.lazy`), and the stacked reference terms (``reference_jacobian``,
     ``reference_velocity``, ``reference_weight`` per row) to evaluate cost (3).
     """
 
-    sigma1: FloatArray
-    sigma2: FloatArray
+    if TYPE_CHECKING:   # required fields (what mypy's dataclass plugin is told)
+        sigma1: FloatArray
+        sigma2: FloatArray
+    else:               # descriptors (qpredund.lazy): formulate(problem) derives them when read
+        sigma1: FloatArray = derived()
+        sigma2: FloatArray = derived()
     reference_jacobian: FloatArray
     reference_velocity: FloatArray
     reference_weight: FloatArray
@@ -153,6 +158,9 @@ class QuadraticProgram(DenseQP):
     #: The eigenvalue floor :func:`scaled_task_program` applies to ``P``
     #: (:mod:`qpredund.terms.regularisation`; 0: none).
     eigenvalue_floor: float = EIGENVALUE_FLOOR
+
+    def __getstate__(self) -> dict[str, Any]:
+        return materialised(self)
 
     def with_task_scale(self, scale: float) -> QuadraticProgram:
         """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
@@ -198,16 +206,56 @@ def formulate(source: Problem | StepState, terms: Sequence[CostTerm] = (),
 
 
 def _problem_program(problem: Problem) -> QuadraticProgram:
-    objectives = [reference_objective(problem.reference_jacobian, problem.reference_velocity,
-                                      problem.reference_weight),
-                  task_objective(problem.ee_jacobian, problem.ee_velocity, problem.ee_weight)]
+    """:func:`assemble` for a problem's stacked rows, in two products.
+
+    With every row of the references and the task stacked, ``M = [J_1; ..; J_n]``, ``v = [Xd_1;
+    ..; Xd_n]`` and ``w`` the row weights ``2 k_i`` (``2 k_n`` on the task's rows): ``Sigma1^ =
+    (M' diag(w)) M`` (symmetrised) and ``Sigma2^ = (M' diag(w)) v``. ``sigma1`` / ``sigma2`` (the
+    reference rows alone: the Moore-Penrose variants) are computed when first read. The same QP
+    as :func:`assemble` of the terms' objectives to rounding (tests/test_limits.py). (Products
+    of ``diag(sqrt(w)) M`` with itself would be exactly symmetric without the symmetrisation, but
+    the square roots' rounding moved ``Sigma1^`` by an ulp, enough to push OSQP past its
+    iteration limit on the paper's planar example with tight bounds: tests/test_core.py.)
+    """
+    A, b = problem.ee_jacobian, problem.ee_velocity
+    references = problem.reference_jacobian.shape[0]
     if problem.inequality_matrix is None or problem.inequality_bound is None:
         G, h = np.zeros((0, problem.dof)), np.zeros(0)
     else:
         G, h = problem.inequality_matrix, problem.inequality_bound
-    return assemble(objectives, problem.ee_jacobian, problem.ee_velocity, problem.ee_weight,
-                    problem.lower_bounds(), problem.upper_bounds(), G, h,
-                    problem.inequality_labels, problem.inequality_relaxation)
+    weight = np.empty(references + A.shape[0])
+    weight[:references] = problem.reference_weight
+    weight[references:] = problem.ee_weight
+    weight *= 2.0
+    rows = np.concatenate((problem.reference_jacobian, A))
+    velocity = np.concatenate((problem.reference_velocity, b))
+    weighted = rows.T * weight              # sum_i 2 k_i J_i' as one block
+    hessian = weighted @ rows
+    # Symmetrise: the product is symmetric only up to rounding, and ProxQP reads the whole matrix.
+    hessian += hessian.T
+    hessian *= 0.5
+    linear = weighted @ velocity
+    linear *= -1.0
+    relaxation = problem.inequality_relaxation
+    if relaxation is not None and not np.any(relaxation > 0.0):
+        relaxation = None
+    qp = QuadraticProgram.__new__(QuadraticProgram)
+    qp.__dict__.update(
+        P=hessian, q=linear, A=A, b=b, lb=problem.lower_bounds(), ub=problem.upper_bounds(),
+        G=G, h=h, reference_jacobian=problem.reference_jacobian,
+        reference_velocity=problem.reference_velocity, reference_weight=problem.reference_weight,
+        relaxation=relaxation, ee_weight=problem.ee_weight, labels=problem.inequality_labels,
+        eigenvalue_floor=EIGENVALUE_FLOOR,
+        _derivation=partial(_reference_sigmas, weighted[:, :references],
+                            problem.reference_jacobian, problem.reference_velocity))
+    return qp
+
+
+def _reference_sigmas(weighted: FloatArray, jacobian: FloatArray,
+                      velocity: FloatArray) -> dict[str, FloatArray]:
+    """``sigma1 = sum_i 2 k_i J_i' J_i`` and ``sigma2 = sum_i 2 k_i J_i' Xd_i`` of the reference
+    rows (``weighted``: their block of :func:`_problem_program`'s ``M' diag(w)``)."""
+    return {"sigma1": weighted @ jacobian, "sigma2": weighted @ velocity}
 
 
 def _step_program(state: StepState, terms: Sequence[CostTerm],

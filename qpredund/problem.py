@@ -21,12 +21,14 @@ from __future__ import annotations
 import operator
 from collections.abc import Iterable, Sequence
 from dataclasses import MISSING, dataclass, field, fields
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidProblem
+from .lazy import derived, materialised
 
 #: Largest number of joints accepted; a bigger problem is a request error, not a slow solve.
 MAX_DOF = 512
@@ -254,18 +256,25 @@ def _stacked_terms(jacobian: FloatArray, velocity: FloatArray, rows: list[int],
         return None
     jacobian.setflags(write=False)
     velocity.setflags(write=False)
+    return _term_views(jacobian, velocity, rows, weights, points)["terms"]
+
+
+def _term_views(jacobian: FloatArray, velocity: FloatArray, rows: list[int],
+                weights: list[float], points: list[str]) -> dict[str, tuple[Term, ...]]:
+    """``{"terms": ...}``: the :class:`Term` of every block of ``rows`` rows of the (checked,
+    read-only) stacked ``jacobian`` / ``velocity``, as views."""
     terms = []
     start = 0
-    new, set_field = Term.__new__, object.__setattr__
+    new = Term.__new__
     for r, weight, point in zip(rows, weights, points):
         term = new(Term)
-        set_field(term, "jacobian", jacobian[start:start + r])
-        set_field(term, "velocity", velocity[start:start + r])
-        set_field(term, "weight", float(weight))
-        set_field(term, "point", point)
+        # (a frozen dataclass's fields are its __dict__: one update instead of four setattrs)
+        term.__dict__.update(jacobian=jacobian[start:start + r],
+                             velocity=velocity[start:start + r], weight=float(weight),
+                             point=point)
         terms.append(term)
         start += r
-    return tuple(terms)
+    return {"terms": tuple(terms)}
 
 
 @dataclass(frozen=True)
@@ -288,7 +297,10 @@ class Problem:
             ``qddot_max dt`` on acceleration rows, 0 on hard rows); ``None``: every row is hard.
     """
 
-    terms: tuple[Term, ...]
+    if TYPE_CHECKING:   # a required field (what mypy's dataclass plugin is told)
+        terms: tuple[Term, ...]
+    else:               # a descriptor (qpredund.lazy): from_buffer's views are made when read
+        terms: tuple[Term, ...] = derived()
     ee_jacobian: FloatArray
     ee_velocity: FloatArray
     qdot_min: FloatArray | None = None
@@ -430,27 +442,20 @@ class Problem:
         jacobian = buffer[:jacobian_end].reshape(total, dof)
         velocity = buffer[jacobian_end:velocity_end]
         row_weights: list[float] = []
-        terms = []
-        start = 0
-        new = Term.__new__
-        for r, weight, point in zip(rows, weights, points):
-            term = new(Term)
-            term.__dict__.update(jacobian=jacobian[start:start + r],
-                                 velocity=velocity[start:start + r], weight=float(weight),
-                                 point=point)
-            terms.append(term)
+        for r, weight in zip(rows, weights):
             row_weights += [float(weight)] * r
-            start += r
         reference_weight = np.array(row_weights, dtype=np.float64)
         reference_weight.setflags(write=False)
         problem = cls.__new__(cls)
         problem.__dict__.update(_OTHER_FIELDS)
         problem.__dict__.update(
-            terms=tuple(terms), ee_jacobian=buffer[velocity_end:ee_end].reshape(task_rows, dof),
+            ee_jacobian=buffer[velocity_end:ee_end].reshape(task_rows, dof),
             ee_velocity=buffer[ee_end:], qdot_min=qdot_min, qdot_max=qdot_max,
             ee_weight=float(ee_weight), inequality_matrix=None, inequality_bound=None,
             inequality_labels=(), reference_jacobian=jacobian, reference_velocity=velocity,
-            reference_weight=reference_weight)
+            reference_weight=reference_weight,
+            # the Term views when first read (the formulation reads the stacked rows)
+            _derivation=partial(_term_views, jacobian, velocity, rows, weights, points))
         return problem
 
     def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
@@ -611,6 +616,10 @@ class Problem:
                 raise InvalidProblem(
                     f"inequality_relaxation[{j}]: must be >= 0, got {float(relaxation[j])!r}")
             object.__setattr__(self, "inequality_relaxation", relaxation)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Every field (``terms`` computed): pickle and copy keep values."""
+        return materialised(self)
 
     @property
     def dof(self) -> int:

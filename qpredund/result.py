@@ -3,16 +3,11 @@
 from __future__ import annotations
 
 import enum
-from collections.abc import Callable
-from dataclasses import dataclass, fields
-from typing import Any, Generic, TypeVar, cast
+from dataclasses import dataclass
+from typing import Any
 
+from .lazy import derived, materialised
 from .problem import FloatArray
-
-T = TypeVar("T")
-#: What a :class:`Result` built by the controller holds until a derived field is read: a
-#: callable giving those fields (``name -> value``) from ``qd`` and the step's QP.
-Derivation = Callable[[], dict[str, Any]]
 
 
 class Method(enum.Enum):
@@ -42,40 +37,6 @@ class Status(enum.Enum):
     SINGULAR = "singular"            # a matrix that must be positive definite is not
     SOLVER_FAILED = "solver_failed"
     INVALID_REQUEST = "invalid_request"
-
-
-class _Derived(Generic[T]):
-    """A :class:`Result` field that the controller computes on first read (a non-data descriptor:
-    once the value is in the instance ``__dict__`` it is an ordinary attribute).
-
-    A Result the controller builds carries ``_derivation`` (:data:`Derivation`) instead of the
-    derived fields; the first read of any of them computes all of them at once, stores them and
-    drops the derivation (and the QP it holds). Two threads reading at once compute the same
-    values (deterministic), and either's store is the other's. A Result built with
-    ``Result(...)`` has every field set by ``__init__`` and never reaches :meth:`__get__` for an
-    instance.
-    """
-
-    def __init__(self, default: T) -> None:
-        self.default = default
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, instance: object, owner: type | None = None) -> T:
-        if instance is None:
-            return self.default     # the dataclass reads its default from the class
-        state = instance.__dict__
-        derivation = state.get("_derivation")
-        if derivation is not None:
-            state.update(derivation())
-            state.pop("_derivation", None)
-        return cast(T, state[self.name])
-
-
-def _derived(default: T) -> T:
-    """A field default that is a :class:`_Derived` descriptor (typed as the field's value)."""
-    return cast(T, _Derived(default))
 
 
 @dataclass(frozen=True)
@@ -115,12 +76,12 @@ class Result:
     status: Status
     method: Method
     solver: Solver | None
-    message: str = _derived("")
+    message: str = derived("")
     task_scale: float = 1.0
-    ee_residual: float = _derived(0.0)
-    cost: float = _derived(0.0)
-    active_bounds: tuple[int, ...] = _derived(())
-    active_constraints: tuple[str, ...] = _derived(())
+    ee_residual: float = derived(0.0)
+    cost: float = derived(0.0)
+    active_bounds: tuple[int, ...] = derived(())
+    active_constraints: tuple[str, ...] = derived(())
     solve_time_s: float = 0.0
     cross_check_max_diff: float | None = None
     iterations: int = 0
@@ -129,7 +90,7 @@ class Result:
 
     def __getstate__(self) -> dict[str, Any]:
         """Every field computed (pickle and copy keep values, not the derivation)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return materialised(self)
 
     @property
     def ok(self) -> bool:
