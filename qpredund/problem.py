@@ -424,7 +424,7 @@ class Problem:
                 and len(weights) == count == len(points)
                 and type(buffer) is np.ndarray and buffer.dtype == np.float64
                 and buffer.shape == (ee_end + task_rows,)
-                and all(0 < r <= MAX_TASK_ROWS for r in rows)
+                and (not rows or (min(rows) > 0 and max(rows) <= MAX_TASK_ROWS))  # ints: no NaN
                 and all(0.0 <= w <= MAX_MAGNITUDE for w in weights)  # False for NaN too
                 and 0.0 <= ee_weight <= MAX_MAGNITUDE and _certified(buffer)):
             return None

@@ -543,17 +543,22 @@ def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,
 
 
 def response_from_result(result: Result, seq: int = 0) -> pb.SolveResponse:
-    response = pb.SolveResponse(status=STATUS_TO_PROTO[result.status], message=result.message,
-                                task_scale=result.task_scale, ee_residual=result.ee_residual,
-                                cost=result.cost, solve_time_us=result.solve_time_s * 1e6,
-                                acceleration_relaxation=result.acceleration_relaxation, seq=seq)
+    """The ``SolveResponse`` of ``result``, built in one constructor call (empty repeated fields
+    left unset: the same bytes, and each assignment to a upb field costs a call)."""
+    fields: dict[str, Any] = {
+        "status": STATUS_TO_PROTO[result.status], "message": result.message,
+        "task_scale": result.task_scale, "ee_residual": result.ee_residual, "cost": result.cost,
+        "solve_time_us": result.solve_time_s * 1e6,
+        "acceleration_relaxation": result.acceleration_relaxation, "seq": seq}
     if result.qdot is not None:
-        response.qdot[:] = result.qdot.tolist()
+        fields["qdot"] = result.qdot.tolist()
     if result.cross_check_max_diff is not None:
-        response.cross_check_max_diff = result.cross_check_max_diff
-    response.active_bounds[:] = list(result.active_bounds)
-    response.active_constraints[:] = list(result.active_constraints)
-    return response
+        fields["cross_check_max_diff"] = result.cross_check_max_diff
+    if result.active_bounds:
+        fields["active_bounds"] = result.active_bounds
+    if result.active_constraints:
+        fields["active_constraints"] = result.active_constraints
+    return pb.SolveResponse(**fields)
 
 
 def invalid_response(message: str, seq: int = 0) -> pb.SolveResponse:
