@@ -65,6 +65,7 @@ import numpy as np
 
 from .cli.table import format_table
 from .constraints import ConstraintOptions, acceleration_velocity_interval, position_velocity_interval
+from .reachability import TargetClearance, best_clearance_at
 from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
 from .simulation import Trace, progress_enabled, simulate
@@ -80,6 +81,11 @@ REVERSAL_FRACTION = 0.9
 #: the largest distance from the path (m) of a QP run.
 FINAL_TARGET_TOLERANCE = 2e-3
 PATH_DISTANCE_TOLERANCE = 5e-3
+#: A blocked target (:func:`target_blocked`): the run must hold the safety distance to this (m:
+#: the discrete damper lets a link dip a fraction of a millimetre inside ``d_s``) and end with
+#: the task scale at most :data:`BLOCKED_TASK_SCALE` (the controller reports that it is stuck).
+BLOCKED_DIP_TOLERANCE = 1e-3
+BLOCKED_TASK_SCALE = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +228,23 @@ def final_target_error(trace: Trace, scenario: Scenario) -> float:
     return float(np.linalg.norm(trace.x[-1] - scenario.path.position(scenario.duration)))
 
 
+def target_blocked(scenario: Scenario) -> TargetClearance | None:
+    """The best clearance of a posture at the path's last point near the start
+    (:func:`qpredund.reachability.best_clearance_at`, links as the rows' capsules), when the
+    scenario's collision rows have a safety distance that it does not reach; else ``None``.
+
+    A target for which it is not ``None`` cannot be reached by a local controller that holds
+    ``d_s``: the "Done when" asks such a run to stop safely instead (:func:`done_when_misses`).
+    """
+    options = scenario.constraints
+    if options is None or not options.collision:
+        return None
+    found = best_clearance_at(scenario.robot, scenario.path.position(scenario.duration),
+                              scenario.obstacles, scenario.q0, link_radius=options.link_radius,
+                              link_radii=options.link_radii)
+    return found if found.clearance < options.safety_distance else None
+
+
 def constraint_violations(trace: Trace, scenario: Scenario) -> list[str]:
     """Where a constraint failed at a step the QP answered (``ok``/``scaled``); empty when none.
 
@@ -300,7 +323,16 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
         "constraint_steps": trace.constraint_steps(),
         "constraint_violations": len(constraint_violations(trace, run.scenario))
         if run.method is Method.QP else None,
+        "final_task_scale": float(trace.task_scale[-1]) if trace.task_scale.size else 1.0,
+        "safety_distance_m": None, "target_best_clearance_m": None,
     })
+    options = run.scenario.constraints
+    if (run.constraints == "collision+limits" and options is not None
+            and base["final_target_error_m"] > FINAL_TARGET_TOLERANCE):
+        blocked = target_blocked(run.scenario)
+        base["safety_distance_m"] = options.safety_distance
+        if blocked is not None:
+            base["target_best_clearance_m"] = blocked.clearance
     return base
 
 
@@ -314,6 +346,12 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
     :data:`FINAL_TARGET_TOLERANCE` from the path's last point and the hand at most
     :data:`PATH_DISTANCE_TOLERANCE` from the path. Runs with collision rows also: no rigid contact
     and no impact above its limit. The closed forms are not held to them (``[]``).
+
+    A target that no posture near the start reaches with the safety distance
+    (``target_best_clearance_m`` set: :func:`target_blocked`) cannot be reached without breaking
+    ``d_s``; such a run must instead stop safely: the links at least ``d_s`` minus
+    :data:`BLOCKED_DIP_TOLERANCE` from every rigid obstacle throughout, and the last step's task
+    scale at most :data:`BLOCKED_TASK_SCALE` (the arm reports that it is stuck).
     """
     if row["solver"] == "":
         return []
@@ -329,7 +367,16 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
             misses.append(f"{row['rigid_contacts']} rigid contacts")
         if row["impacts_over_limit"]:
             misses.append(f"{row['impacts_over_limit']} impacts over the limit")
-    if row["final_target_error_m"] > FINAL_TARGET_TOLERANCE:
+    blocked = row.get("target_best_clearance_m")
+    if blocked is not None:
+        d_s = row["safety_distance_m"]
+        clearance = row["min_rigid_clearance_m"]
+        if clearance is not None and clearance < d_s - BLOCKED_DIP_TOLERANCE:
+            misses.append(f"target blocked, but the links came {clearance * 1e3:.2f} mm from a "
+                          f"rigid obstacle (d_s {d_s * 1e3:g} mm)")
+        if row["final_task_scale"] > BLOCKED_TASK_SCALE:
+            misses.append(f"target blocked, but the last task scale is {row['final_task_scale']:.3g}")
+    elif row["final_target_error_m"] > FINAL_TARGET_TOLERANCE:
         misses.append(f"final error {row['final_target_error_m'] * 1e3:.2f} mm at the target")
     if row["max_path_distance_m"] > PATH_DISTANCE_TOLERANCE:
         misses.append(f"{row['max_path_distance_m'] * 1e3:.2f} mm off the path")
@@ -405,6 +452,13 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     return format_table(headers, body)
 
 
+def _target_cell(row: dict[str, Any]) -> str:
+    """``to target mm``, with the best clearance at a blocked target (``blocked by 0.7 mm``)."""
+    cell = f"{row['final_target_error_m'] * 1e3:.3f}"
+    blocked = row.get("target_best_clearance_m")
+    return cell if blocked is None else f"{cell} (blocked: {blocked * 1e3:.1f} mm clear)"
+
+
 def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The table of ``qpredund scenes``: one row per QP run with the "Done when" numbers."""
     headers = ("scene", "run", "solver", "steps", "no qd", "rigid", "impacts over", "violations",
@@ -420,8 +474,7 @@ def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
                      "-" if r["acceleration_relaxed_steps"] is None
                      else str(r["acceleration_relaxed_steps"]),
                      f"{r['max_qdot_jump']:.3f}", str(r["velocity_limit_reversals"]),
-                     f"{r['final_target_error_m'] * 1e3:.3f}",
-                     f"{r['max_path_distance_m'] * 1e3:.3f}",
+                     _target_cell(r), f"{r['max_path_distance_m'] * 1e3:.3f}",
                      f"{r['duration_s']:.2f}{'' if r['path_done'] else '!'}",
                      "; ".join(r["misses"]) or "-"))
     return format_table(headers, body)

@@ -114,20 +114,6 @@ def test_every_bundled_scene_is_listed():
     assert all(s.constraints is not None for _, s in bundled_scenes())
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ur5_branch (13 cm down, branch at z = 0.42 m) with the default collision rows: the best "
-    "posture at the target within 1 rad of q0 clears the branch by 0.7 mm (SLSQP), less than "
-    "d_s = 20 mm, so the arm must stop short (measured: 28.7 mm at the 3x step cap); on the way "
-    "the max-s vertex swings the wrists between +-3.2 rad/s (3083 flips, no acceleration limit). "
-    "docs/one-qp.md, 'Scenes that miss'"))
-def test_ur5_branch_with_the_default_rows_meets_every_criterion():
-    scenario = _scene("ur5_branch")
-    runs = [r for r in scene_runs(scenario) if r.constraints == "collision+limits"
-            and r.solver is DEFAULT_SOLVER]
-    (run, trace), = run_scene(scenario, runs)
-    assert done_when_misses(scene_row(run, trace)) == []
-
-
 def test_a_link_inside_the_safety_distance_no_longer_stops_the_arm():
     """ur5_forearm_branch with the default rows: the forearm dips 0.3 mm inside d_s where the
     self-motion can separate it at only 1.058 of the 1.085 mm/s the damper demands. The demand

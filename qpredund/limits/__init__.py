@@ -2,6 +2,8 @@
 
 * :mod:`.velocity`: the joint-velocity box (the QP's variable bounds);
 * :mod:`.collision`: rigid obstacles, the velocity damper;
+* :mod:`.singular_direction`: near a damper row that blocks the task, a speed limit along the
+  task's weak direction;
 * :mod:`.impact`: flexible obstacles, the impact-speed limit;
 * :mod:`.self_collision`: the damper between the arm's own segments;
 * :mod:`.position`: ``q_min <= q + qd dt <= q_max`` as velocity bounds;
@@ -16,7 +18,7 @@ module listed below registers its ``ENTRY`` on import; rows come in the entries'
 
 from __future__ import annotations
 
-from . import acceleration, clearance, collision, impact, position, self_collision
+from . import acceleration, clearance, collision, impact, position, self_collision, singular_direction
 from .acceleration import AccelerationLimit
 from .base import JointIntervalLimit, Limit, assemble_limits
 from .clearance import ClearanceLimit, ClearanceParameters
@@ -36,13 +38,15 @@ from .registry import (
 )
 from .rows import InequalityRows
 from .self_collision import SelfCollisionLimit
+from .singular_direction import SingularDirectionLimit
 from .velocity import VelocityLimit
 
-for _module in (clearance, collision, impact, self_collision, position, acceleration):
+for _module in (clearance, collision, singular_direction, impact, self_collision, position,
+                acceleration):
     register(_module.ENTRY)
 register(STEP_ENTRY)
 
 __all__ = ["AccelerationLimit", "ClearanceLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
            "InequalityRows", "JointIntervalLimit", "Limit", "LimitEntry", "Option",
-           "PositionLimit", "SelfCollisionLimit", "VelocityLimit", "assemble_limits",
-           "build_limits", "entries", "normalise", "options", "register", "unregister"]
+           "PositionLimit", "SelfCollisionLimit", "SingularDirectionLimit", "VelocityLimit",
+           "assemble_limits", "build_limits", "entries", "normalise", "options", "register", "unregister"]
