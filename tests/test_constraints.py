@@ -93,9 +93,11 @@ def test_row_count_and_labels_do_not_depend_on_q(arm) -> None:
     options = ConstraintOptions(qddot_max=5.0)
     near = constraint_rows(elbow_problem(arm), arm, Q0, obstacles, options)
     far = constraint_rows(elbow_problem(arm), arm, Q0 + 0.3, obstacles, options)
-    assert near.labels == far.labels and near.count == 3 * 2 + 2 * 3 + 2 * 3
-    assert near.labels[:4] == ("damper:link1/branch", "damper:link2/branch",
-                               "damper:link3/branch", "impact:link1/leaf")
+    # dampers, blocked-task rows (one per rigid pair each), impact rows, position, acceleration
+    assert near.labels == far.labels and near.count == 3 * 3 + 2 * 3 + 2 * 3
+    assert near.labels[:7] == ("damper:link1/branch", "damper:link2/branch",
+                               "damper:link3/branch", "blocked:link1/branch",
+                               "blocked:link2/branch", "blocked:link3/branch", "impact:link1/leaf")
     assert "position:joint2/upper" in near.labels and "acceleration:joint3/lower" in near.labels
     assert np.isinf(far.bound[:6]).all()               # nothing within d_i at Q0 + 0.3
 
@@ -107,7 +109,7 @@ def test_existing_rows_are_kept_first(arm) -> None:
     constrained = apply_constraints(own, arm, Q0, [Circle([-0.85, 1.0], 0.05, id="b")],
                                     ONLY_COLLISION)
     assert constrained.inequality_labels[0] == "row0"
-    assert constrained.inequality_bound[0] == 0.3 and constrained.inequality_count == 4
+    assert constrained.inequality_bound[0] == 0.3 and constrained.inequality_count == 1 + 3 + 3
 
 
 # -- the velocity damper (rigid obstacles) --------------------------------------------------------

@@ -24,7 +24,7 @@ from qpredund.formulation import formulate
 from qpredund.geometry import Circle, Sphere
 from qpredund.limits import (AccelerationLimit, ClearanceParameters, DamperLimit, ImpactLimit,
                              InequalityRows, Limit, LimitEntry, Option, PositionLimit,
-                             SelfCollisionLimit, SingularDirectionLimit, VelocityLimit, register,
+                             SelfCollisionLimit, BlockedTaskLimit, VelocityLimit, register,
                              unregister)
 from qpredund.limits.registry import parse_number
 from qpredund.robots import PlanarArm, build_problem, panda_arm
@@ -184,7 +184,7 @@ def test_a_registered_limit_works_through_formulate_and_the_controller(speed_sum
     with pytest.raises(InvalidScenario, match="constraints.speed_sum: must be finite and > 0"):
         ConstraintOptions(speed_sum=-1.0)
     options = ConstraintOptions(speed_sum=0.05, position_limits=False)
-    assert [type(limit) for limit in options.limits] == [DamperLimit, SingularDirectionLimit,
+    assert [type(limit) for limit in options.limits] == [DamperLimit, BlockedTaskLimit,
                                                          ImpactLimit, SpeedSumLimit]
     state = options.state(arm, q)
     terms = [ReferenceTerm({"link2": np.array([1.0, 0.0])}), EndEffectorTask(np.zeros(2)),
@@ -266,7 +266,7 @@ def test_the_server_configuration_builds_limits_for_requests_without_constraints
     served, bare = (ServedRobot.load(entry) for entry in config.robots)
     limits = served.defaults.limits()
     assert [type(limit) for limit in limits] == [VelocityLimit, DamperLimit,
-                                                 SingularDirectionLimit, ImpactLimit,
+                                                 BlockedTaskLimit, ImpactLimit,
                                                  SelfCollisionLimit, PositionLimit]
     assert limits[0].scale == 0.5 and served.defaults.constraints.dt == 0.02
     assert bare.defaults.limits() == (VelocityLimit(scale=0.5),)   # inherited from [defaults]

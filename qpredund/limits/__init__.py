@@ -2,8 +2,7 @@
 
 * :mod:`.velocity`: the joint-velocity box (the QP's variable bounds);
 * :mod:`.collision`: rigid obstacles, the velocity damper;
-* :mod:`.singular_direction`: near a damper row that blocks the task, a speed limit along the
-  task's weak direction;
+* :mod:`.blocked_task`: near a damper row that blocks the task, the progress it leaves;
 * :mod:`.impact`: flexible obstacles, the impact-speed limit;
 * :mod:`.self_collision`: the damper between the arm's own segments;
 * :mod:`.position`: ``q_min <= q + qd dt <= q_max`` as velocity bounds;
@@ -18,9 +17,10 @@ module listed below registers its ``ENTRY`` on import; rows come in the entries'
 
 from __future__ import annotations
 
-from . import acceleration, clearance, collision, impact, position, self_collision, singular_direction
+from . import acceleration, blocked_task, clearance, collision, impact, position, self_collision
 from .acceleration import AccelerationLimit
 from .base import JointIntervalLimit, Limit, assemble_limits
+from .blocked_task import BlockedTaskLimit
 from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import DamperLimit
 from .impact import ImpactLimit
@@ -38,15 +38,14 @@ from .registry import (
 )
 from .rows import InequalityRows
 from .self_collision import SelfCollisionLimit
-from .singular_direction import SingularDirectionLimit
 from .velocity import VelocityLimit
 
-for _module in (clearance, collision, singular_direction, impact, self_collision, position,
+for _module in (clearance, collision, blocked_task, impact, self_collision, position,
                 acceleration):
     register(_module.ENTRY)
 register(STEP_ENTRY)
 
 __all__ = ["AccelerationLimit", "ClearanceLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
            "InequalityRows", "JointIntervalLimit", "Limit", "LimitEntry", "Option",
-           "PositionLimit", "SelfCollisionLimit", "SingularDirectionLimit", "VelocityLimit",
+           "PositionLimit", "SelfCollisionLimit", "BlockedTaskLimit", "VelocityLimit",
            "assemble_limits", "build_limits", "entries", "normalise", "options", "register", "unregister"]

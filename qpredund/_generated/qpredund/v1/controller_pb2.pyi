@@ -275,7 +275,7 @@ class World(_message.Message):
     def __init__(self, name: _Optional[str] = ..., stamp: _Optional[float] = ..., frame: _Optional[str] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., seq: _Optional[int] = ...) -> None: ...
 
 class Constraints(_message.Message):
-    __slots__ = ("collision", "influence_distance", "safety_distance", "damper_gain", "link_radius", "position_limits", "position_gain", "recovery_fraction", "dt", "qddot_max", "qdot_previous", "link_radii", "self_collision", "singular_ratio", "singular_zone")
+    __slots__ = ("collision", "influence_distance", "safety_distance", "damper_gain", "link_radius", "position_limits", "position_gain", "recovery_fraction", "dt", "qddot_max", "qdot_previous", "link_radii", "self_collision", "blocked_ratio", "blocked_zone")
     COLLISION_FIELD_NUMBER: _ClassVar[int]
     INFLUENCE_DISTANCE_FIELD_NUMBER: _ClassVar[int]
     SAFETY_DISTANCE_FIELD_NUMBER: _ClassVar[int]
@@ -289,8 +289,8 @@ class Constraints(_message.Message):
     QDOT_PREVIOUS_FIELD_NUMBER: _ClassVar[int]
     LINK_RADII_FIELD_NUMBER: _ClassVar[int]
     SELF_COLLISION_FIELD_NUMBER: _ClassVar[int]
-    SINGULAR_RATIO_FIELD_NUMBER: _ClassVar[int]
-    SINGULAR_ZONE_FIELD_NUMBER: _ClassVar[int]
+    BLOCKED_RATIO_FIELD_NUMBER: _ClassVar[int]
+    BLOCKED_ZONE_FIELD_NUMBER: _ClassVar[int]
     collision: bool
     influence_distance: float
     safety_distance: float
@@ -304,9 +304,9 @@ class Constraints(_message.Message):
     qdot_previous: _containers.RepeatedScalarFieldContainer[float]
     link_radii: _containers.RepeatedCompositeFieldContainer[LinkRadius]
     self_collision: bool
-    singular_ratio: float
-    singular_zone: float
-    def __init__(self, collision: _Optional[bool] = ..., influence_distance: _Optional[float] = ..., safety_distance: _Optional[float] = ..., damper_gain: _Optional[float] = ..., link_radius: _Optional[float] = ..., position_limits: _Optional[bool] = ..., position_gain: _Optional[float] = ..., recovery_fraction: _Optional[float] = ..., dt: _Optional[float] = ..., qddot_max: _Optional[_Iterable[float]] = ..., qdot_previous: _Optional[_Iterable[float]] = ..., link_radii: _Optional[_Iterable[_Union[LinkRadius, _Mapping]]] = ..., self_collision: _Optional[bool] = ..., singular_ratio: _Optional[float] = ..., singular_zone: _Optional[float] = ...) -> None: ...
+    blocked_ratio: float
+    blocked_zone: float
+    def __init__(self, collision: _Optional[bool] = ..., influence_distance: _Optional[float] = ..., safety_distance: _Optional[float] = ..., damper_gain: _Optional[float] = ..., link_radius: _Optional[float] = ..., position_limits: _Optional[bool] = ..., position_gain: _Optional[float] = ..., recovery_fraction: _Optional[float] = ..., dt: _Optional[float] = ..., qddot_max: _Optional[_Iterable[float]] = ..., qdot_previous: _Optional[_Iterable[float]] = ..., link_radii: _Optional[_Iterable[_Union[LinkRadius, _Mapping]]] = ..., self_collision: _Optional[bool] = ..., blocked_ratio: _Optional[float] = ..., blocked_zone: _Optional[float] = ...) -> None: ...
 
 class LinkRadius(_message.Message):
     __slots__ = ("link", "radius")

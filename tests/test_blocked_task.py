@@ -1,9 +1,8 @@
-"""The weak-direction speed limit (qpredund.limits.singular_direction) and blocked targets.
+"""The blocked-task limit (qpredund.limits.blocked_task) and blocked targets.
 
-* the math of ``weak_direction`` against an explicit null-space basis and an SVD;
-* the rows: a fixed count per robot and obstacle list, absent far from obstacles and where the
-  damper row takes nothing from the task, ``beta`` continuous and growing with both ``sigma_c``
-  and the clearance;
+* the math of ``blocked_direction`` against an explicit null-space basis and an SVD;
+* the rows: a fixed count per robot and obstacle list, absent far from obstacles, ``beta``
+  continuous and shrinking as the link nears the obstacle;
 * the UR5 scenes whose target no posture near the start reaches with ``d_s``: without the limit
   the wrists swing between their velocity limits and the forearm sinks inside ``d_s``; with it
   (the default) the arm stops at ``d_s``, smoothly, and reports ``s = 0``.
@@ -20,8 +19,8 @@ import scipy.linalg
 from qpredund import InvalidScenario
 from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import Capsule
-from qpredund.limits import ClearanceParameters, SingularDirectionLimit
-from qpredund.limits.singular_direction import weak_direction
+from qpredund.limits import BlockedTaskLimit, ClearanceParameters
+from qpredund.limits.blocked_task import blocked_direction
 from qpredund.reachability import best_clearance_at
 from qpredund.result import DEFAULT_SOLVER
 from qpredund.scenario import load_scenario
@@ -31,31 +30,31 @@ from qpredund.state import StepState
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
-def test_weak_direction_is_the_smallest_singular_pair_of_the_task_without_the_row() -> None:
+def test_the_blocked_direction_is_the_smallest_singular_pair_of_the_task_without_the_row() -> None:
     rng = np.random.default_rng(7)
     for _ in range(50):
         jacobian = rng.normal(size=(3, 6))
         # a row close to the row space of J_n: the task nearly blocked
         row = rng.normal(size=3) @ jacobian + rng.uniform(1e-4, 1.0) * rng.normal(size=6)
-        relative, v = weak_direction(jacobian, row)
+        found = blocked_direction(jacobian, row)
         basis = scipy.linalg.null_space(row[None, :])            # 6 x 5, orthonormal
-        u_, s, vt = np.linalg.svd(jacobian @ basis)
+        _, s, vt = np.linalg.svd(jacobian @ basis)
         sigma_n = np.linalg.svd(jacobian, compute_uv=False)[-1]
-        assert relative == pytest.approx(s[-1] / sigma_n, rel=1e-7)
+        assert found.relative == pytest.approx(s[-1] / sigma_n, rel=1e-7)
+        assert found.sigma == pytest.approx(s[-1], rel=1e-7)
+        v, u = found.joint_direction, found.task_direction
         assert abs(v @ row) <= 1e-9 * np.linalg.norm(row) and np.linalg.norm(v) == pytest.approx(1)
         expected = basis @ vt[2]                                # its right singular vector
         assert min(np.linalg.norm(v - expected), np.linalg.norm(v + expected)) < 1e-6
-        assert v[np.argmax(np.abs(v))] > 0                      # the sign convention
+        np.testing.assert_allclose(jacobian @ v, found.sigma * u, atol=1e-9)
+        # oriented to the side that approaching serves
+        assert found.approach >= 0 and found.approach == pytest.approx(
+            u @ jacobian @ row / np.linalg.norm(row))
 
 
-def test_no_weak_direction_where_the_task_is_singular_itself() -> None:
+def test_no_blocked_direction_where_the_task_is_singular_itself() -> None:
     jacobian = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
-    assert weak_direction(jacobian, np.array([0.0, 1.0, 0.0])) is None
-
-
-def _ur5_state(q_deg, obstacles):
-    scenario = load_scenario(CONFIGS / "ur5_branch.toml")
-    return scenario, StepState(scenario.robot, np.radians(q_deg), 0.01, None, obstacles)
+    assert blocked_direction(jacobian, np.array([0.0, 1.0, 0.0])) is None
 
 
 def test_rows_fixed_count_absent_far_away_and_continuous_in_the_clearance() -> None:
@@ -63,7 +62,7 @@ def test_rows_fixed_count_absent_far_away_and_continuous_in_the_clearance() -> N
     robot = scenario.robot
     q = scenario.q0
     parameters = ClearanceParameters(link_radius=scenario.link_radius)
-    limit = SingularDirectionLimit(parameters)
+    limit = BlockedTaskLimit(parameters)
     segments = len(robot.segments(q))
     # a branch under the forearm at heights from far (no row) to d_s and inside it
     forearm = dict((name, (a, b)) for name, a, b in robot.segments(q))["forearm_link"]
@@ -81,7 +80,7 @@ def test_rows_fixed_count_absent_far_away_and_continuous_in_the_clearance() -> N
         if gap > parameters.safety_distance + 0.3 * (parameters.influence_distance
                                                      - parameters.safety_distance) + 0.01:
             assert not finite.any()                           # outside the zone: no rows
-    assert len(counts) == 1 and next(iter(counts))[0] == 2 * segments
+    assert len(counts) == 1 and next(iter(counts))[0] == segments
     assert any(np.isfinite(betas))
     finite = np.array([b for b in betas if np.isfinite(b)])
     # beta shrinks as the link approaches the branch, without a jump: Lipschitz in rho with the
@@ -94,27 +93,27 @@ def test_rows_fixed_count_absent_far_away_and_continuous_in_the_clearance() -> N
 
 
 def test_options_validate_and_reach_the_limit_list() -> None:
-    assert any(isinstance(limit, SingularDirectionLimit)
+    assert any(isinstance(limit, BlockedTaskLimit)
                for limit in ConstraintOptions(collision=True).limits)
-    assert not any(isinstance(limit, SingularDirectionLimit)
-                   for limit in ConstraintOptions(collision=True, singular_ratio=0.0).limits)
-    assert not any(isinstance(limit, SingularDirectionLimit)
+    assert not any(isinstance(limit, BlockedTaskLimit)
+                   for limit in ConstraintOptions(collision=True, blocked_ratio=0.0).limits)
+    assert not any(isinstance(limit, BlockedTaskLimit)
                    for limit in ConstraintOptions(collision=False).limits)
-    with pytest.raises(InvalidScenario, match="constraints.singular_zone"):
-        ConstraintOptions(collision=True, singular_zone=1.5)
-    with pytest.raises(InvalidScenario, match="constraints.singular_ratio"):
-        ConstraintOptions(collision=True, singular_ratio=-1.0)
+    with pytest.raises(InvalidScenario, match="constraints.blocked_zone"):
+        ConstraintOptions(collision=True, blocked_zone=1.5)
+    with pytest.raises(InvalidScenario, match="constraints.blocked_ratio"):
+        ConstraintOptions(collision=True, blocked_ratio=-1.0)
 
 
 def test_options_travel_on_the_wire() -> None:
     from qpredund.wire import constraint_options_from_proto, constraints_to_proto
 
-    options = ConstraintOptions(collision=True, singular_ratio=0.5, singular_zone=0.2)
+    options = ConstraintOptions(collision=True, blocked_ratio=0.5, blocked_zone=0.2)
     message = constraints_to_proto(options)
-    assert message.singular_ratio == 0.5 and message.singular_zone == 0.2
+    assert message.blocked_ratio == 0.5 and message.blocked_zone == 0.2
     back = constraint_options_from_proto(message)
-    assert back.singular_ratio == 0.5 and back.singular_zone == 0.2
-    limit, = [lim for lim in back.limits if isinstance(lim, SingularDirectionLimit)]
+    assert back.blocked_ratio == 0.5 and back.blocked_zone == 0.2
+    (limit,) = [lim for lim in back.limits if isinstance(lim, BlockedTaskLimit)]
     assert (limit.ratio, limit.zone) == (0.5, 0.2)
 
 
@@ -154,7 +153,7 @@ def test_a_blocked_target_stops_the_arm_at_the_safety_distance_without_chatterin
 
 
 def test_without_the_limit_the_blocked_arm_chatters_and_sinks_inside_the_safety_distance() -> None:
-    row, _ = _collision_run("ur5_branch", singular_ratio=0.0)
+    row, _ = _collision_run("ur5_branch", blocked_ratio=0.0)
     assert row["velocity_limit_reversals"] > 1000
     assert row["min_rigid_clearance_m"] < 0.015
     assert any("jumps between opposite velocity limits" in m for m in done_when_misses(row))
