@@ -393,6 +393,14 @@ def scaled_task_program(qp: QuadraticProgram,
         # G qd <= s h on the rows rest violates: G qd - s h <= 0 (the demanded motion scales).
         G[demanding, n] = -h[demanding]
         h = np.where(demanding, 0.0, h)
+    task_rows = task_space_rows(qp)
+    if task_rows:
+        # g = alpha^T J_n: with J_n qd = s Xd_n the row is s (alpha^T Xd_n) <= h, a bound on s;
+        # posed on qd it would be linearly dependent on the equality rows (a degenerate active
+        # set: ProxQP failed on most steps of a stuck UR5 with such a row).
+        for k, alpha in task_rows.items():
+            G[k, n] += float(alpha @ qp.b)
+            G[k, :n] = 0.0
     if relaxation is not None:
         P[-1, -1] = 2.0 * weight
         q[-1] = RELAXATION_WEIGHT * slope
@@ -400,6 +408,31 @@ def scaled_task_program(qp: QuadraticProgram,
         ub[-1] = np.inf
     return ScaledTaskProgram(P=P, q=q, A=A, b=np.zeros(qp.n_eq), lb=lb, ub=ub, G=G, h=h,
                              source=qp, task_weight=weight)
+
+
+#: A row within this relative distance of the task's row space is a row of the task (a bound on s).
+TASK_ROW_TOLERANCE = 1e-12
+
+
+def task_space_rows(qp: QuadraticProgram) -> dict[int, FloatArray]:
+    """``{k: alpha}`` for the finite rows ``g_k = alpha^T J_n`` of ``G`` that lie in the row space
+    of the task (to :data:`TASK_ROW_TOLERANCE` of ``|g_k|``), e.g. the
+    :mod:`~qpredund.limits.blocked_task` rows; in the controller's QP each one bounds ``s``."""
+    finite = np.flatnonzero(np.isfinite(qp.h)) if qp.n_in else np.zeros(0, dtype=np.intp)
+    if not finite.size or not qp.n_eq:
+        return {}
+    basis, triangle = np.linalg.qr(qp.A.T)                    # J_n^T = Q R, Q: dof x m
+    found: dict[int, FloatArray] = {}
+    for k in finite:
+        row = qp.G[k]
+        coefficients = basis.T @ row
+        norm = float(np.linalg.norm(row))
+        if norm > 0.0 and np.linalg.norm(row - basis @ coefficients) <= TASK_ROW_TOLERANCE * norm:
+            try:
+                found[int(k)] = np.linalg.solve(triangle, coefficients)
+            except np.linalg.LinAlgError:     # J_n without full row rank: left as a row on qd
+                continue
+    return found
 
 
 def demanding_rows(qp: QuadraticProgram) -> np.ndarray:

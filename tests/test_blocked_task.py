@@ -157,3 +157,67 @@ def test_without_the_limit_the_blocked_arm_chatters_and_sinks_inside_the_safety_
     assert row["velocity_limit_reversals"] > 1000
     assert row["min_rigid_clearance_m"] < 0.015
     assert any("jumps between opposite velocity limits" in m for m in done_when_misses(row))
+
+
+def test_holding_still_at_the_branch_is_answered_by_every_solver() -> None:
+    """At the stuck posture of ur5_forearm_branch the damper demands 3e-8 m/s of separation and
+    the blocked-task row binds: with ``Xd_n = 0`` (hold still) DAQP declared the step infeasible
+    while that row was posed on ``qd`` (linearly dependent on the task and damper rows); posed
+    as the bound on ``s`` it is (formulation.task_space_rows)."""
+    from qpredund import Controller
+    from qpredund.constraints import apply_constraints
+    from qpredund.result import Solver, Status
+
+    row, trace = _collision_run("ur5_forearm_branch")
+    scenario = load_scenario(CONFIGS / "ur5_forearm_branch.toml")
+    options = scene_runs(scenario)[2].scenario.constraints
+    q = trace.q[-1]
+    problem = apply_constraints(scenario.build_problem(q, np.zeros(3)), scenario.robot, q,
+                                scenario.obstacles, options)
+    labels = problem.inequality_labels
+    bound = dict(zip(labels, problem.inequality_bound))
+    assert np.isfinite(bound["blocked:forearm_link/branch"])
+    for solver in (Solver.DAQP, Solver.PROXSUITE):
+        result = Controller("qp", solver).solve(problem)
+        assert result.status is Status.OK, (solver, result.message)
+        assert np.all(np.isfinite(result.qdot))
+        assert np.linalg.norm(scenario.robot.ee_jacobian(q) @ result.qdot) < 1e-6
+
+
+def test_a_row_in_the_task_row_space_bounds_the_task_scale() -> None:
+    """A row ``alpha^T J_n qd <= B`` is the bound ``s alpha^T Xd_n <= B`` (exactly, under the
+    task equality): the controller's answer has ``s = B / alpha^T Xd_n`` and is the optimum of
+    cost (3) at that scale (Eq. (21) for ``s Xd_n``, no bound binding), for every solver; the
+    same row nudged by 1e-9 off the row space stays a row on ``qd``."""
+    from dataclasses import replace
+
+    from qpredund import Controller
+    from qpredund.formulation import formulate, task_space_rows
+    from qpredund.result import Solver, Status
+    from qpredund.robots import build_problem, panda_arm
+
+    robot = panda_arm()
+    q = np.array([0.1, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6])
+    ee_velocity = np.array([0.1, -0.05, 0.08])
+    still = {point: [0.0, 0.0, 0.0] for point in ("panda_link3", "panda_link4", "panda_link5",
+                                                   "panda_link7", "panda_leftfinger_tip",
+                                                   "panda_rightfinger_tip")}
+    plain = build_problem(robot, q, still, {}, ee_velocity)
+    alpha = np.array([1.0, 0.5, -0.2])
+    limit = 0.5 * float(alpha @ ee_velocity)                  # half the task along alpha
+    row = alpha @ plain.ee_jacobian
+    problem = replace(plain, inequality_matrix=row[None, :], inequality_bound=np.array([limit]),
+                      inequality_labels=("task-row",))
+    assert list(task_space_rows(formulate(problem))) == [0]
+    nudged = replace(problem, inequality_matrix=(row + 1e-9 * np.eye(7)[0])[None, :])
+    assert task_space_rows(formulate(nudged)) == {}
+    at_half = Controller("closed-form").solve(replace(plain, ee_velocity=0.5 * ee_velocity))
+    assert np.all(np.abs(at_half.qdot) < 0.9 * robot.qdot_max)   # no bound binds at s = 0.5
+    for solver in (Solver.DAQP, Solver.PROXSUITE):
+        result = Controller("qp", solver).solve(problem)
+        assert result.status is Status.SCALED and result.task_scale == pytest.approx(0.5, abs=1e-7)
+        np.testing.assert_allclose(result.qdot, at_half.qdot, atol=1e-6)
+    # posed on qd (nudged off the row space) the scale is the same, but qd moved by 6e-3 rad/s
+    # (measured): the task-scale penalty buys the 1e-9 * qd_0 the nudge offers with cost (3)
+    near = Controller("qp", Solver.DAQP).solve(nudged)
+    assert near.task_scale == pytest.approx(0.5, abs=1e-6)

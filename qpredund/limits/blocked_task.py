@@ -17,28 +17,33 @@ the accumulated error; docs/one-qp.md, "A task blocked by an obstacle").
 The end-effector velocity along ``u`` splits into the approach part and the weak part,
 ``u^T J_n qd = a (e^T qd) + sigma_c (v^T qd)`` with ``e = g / |g|`` and ``a = u^T J_n e``; orient
 ``u`` (and with it ``v``) so that ``a >= 0``, the side that approaching the obstacle serves. The
-damper bounds the first part; this limit bounds the second the way selectively damped least
-squares (Buss and Kim 2005) clamps a singular component, with one row::
+damper bounds the first part by ``a h / |g|``. This limit bounds the second the way selectively
+damped least squares (Buss and Kim 2005) clamps a singular component, ``v^T qd <= beta``, and
+states the sum as one row on the task's own velocity::
 
-    v^T qd  <=  beta = f sum_j |v_j| qdot_max_j,   f = max(sigma_c / (r sigma_n), rho / z)  (rad/s)
+    (u^T J_n) qd  <=  a max(h, 0) / |g|  +  sigma_c beta                              (m/s)
+    beta = f sum_j |v_j| qdot_max_j,   f = max(sigma_c / (r sigma_n), rho / z)     (rad/s)
 
 present while ``f < 1``, with ``rho = (d - d_s) / (d_i - d_s)`` the damper's normalised clearance
 (``h / xi``; negative inside ``d_s``), ``r`` the ratio (``blocked_ratio``, default 1) and ``z`` the
 zone (``blocked_zone``, default 0.3). ``sum_j |v_j| qdot_max_j`` is the largest ``v^T qd`` the
-velocity box allows, so at ``f = 1`` the row allows what the box allows already, and ``beta``
-shrinks continuously as ``sigma_c`` falls below ``r sigma_n`` and as the link enters the inner ``z``
-of the damper's ramp: at ``d_s`` the task gains along ``u`` at most ``sigma_c beta``, i.e.
-``sigma_c^2 / (r sigma_n)`` times the box's speed, on top of what the damper's approach allows. So
-a blocked task scales down smoothly to ``s`` near 0 instead of buying a vanishing gain with the
-whole box. The other side (``-v``) is left free: the task's ``-u`` is served by moving away from
-the obstacle, which nothing slows. Moving away, the other task directions and every answer away
-from obstacles (no damper row within ``z``) are untouched; the core's semantics hold with the row
-in the feasible set: the largest feasible ``s``, then the optimum of cost (3).
-
-Why a row on ``v`` and not on the task velocity ``u^T J_n qd`` (which is smoother in ``q``: ``v`` is
-the difference of two nearly equal vectors divided by ``sigma_c``): with ``J_n qd = s Xd_n`` that
-row lies in the span of the equality rows, and ProxQP failed on 718 of 1200 steps of
-``ur5_branch`` once stuck (DAQP answered them all).
+velocity box allows, so at ``f = 1`` the row allows what the damper and the box allow already, and
+the bound shrinks continuously as ``sigma_c`` falls below ``r sigma_n`` and as the link enters the
+inner ``z`` of the damper's ramp: at ``d_s`` the task may progress along ``u`` at most
+``sigma_c^2 / (r sigma_n)`` times the box's speed. With ``J_n qd = s Xd_n`` the row is the bound
+``s (u^T Xd_n) <= ...`` on the task scale, which is how the controller's QP poses it
+(:func:`~qpredund.formulation.task_space_rows`; on ``qd`` it would be linearly dependent on the
+equality rows, and ProxQP failed on 718 of 1200 steps of ``ur5_branch`` with it): a blocked task
+scales down smoothly to ``s`` near 0, and the cost (3) chooses ``qd`` at that scale, instead of
+buying a vanishing gain with the whole box. The row is built from ``J_n``, ``u`` (the eigenvector
+of a well-separated smallest eigenvalue) and ``g``, all smooth in ``q``; ``v``, the difference of
+two nearly equal vectors divided by ``sigma_c``, swings with ``q`` and enters only through
+``sum_j |v_j| qdot_max_j`` (a row ``v^T qd <= beta`` on ``v`` itself: largest jump 0.20 against
+0.06 rad/s on ``ur5_branch``, and DAQP declared a feasible step of it infeasible, the rows
+``v``, ``g`` and ``J_n`` being linearly dependent). Moving away from the obstacle, the task's
+``-u`` (served by moving away), the other task directions and every answer away from obstacles
+(no damper row within ``z``) are untouched; the core's semantics hold with the row in the feasible
+set: the largest feasible ``s``, then the optimum of cost (3).
 
 One row per (segment, rigid obstacle) pair, always (``h = +inf`` while ``f >= 1``, where ``J_n`` is
 singular itself, or the pair has no damper row), labelled ``"blocked:<segment>/<obstacle id>"``.
@@ -150,8 +155,10 @@ class BlockedTaskLimit(ClearanceLimit):
             fraction = max(found.relative / self.ratio, proximity / self.zone, 0.0)
             if fraction >= 1.0:
                 continue
-            matrix[k] = found.joint_direction
-            bound[k] = fraction * float(np.abs(found.joint_direction) @ speed_limit)
+            beta = fraction * float(np.abs(found.joint_direction) @ speed_limit)
+            allowed = max(float(dampers.bound[k]), 0.0) / float(np.linalg.norm(dampers.matrix[k]))
+            matrix[k] = found.task_direction @ ee_jacobian
+            bound[k] = found.approach * allowed + found.sigma * beta
         labels = tuple(f"blocked:{obstacle_label(c, i)}" for i, c in pairs)
         return InequalityRows(matrix, bound, labels)
 
