@@ -180,3 +180,52 @@ def test_from_stacked_equals_the_term_by_term_problem_or_raises_the_same(data, d
         assert [(t.point, t.weight) for t in stacked.terms] == [
             (t.point, t.weight) for t in by_terms.terms]
         assert jacobian.flags.writeable     # the caller's arrays are copied, not frozen
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dof=st.integers(1, 12), terms=st.integers(0, 5),
+       task=st.integers(1, 3), zero_weight=st.booleans(), rows=st.booleans())
+def test_formulate_in_two_products_equals_the_objectives_summed(seed: int, dof: int, terms: int,
+                                                                task: int, zero_weight: bool,
+                                                                rows: bool) -> None:
+    """formulate(problem) (the stacked rows, two products, sigma1/sigma2 derived when read) is
+    the QP of assemble() over the terms' objectives, to rounding; P exactly symmetric."""
+    from qpredund.formulation import assemble, formulate
+    from qpredund.terms.reference import reference_objective, stacked_rows
+    from qpredund.terms.task import task_objective
+
+    rng = np.random.default_rng(seed)
+    term_list = []
+    for i in range(terms):
+        r = int(rng.integers(1, 4))
+        term_list.append(Term(rng.normal(size=(r, dof)), rng.normal(size=r),
+                              0.0 if zero_weight and i == 0 else float(rng.uniform(0.1, 3.0))))
+    extra: dict = {}
+    if rows:
+        extra = {"inequality_matrix": rng.normal(size=(2, dof)),
+                 "inequality_bound": rng.uniform(0.1, 1.0, size=2),
+                 "inequality_labels": ("a", "b")}
+    problem = Problem(term_list, rng.normal(size=(task, dof)), rng.normal(size=task),
+                      -np.ones(dof), np.ones(dof), ee_weight=float(rng.uniform(0.5, 2.0)),
+                      **extra)
+    qp = formulate(problem)
+    jacobian, velocity, weight = stacked_rows(problem.terms, dof)
+    G = problem.inequality_matrix if rows else np.zeros((0, dof))
+    h = problem.inequality_bound if rows else np.zeros(0)
+    expected = assemble([reference_objective(jacobian, velocity, weight),
+                         task_objective(problem.ee_jacobian, problem.ee_velocity,
+                                        problem.ee_weight)],
+                        problem.ee_jacobian, problem.ee_velocity, problem.ee_weight,
+                        problem.lower_bounds(), problem.upper_bounds(), G, h,
+                        problem.inequality_labels, None)
+    assert "_derivation" in vars(qp)
+    for name in ("P", "q", "sigma1", "sigma2", "A", "b", "lb", "ub", "G", "h",
+                 "reference_jacobian", "reference_velocity", "reference_weight"):
+        got, want = getattr(qp, name), getattr(expected, name)
+        assert got.shape == want.shape, name
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(want).max(
+            initial=0.0)), err_msg=name)
+    assert "_derivation" not in vars(qp)
+    np.testing.assert_array_equal(qp.P, qp.P.T)
+    assert qp.labels == expected.labels and qp.ee_weight == expected.ee_weight
+    assert qp.eigenvalue_floor == expected.eigenvalue_floor and qp.relaxation is None
