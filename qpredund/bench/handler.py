@@ -9,7 +9,8 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
   ``parse`` (bytes to message), ``problem`` (message to a validated
   :class:`~qpredund.Problem`, :func:`~qpredund.wire.problem_from_request`), ``solve``
   (``Controller.solve`` with the server's default solver: formulation, the shortcut or the
-  solver, answer checks, ``Result``), ``response`` (``Result`` to reply bytes);
+  solver, answer checks, ``Result`` with its derived fields, which the reply reads),
+  ``response`` (``Result`` to reply bytes);
 * model mode, the same steps as a robot client sends them (the bundled Panda with the pose task,
   :data:`~qpredund.bench.roundtrip.MODEL_CONFIG`: ``q``, five references, bounds):
   ``model handler`` (bytes in, reply bytes out) and ``model problem``
@@ -70,7 +71,8 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
         "handler": lambda i: handler.handle(payloads[i % n], None, pools),
         "parse": lambda i: parse_request(payloads[i % n]),
         "problem": lambda i: problem_from_request(requests[i % n]),
-        "solve": lambda i: controller.solve(problems[i % n]),
+        # .cost: the Result's derived fields are computed on first read, and the reply reads them
+        "solve": lambda i: controller.solve(problems[i % n]).cost,
         "response": lambda i: response_from_result(results[i % n], i).SerializeToString(),
     }
     if sequence.inputs:
