@@ -48,6 +48,11 @@ exist)::
   ``qd = 0`` stays feasible and the row still forbids any approach (``n' J_p qd >= 0`` at
   ``s = 0``). At ``s = 1`` it is the row as given, and the feasible ``s`` of the rows as given
   stay feasible, so only steps that rest alone could not answer change (:func:`demanding_rows`).
+* A row in the task's row space, ``G_k = alpha' J_n`` (the blocked-task rows of
+  :mod:`~qpredund.limits.blocked_task`, or a user's), is under ``J_n qd = s Xd_n`` the bound
+  ``s (alpha' Xd_n) <= h_k`` on the task scale, and is posed so (:func:`task_space_rows`): on
+  ``qd`` it would be linearly dependent on the equality rows, a degenerate active set whenever it
+  binds (ProxQP failed on most steps of a stuck UR5 with it).
 * ``sigma >= 0`` (acceleration rows only, ``r_k = qddot_max_j dt`` on them, 0 elsewhere) widens the
   acceleration interval by ``sigma qddot_max dt``. Its linear weight ``W1`` is
   :data:`RELAXATION_WEIGHT` times the task penalty's largest slope ``2 w + w1``, so a unit of

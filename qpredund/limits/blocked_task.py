@@ -35,12 +35,9 @@ inner ``z`` of the damper's ramp: at ``d_s`` the task may progress along ``u`` a
 (:func:`~qpredund.formulation.task_space_rows`; on ``qd`` it would be linearly dependent on the
 equality rows, and ProxQP failed on 718 of 1200 steps of ``ur5_branch`` with it): a blocked task
 scales down smoothly to ``s`` near 0, and the cost (3) chooses ``qd`` at that scale, instead of
-buying a vanishing gain with the whole box. The row is built from ``J_n``, ``u`` (the eigenvector
-of a well-separated smallest eigenvalue) and ``g``, all smooth in ``q``; ``v``, the difference of
-two nearly equal vectors divided by ``sigma_c``, swings with ``q`` and enters only through
-``sum_j |v_j| qdot_max_j`` (a row ``v^T qd <= beta`` on ``v`` itself: largest jump 0.20 against
-0.06 rad/s on ``ur5_branch``, and DAQP declared a feasible step of it infeasible, the rows
-``v``, ``g`` and ``J_n`` being linearly dependent). Moving away from the obstacle, the task's
+buying a vanishing gain with the whole box. A row on ``v`` itself (``v^T qd <= beta``) was
+tried first: ``v``, ``g`` and the rows of ``J_n`` are linearly dependent, and DAQP declared a
+feasible hold-still step of the stuck UR5 infeasible. Moving away from the obstacle, the task's
 ``-u`` (served by moving away), the other task directions and every answer away from obstacles
 (no damper row within ``z``) are untouched; the core's semantics hold with the row in the feasible
 set: the largest feasible ``s``, then the optimum of cost (3).
