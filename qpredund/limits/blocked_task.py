@@ -59,7 +59,7 @@ import numpy as np
 from ..problem import FloatArray
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters
-from .collision import damper_rows, obstacle_label, obstacle_pairs
+from .collision import obstacle_label, obstacle_pairs, state_damper_rows
 from .registry import LimitEntry, Option, number, parse_number
 from .rows import InequalityRows
 
@@ -134,7 +134,7 @@ class BlockedTaskLimit(ClearanceLimit):
     def compute_rows(self, state: StepState) -> InequalityRows:
         robot = state.robot
         pairs = obstacle_pairs(state, self.parameters, flexible=False)
-        dampers = damper_rows(robot, state.q, pairs, self.parameters)
+        dampers = state_damper_rows(state, self.parameters)
         matrix = np.zeros((len(pairs), robot.dof))
         bound = np.full(len(pairs), np.inf)
         speed_limit = np.abs(np.asarray(robot.qdot_max, dtype=np.float64))

@@ -90,13 +90,27 @@ def damper_rows(robot: Robot, q: FloatArray, pairs: Sequence[tuple[int, Clearanc
     return InequalityRows(matrix, bound, tuple(labels))
 
 
+def state_damper_rows(state: StepState, parameters: ClearanceParameters) -> InequalityRows:
+    """:func:`damper_rows` of ``state``'s rigid pairs, computed once per state and parameters
+    (the damper and the blocked-task limit both read them)."""
+    key = ("damper rows", parameters.influence_distance, parameters.safety_distance,
+           parameters.damper_gain, parameters.link_radius,
+           tuple(sorted(parameters.link_radii.items())))
+    cache = state._cache
+    rows = cache.get(key)
+    if rows is None:
+        rows = cache[key] = damper_rows(state.robot, state.q,
+                                        obstacle_pairs(state, parameters, flexible=False),
+                                        parameters)
+    return rows
+
+
 @dataclass(frozen=True)
 class DamperLimit(ClearanceLimit):
     """The velocity-damper rows of every (segment, rigid obstacle) pair (module docstring)."""
 
     def compute_rows(self, state: StepState) -> InequalityRows:
-        return damper_rows(state.robot, state.q,
-                           obstacle_pairs(state, self.parameters, flexible=False), self.parameters)
+        return state_damper_rows(state, self.parameters)
 
 
 def approach_speeds(robot: Robot, q: FloatArray, qdot: FloatArray, obstacles: Sequence[Obstacle],
