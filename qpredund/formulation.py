@@ -50,9 +50,9 @@ exist)::
   stay feasible, so only steps that rest alone could not answer change (:func:`demanding_rows`).
 * A row in the task's row space, ``G_k = alpha' J_n`` (the blocked-task rows of
   :mod:`~qpredund.limits.blocked_task`, or a user's), is under ``J_n qd = s Xd_n`` the bound
-  ``s (alpha' Xd_n) <= h_k`` on the task scale, and is posed so (:func:`task_space_rows`): on
-  ``qd`` it would be linearly dependent on the equality rows, a degenerate active set whenever it
-  binds (ProxQP failed on most steps of a stuck UR5 with it).
+  ``s (alpha' Xd_n) <= h_k`` on the task scale, and is posed as the row ``s <= h_k / alpha' Xd_n``
+  (:func:`task_space_rows`): on ``qd`` it would be linearly dependent on the equality rows, a
+  degenerate active set whenever it binds (ProxQP failed on most steps of a stuck UR5 with it).
 * ``sigma >= 0`` (acceleration rows only, ``r_k = qddot_max_j dt`` on them, 0 elsewhere) widens the
   acceleration interval by ``sigma qddot_max dt``. Its linear weight ``W1`` is
   :data:`RELAXATION_WEIGHT` times the task penalty's largest slope ``2 w + w1``, so a unit of
@@ -73,6 +73,7 @@ from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy.linalg
 
 from .errors import InvalidProblem
 from .lazy import derived, materialised
@@ -448,12 +449,21 @@ def scaled_task_program(qp: QuadraticProgram,
         h = np.where(demanding, 0.0, h)
     task_rows = task_space_rows(qp)
     if task_rows:
-        # g = alpha^T J_n: with J_n qd = s Xd_n the row is s (alpha^T Xd_n) <= h, a bound on s;
-        # posed on qd it would be linearly dependent on the equality rows (a degenerate active
-        # set: ProxQP failed on most steps of a stuck UR5 with such a row).
+        # g = alpha^T J_n: with J_n qd = s Xd_n the row is s (alpha^T Xd_n) <= h (h >= 0 here,
+        # a demanding row having moved its -h onto the s column), i.e. s <= h / coefficient, posed
+        # as a unit row on s. On qd it would be linearly dependent on the equality rows (a
+        # degenerate active set: ProxQP failed on most steps of a stuck UR5); unnormalised its
+        # norm can be 1e-6 (DAQP then returned s = 1 through it); as s's upper bound ProxQP ran
+        # to its iteration limit on the thin box. Kept in place, so that the row count holds.
+        h = np.array(h, dtype=np.float64, copy=True)
         for k, alpha in task_rows.items():
-            G[k, n] += float(alpha @ qp.b)
-            G[k, :n] = 0.0
+            coefficient = float(G[k, n] + alpha @ qp.b)
+            G[k, :] = 0.0
+            if coefficient > 0.0:
+                G[k, n] = 1.0
+                h[k] = max(float(h[k]), 0.0) / coefficient
+            else:
+                h[k] = np.inf
     if relaxation is not None:
         P[-1, -1] = 2.0 * weight
         q[-1] = RELAXATION_WEIGHT * slope
@@ -465,26 +475,33 @@ def scaled_task_program(qp: QuadraticProgram,
 
 #: A row within this relative distance of the task's row space is a row of the task (a bound on s).
 TASK_ROW_TOLERANCE = 1e-12
+#: ... of a task ``J_n`` whose QR pivots are all above this fraction of the largest (full row rank).
+RANK_TOLERANCE = 1e-9
 
 
 def task_space_rows(qp: QuadraticProgram) -> dict[int, FloatArray]:
     """``{k: alpha}`` for the finite rows ``g_k = alpha^T J_n`` of ``G`` that lie in the row space
     of the task (to :data:`TASK_ROW_TOLERANCE` of ``|g_k|``), e.g. the
     :mod:`~qpredund.limits.blocked_task` rows; in the controller's QP each one bounds ``s``."""
-    finite = np.flatnonzero(np.isfinite(qp.h)) if qp.n_in else np.zeros(0, dtype=np.intp)
-    if not finite.size or not qp.n_eq:
+    if not qp.n_in or not qp.n_eq:
+        return {}
+    candidates = np.isfinite(qp.h)
+    if qp.relaxation is not None:
+        candidates &= qp.relaxation <= 0.0        # a relaxable row keeps its sigma column
+    finite = np.flatnonzero(candidates)
+    if not finite.size:
         return {}
     basis, triangle = np.linalg.qr(qp.A.T)                    # J_n^T = Q R, Q: dof x m
+    pivots = np.abs(np.diag(triangle))
+    if pivots.min(initial=np.inf) <= RANK_TOLERANCE * pivots.max(initial=0.0):
+        return {}     # J_n without full row rank: Q spans more than its row space
     found: dict[int, FloatArray] = {}
     for k in finite:
         row = qp.G[k]
         coefficients = basis.T @ row
         norm = float(np.linalg.norm(row))
         if norm > 0.0 and np.linalg.norm(row - basis @ coefficients) <= TASK_ROW_TOLERANCE * norm:
-            try:
-                found[int(k)] = np.linalg.solve(triangle, coefficients)
-            except np.linalg.LinAlgError:     # J_n without full row rank: left as a row on qd
-                continue
+            found[int(k)] = scipy.linalg.solve_triangular(triangle, coefficients)
     return found
 
 

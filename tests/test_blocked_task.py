@@ -57,6 +57,15 @@ def test_no_blocked_direction_where_the_task_is_singular_itself() -> None:
     assert blocked_direction(jacobian, np.array([0.0, 1.0, 0.0])) is None
 
 
+def test_a_row_in_the_task_row_space_blocks_its_direction_wholly() -> None:
+    jacobian = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    found = blocked_direction(jacobian, np.array([-1.0, 0.0, 0.0]))     # g = -J_n[0]
+    assert found is not None and found.sigma == 0.0 and found.relative == 0.0
+    assert not found.joint_direction.any()
+    np.testing.assert_allclose(found.task_direction, [-1.0, 0.0], atol=1e-12)
+    assert found.approach == pytest.approx(1.0)
+
+
 def test_rows_fixed_count_absent_far_away_and_continuous_in_the_clearance() -> None:
     scenario = load_scenario(CONFIGS / "ur5_branch.toml")
     robot = scenario.robot

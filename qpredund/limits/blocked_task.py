@@ -43,7 +43,8 @@ feasible hold-still step of the stuck UR5 infeasible. Moving away from the obsta
 set: the largest feasible ``s``, then the optimum of cost (3).
 
 One row per (segment, rigid obstacle) pair, always (``h = +inf`` while ``f >= 1``, where ``J_n`` is
-singular itself, or the pair has no damper row), labelled ``"blocked:<segment>/<obstacle id>"``.
+(nearly) singular itself, the pair has no damper row, or a joint along ``v`` has no velocity limit),
+labelled ``"blocked:<segment>/<obstacle id>"``.
 On with the damper (option ``collision``); ``blocked_ratio = 0`` turns it off. Not applied to
 self-collision or impact rows.
 """
@@ -63,7 +64,12 @@ from .collision import obstacle_label, obstacle_pairs, state_damper_rows
 from .registry import LimitEntry, Option, number, parse_number
 from .rows import InequalityRows
 
-#: Below this fraction of ``J_n``'s largest singular value a singular value counts as zero.
+#: ``J_n`` counts as singular itself (no blocked direction is defined) when its smallest singular
+#: value is below this fraction of its largest: the smallest eigenvector of ``J_n P J_n^T`` is then
+#: not separated from the next.
+TASK_CONDITION = 1e-6
+#: A weak singular value ``sigma_c`` below this fraction of ``J_n``'s largest is zero: the row
+#: blocks the task direction ``u`` entirely, and no weak joint direction ``v`` is left.
 RANK_TOLERANCE = 1e-9
 
 
@@ -90,19 +96,18 @@ def blocked_direction(ee_jacobian: FloatArray, row: FloatArray) -> BlockedDirect
     """The :class:`BlockedDirection` of the damper row ``row`` (dof,) for the task ``ee_jacobian``.
 
     From the ``m x m`` matrix ``J_n P J_n^T = J_n J_n^T - (J_n e)(J_n e)^T``: its smallest
-    eigenvalue is ``sigma_c^2`` with eigenvector ``u``, and ``v = P J_n^T u / sigma_c``. ``None``
-    when ``J_n`` is singular itself or ``J_n P`` loses a rank.
+    eigenvalue is ``sigma_c^2`` with eigenvector ``u``, and ``v = P J_n^T u / sigma_c``. Where the
+    row takes the direction ``u`` wholly (``sigma_c`` below :data:`RANK_TOLERANCE`), ``sigma_c``
+    and ``v`` are zero. ``None`` when ``J_n`` is (nearly) singular itself
+    (:data:`TASK_CONDITION`).
     """
     gram = ee_jacobian @ ee_jacobian.T
     task_values = np.linalg.eigvalsh(gram)
-    floor = RANK_TOLERANCE ** 2 * task_values[-1]
-    if task_values[-1] <= 0.0 or task_values[0] <= floor:
+    if not task_values[-1] > 0.0 or task_values[0] <= TASK_CONDITION ** 2 * task_values[-1]:
         return None
     unit = row / np.linalg.norm(row)
     along = ee_jacobian @ unit
-    values, vectors = np.linalg.eigh(gram - np.outer(along, along))
-    if values[0] <= floor:
-        return None
+    _, vectors = np.linalg.eigh(gram - np.outer(along, along))
     u = vectors[:, 0]
     approach = float(u @ along)
     if approach < 0.0:
@@ -110,6 +115,8 @@ def blocked_direction(ee_jacobian: FloatArray, row: FloatArray) -> BlockedDirect
     direction = ee_jacobian.T @ u
     direction -= unit * (unit @ direction)
     sigma = float(np.linalg.norm(direction))
+    if sigma <= RANK_TOLERANCE * float(np.sqrt(task_values[-1])):
+        return BlockedDirection(0.0, 0.0, u, np.zeros_like(direction), approach)
     return BlockedDirection(sigma / float(np.sqrt(task_values[0])), sigma, u, direction / sigma,
                             approach)
 
@@ -152,7 +159,11 @@ class BlockedTaskLimit(ClearanceLimit):
             fraction = max(found.relative / self.ratio, proximity / self.zone, 0.0)
             if fraction >= 1.0:
                 continue
-            beta = fraction * float(np.abs(found.joint_direction) @ speed_limit)
+            moving = np.abs(found.joint_direction)
+            box_speed = float(moving[moving > 0.0] @ speed_limit[moving > 0.0])
+            if not np.isfinite(box_speed):       # a joint without a velocity limit: no scale
+                continue
+            beta = fraction * box_speed
             allowed = max(float(dampers.bound[k]), 0.0) / float(np.linalg.norm(dampers.matrix[k]))
             matrix[k] = found.task_direction @ ee_jacobian
             bound[k] = found.approach * allowed + found.sigma * beta
