@@ -483,7 +483,7 @@ def task_space_rows(qp: QuadraticProgram) -> dict[int, FloatArray]:
     """``{k: alpha}`` for the finite rows ``g_k = alpha^T J_n`` of ``G`` that lie in the row space
     of the task (to :data:`TASK_ROW_TOLERANCE` of ``|g_k|``), e.g. the
     :mod:`~qpredund.limits.blocked_task` rows; in the controller's QP each one bounds ``s``."""
-    if not qp.n_in or not qp.n_eq:
+    if not qp.n_in or not qp.n_eq or qp.n_eq > qp.n:    # more task rows than joints: not full rank
         return {}
     candidates = np.isfinite(qp.h)
     if qp.relaxation is not None:

@@ -230,3 +230,20 @@ def test_a_row_in_the_task_row_space_bounds_the_task_scale() -> None:
     # (measured): the task-scale penalty buys the 1e-9 * qd_0 the nudge offers with cost (3)
     near = Controller("qp", Solver.DAQP).solve(nudged)
     assert near.task_scale == pytest.approx(0.5, abs=1e-6)
+
+
+def test_task_space_rows_need_a_task_of_full_row_rank() -> None:
+    """More task rows than joints (a fuzzed 1-DoF request with a 2-D task) or a rank-deficient
+    ``J_n``: no row is taken for a task row (Q of the QR spans more than the row space)."""
+    from qpredund import Controller, Problem, Term
+    from qpredund.formulation import formulate, task_space_rows
+
+    wide = Problem([Term([[1.0]], [0.0])], [[1.0], [0.0]], [0.5, 0.0],
+                   inequality_matrix=[[1.0]], inequality_bound=[0.2])
+    assert task_space_rows(formulate(wide)) == {}
+    answer = Controller("qp").solve(wide)                  # qd <= 0.2 of the task's 0.5
+    assert answer.task_scale == pytest.approx(0.4, abs=1e-7)
+    np.testing.assert_allclose(answer.qdot, [0.2], atol=1e-7)
+    deficient = Problem([Term(np.eye(3), np.zeros(3))], [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+                        [0.1, 0.2], inequality_matrix=[[0.0, 1.0, 0.0]], inequality_bound=[0.1])
+    assert task_space_rows(formulate(deficient)) == {}
