@@ -495,14 +495,13 @@ def task_space_rows(qp: QuadraticProgram) -> dict[int, FloatArray]:
     pivots = np.abs(np.diag(triangle))
     if pivots.min(initial=np.inf) <= RANK_TOLERANCE * pivots.max(initial=0.0):
         return {}     # J_n without full row rank: Q spans more than its row space
-    found: dict[int, FloatArray] = {}
-    for k in finite:
-        row = qp.G[k]
-        coefficients = basis.T @ row
-        norm = float(np.linalg.norm(row))
-        if norm > 0.0 and np.linalg.norm(row - basis @ coefficients) <= TASK_ROW_TOLERANCE * norm:
-            found[int(k)] = scipy.linalg.solve_triangular(triangle, coefficients)
-    return found
+    rows = qp.G[finite]
+    coefficients = rows @ basis                                # (k, m): Q^T g_k per row
+    residual = np.linalg.norm(rows - coefficients @ basis.T, axis=1)
+    norms = np.linalg.norm(rows, axis=1)
+    hits = np.flatnonzero((norms > 0.0) & (residual <= TASK_ROW_TOLERANCE * norms))
+    return {int(finite[i]): scipy.linalg.solve_triangular(triangle, coefficients[i])
+            for i in hits}
 
 
 def demanding_rows(qp: QuadraticProgram) -> np.ndarray:
