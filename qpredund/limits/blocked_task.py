@@ -43,10 +43,9 @@ feasible hold-still step of the stuck UR5 infeasible. Moving away from the obsta
 set: the largest feasible ``s``, then the optimum of cost (3).
 
 One row per (segment, rigid obstacle) pair, always (``h = +inf`` while ``f >= 1``, where ``J_n`` is
-(nearly) singular itself, the pair has no damper row, or a joint along ``v`` has no velocity limit),
-labelled ``"blocked:<segment>/<obstacle id>"``.
-On with the damper (option ``collision``); ``blocked_ratio = 0`` turns it off. Not applied to
-self-collision or impact rows.
+(nearly) singular itself, or the pair has no damper row), labelled
+``"blocked:<segment>/<obstacle id>"``. On with the damper (option ``collision``);
+``blocked_ratio = 0`` turns it off. Not applied to self-collision or impact rows.
 """
 
 from __future__ import annotations
@@ -60,7 +59,7 @@ import numpy as np
 from ..problem import FloatArray
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters
-from .collision import obstacle_label, obstacle_pairs, state_damper_rows
+from .collision import state_damper_rows
 from .registry import LimitEntry, Option, number, parse_number
 from .rows import InequalityRows
 
@@ -139,15 +138,13 @@ class BlockedTaskLimit(ClearanceLimit):
         set_(self, "zone", parse_number(self.zone, "blocked_zone", positive=True, maximum=1.0))
 
     def compute_rows(self, state: StepState) -> InequalityRows:
-        robot = state.robot
-        pairs = obstacle_pairs(state, self.parameters, flexible=False)
         dampers = state_damper_rows(state, self.parameters)
-        matrix = np.zeros((len(pairs), robot.dof))
-        bound = np.full(len(pairs), np.inf)
-        speed_limit = np.abs(np.asarray(robot.qdot_max, dtype=np.float64))
+        matrix = np.zeros_like(dampers.matrix)
+        bound = np.full(dampers.count, np.inf)
+        speed_limit = np.asarray(state.robot.qdot_max, dtype=np.float64)   # finite, > 0 (Robot)
         gain = self.parameters.damper_gain
         ee_jacobian: FloatArray | None = None
-        for k in range(len(pairs)):
+        for k in range(dampers.count):
             proximity = float(dampers.bound[k]) / gain   # rho = (d - d_s) / (d_i - d_s)
             if not proximity < self.zone:            # also +inf: no damper row
                 continue
@@ -159,15 +156,11 @@ class BlockedTaskLimit(ClearanceLimit):
             fraction = max(found.relative / self.ratio, proximity / self.zone, 0.0)
             if fraction >= 1.0:
                 continue
-            moving = np.abs(found.joint_direction)
-            box_speed = float(moving[moving > 0.0] @ speed_limit[moving > 0.0])
-            if not np.isfinite(box_speed):       # a joint without a velocity limit: no scale
-                continue
-            beta = fraction * box_speed
+            beta = fraction * float(np.abs(found.joint_direction) @ speed_limit)
             allowed = max(float(dampers.bound[k]), 0.0) / float(np.linalg.norm(dampers.matrix[k]))
             matrix[k] = found.task_direction @ ee_jacobian
             bound[k] = found.approach * allowed + found.sigma * beta
-        labels = tuple(f"blocked:{obstacle_label(c, i)}" for i, c in pairs)
+        labels = tuple(f"blocked:{label.removeprefix('damper:')}" for label in dampers.labels)
         return InequalityRows(matrix, bound, labels)
 
 
