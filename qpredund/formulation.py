@@ -200,9 +200,11 @@ def formulate(source: Problem | StepState, terms: Sequence[CostTerm] = (),
     ``formulate(problem)``: a :class:`~qpredund.Problem` that carries its Jacobians, bounds and
     rows (raw mode). ``formulate(state, terms, limits)``: the objective parts of ``terms``
     (:mod:`qpredund.terms`; exactly one of them, the end-effector task, gives the equality) and
-    the rows and bounds of ``limits`` (:mod:`qpredund.limits`, in row order) at ``state``. Both
-    go through one numeric core (:func:`assemble`), so a problem built from the same robot,
-    references and limits gives the same QP either way.
+    the rows and bounds of ``limits`` (:mod:`qpredund.limits`, in row order) at ``state``. The
+    state path sums the terms' parts in :func:`assemble`; the problem path forms the same sums
+    from its stacked rows in two products (:func:`_problem_program`, the request's hot path), and
+    tests/test_limits.py holds the two to 1e-12 on every bundled scene, so a problem built from the
+    same robot, references and limits gives the same QP either way.
     """
     if isinstance(source, Problem):
         if terms or limits:
@@ -286,10 +288,10 @@ def assemble(objectives: Sequence[Objective], A: FloatArray, b: FloatArray, ee_w
              lower: FloatArray, upper: FloatArray, G: FloatArray, h: FloatArray,
              labels: tuple[str, ...], relaxation: FloatArray | None, *,
              eigenvalue_floor: float = EIGENVALUE_FLOOR) -> QuadraticProgram:
-    """The one numeric core of :func:`formulate`: the objective parts summed (``P`` symmetrised),
-    the task ``A x = b``, the bounds ``lower <= x <= upper`` and the rows ``G x <= h`` (one label
-    each, or none; ``relaxation`` as :attr:`QuadraticProgram.relaxation`) as a
-    :class:`QuadraticProgram`.
+    """The numeric core of ``formulate(state, terms, limits)``: the objective parts summed (``P``
+    symmetrised), the task ``A x = b``, the bounds ``lower <= x <= upper`` and the rows
+    ``G x <= h`` (one label each, or none; ``relaxation`` as :attr:`QuadraticProgram.relaxation`)
+    as a :class:`QuadraticProgram`.
 
     ``sigma1``/``sigma2`` and the stacked reference rows are those of the parts that are
     reference terms (:attr:`Objective.rows`).
