@@ -54,9 +54,10 @@ acceleration limit exceeded.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -288,8 +289,14 @@ def constraint_violations(trace: Trace, scenario: Scenario) -> list[str]:
     return problems
 
 
-def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
-    """The ``compare`` row of one run (keys in the module docstring)."""
+def scene_row(run: SceneRun, trace: Trace, *,
+              blocked: Callable[[Scenario], TargetClearance | None] = target_blocked
+              ) -> dict[str, Any]:
+    """The ``compare`` row of one run (keys in the module docstring).
+
+    ``blocked``: :func:`target_blocked` (a posture search, ~1 s), or a memo of it shared by the
+    runs of one scene (:func:`scene_rows`), which share their scenario.
+    """
     from .compare import row
 
     summary = trace.summary()
@@ -329,10 +336,10 @@ def scene_row(run: SceneRun, trace: Trace) -> dict[str, Any]:
     options = run.scenario.constraints
     if (run.constraints == "collision+limits" and options is not None
             and base["final_target_error_m"] > FINAL_TARGET_TOLERANCE):
-        blocked = target_blocked(run.scenario)
+        found = blocked(run.scenario)
         base["safety_distance_m"] = options.safety_distance
-        if blocked is not None:
-            base["target_best_clearance_m"] = blocked.clearance
+        if found is not None:
+            base["target_best_clearance_m"] = found.clearance
     return base
 
 
@@ -415,9 +422,16 @@ def bundled_scenes(configs: Path | None = None) -> list[tuple[str, Scenario]]:
             for label, scenario in scenes]
 
 
+def scene_rows(results: Sequence[tuple[SceneRun, Trace]]) -> list[dict[str, Any]]:
+    """:func:`scene_row` of each run, the posture search of a blocked target done once per
+    scenario (the collision runs of both solvers share theirs)."""
+    blocked = functools.cache(target_blocked)
+    return [scene_row(run, trace, blocked=blocked) for run, trace in results]
+
+
 def compare_scene(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
     """The rows of every run of :func:`scene_runs` on ``scenario``."""
-    return [scene_row(run, trace) for run, trace in run_scene(scenario, progress=progress)]
+    return scene_rows(run_scene(scenario, progress=progress))
 
 
 def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
         done_when_misses,
         format_done_when_rows,
         run_scene,
-        scene_row,
+        scene_rows,
         scene_runs,
     )
 
@@ -53,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for label, scenario in scenes:
         runs = [r for r in scene_runs(scenario) if r.method is Method.QP]
-        for run_, trace in run_scene(scenario, runs):
-            row = scene_row(run_, trace)
+        for row in scene_rows(run_scene(scenario, runs)):
             row.update(scene=label, misses=done_when_misses(row))
             rows.append(row)
     missed = sum(bool(r["misses"]) for r in rows)
