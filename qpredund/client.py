@@ -144,8 +144,8 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
             non-finite or empty ``q`` or velocity, a negative weight, crossed bounds, obstacles or
             ``qdot_previous`` without ``constraints``, invalid constraint options or obstacles.
     """
+    from .arrays import as_vector, as_weight
     from .errors import InvalidProblem
-    from .problem import as_vector, as_weight
 
     for name, value, kind in (("method", method, Method), ("solver", solver, Solver)):
         try:
@@ -209,9 +209,9 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
 def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any],
                      constraints: Any, qdot_previous: ArrayLike | None) -> None:
     """Fill ``obstacles`` and ``constraints`` of ``request`` (see :func:`model_request`)."""
+    from .arrays import as_vector
     from .errors import InvalidScenario
     from .geometry.obstacles import Obstacle
-    from .problem import as_vector
     from .wire import (
         constraint_options_from_proto,
         constraints_to_proto,
@@ -359,8 +359,8 @@ class Client:
         """Forward kinematics of a served robot at ``q`` (rad): an ``FkResponse`` with every control
         point's world position, the link segments and the end-effector pose (m, rad), computed by
         the server's model (ServiceError for an invalid ``q`` or an unknown robot)."""
+        from .arrays import as_vector
         from .errors import InvalidProblem
-        from .problem import as_vector
 
         try:
             values = as_vector(q, "q").tolist()

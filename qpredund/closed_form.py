@@ -28,8 +28,8 @@ import numpy as np
 from scipy.linalg import LinAlgError
 from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
 
+from .arrays import FloatArray
 from .formulation import EIGENVALUE_FLOOR, QuadraticProgram
-from .problem import FloatArray
 
 #: Smallest accepted ratio of the smallest to the largest squared Cholesky pivot (a cheap lower
 #: bound on 1/cond); below it the matrix is treated as singular.

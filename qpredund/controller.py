@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import closed_form
+from .arrays import FloatArray
 from .formulation import (
     DenseQP,
     QuadraticProgram,
@@ -51,7 +52,7 @@ from .formulation import (
     formulate,
     scaled_task_program,
 )
-from .problem import FloatArray, Problem
+from .problem import Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
 from .solvers.polish import polish

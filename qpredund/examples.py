@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from .problem import FloatArray, Problem, Term
+from .arrays import FloatArray
+from .problem import Problem, Term
 
 #: The paper's starting configuration (Simulation section): theta0 = (pi, -pi/2, 0), rad.
 PAPER_THETA0 = (math.pi, -math.pi / 2, 0.0)

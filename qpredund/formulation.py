@@ -75,9 +75,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.linalg
 
+from .arrays import FloatArray
 from .errors import InvalidProblem
 from .lazy import derived, materialised
-from .problem import FloatArray, Problem
+from .problem import Problem
 from .terms.base import CostTerm, Objective
 from .terms.regularisation import EIGENVALUE_FLOOR, floored_hessian
 

@@ -23,8 +23,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray, as_vector, as_weight
 from .errors import InvalidProblem
-from .problem import FloatArray, Term, as_vector, as_weight
+from .problem import Term
 
 #: The term's name in a Problem (``Term.point``).
 POSTURE_POINT = "posture"

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray
 from .geometry.distance import clearances
 from .geometry.obstacles import Obstacle
-from .problem import FloatArray
 from .robots.base import Robot
 
 #: How far a posture at the target may lie from the start, rad (per joint).

@@ -56,10 +56,10 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray
 from .errors import InvalidScenario
 from .geometry.distance import check_dimensions, point_proximities, segment_proximity
 from .geometry.obstacles import Obstacle
-from .problem import FloatArray
 from .robots.base import Robot
 
 #: Speed profiles of the ramp, ``u`` in [0, 1] -> fraction of ``v_max``.

@@ -6,8 +6,8 @@ import enum
 from dataclasses import dataclass
 from typing import Any
 
+from .arrays import FloatArray
 from .lazy import derived, materialised
-from .problem import FloatArray
 
 
 class Method(enum.Enum):

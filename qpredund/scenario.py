@@ -99,12 +99,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray
 from .constraints import ConstraintOptions
 from .constraints.options import link_radii as constraint_link_radii, options_from_table
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
-from .problem import FloatArray, Problem, Term
+from .problem import Problem, Term
 from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
 from .robots.base import is_ee_name, segment_names

@@ -78,10 +78,11 @@ from typing import Any
 
 import numpy as np
 
+from .arrays import FloatArray
 from .constraints import ConstraintOptions, apply_constraints, approach_speeds
 from .controller import Controller
 from .geometry import clearances
-from .problem import FloatArray, Problem
+from .problem import Problem
 from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario, scene_table
 

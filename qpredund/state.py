@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray
 from .errors import InvalidScenario
 from .geometry.distance import Clearance, clearances
 from .geometry.obstacles import Obstacle
-from .problem import FloatArray
 from .robots.base import Robot, joint_positions
 
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .arrays import FloatArray
 from .errors import InvalidScenario
-from .problem import FloatArray
 
 #: The time laws offered (only the quintic one: zero velocity and acceleration at the waypoints).
 TIME_LAWS = ("quintic",)

@@ -24,9 +24,10 @@ from google.protobuf import json_format
 from google.protobuf.message import DecodeError
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
+from .arrays import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS
 from .errors import InvalidRequest, InvalidScenario
 from .geometry.obstacles import Capsule, Circle, Obstacle, PointCloud, Sphere
-from .problem import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS, Problem, Term
+from .problem import Problem, Term
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used

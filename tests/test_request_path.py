@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from qpredund import InvalidProblem, Problem, Term
 from qpredund.bench import headofline
 from qpredund.client import Client
-from qpredund.problem import MAX_BOUND, MAX_MAGNITUDE
+from qpredund.arrays import MAX_BOUND, MAX_MAGNITUDE
 from qpredund.service.routing import CostModel
 from qpredund.wire import pb, request_from_problem
 

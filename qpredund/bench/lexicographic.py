@@ -20,9 +20,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linprog
 
+from ..arrays import FloatArray
 from ..controller import checked_solution
 from ..formulation import QuadraticProgram
-from ..problem import FloatArray
 from ..solvers import QPSolver, SolverOutcome
 
 #: Back-off from ``s*`` that made the re-solved QP strictly feasible.

@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..controller import Controller
-from ..problem import FloatArray, Problem
+from ..problem import Problem
 from ..result import Status
 
 #: Control period of the sequences, s.

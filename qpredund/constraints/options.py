@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
 from ..limits import ClearanceParameters, Limit, build_limits, normalise
 from ..limits.registry import joint_values, link_radii, options as registered_options, scenario_option_names
-from ..problem import FloatArray
 
 if TYPE_CHECKING:
     from ..geometry.obstacles import Obstacle

@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..problem import FloatArray
 from .obstacles import Obstacle, PointCloud
 
 if TYPE_CHECKING:

@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..problem import FloatArray
 
 
 def _label(kind: str, obstacle_id: str) -> str:

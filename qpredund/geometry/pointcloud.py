@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..problem import FloatArray
 
 #: Most points in one cloud: a depth image downsampled to a 1 cm voxel grid over a canopy holds
 #: 1e3-1e4; more is an unfiltered image (~3e5 points) that should be downsampled before sending.

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 from ..state import StepState
 from .base import JointIntervalLimit
 from .registry import LimitEntry, Option, joint_values, parse_per_joint, per_joint

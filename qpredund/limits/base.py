@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 from .rows import InequalityRows, joint_bound_rows
 
 if TYPE_CHECKING:

@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters
 from .collision import state_damper_rows

@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..geometry.distance import Clearance, clearances
 from ..geometry.obstacles import Obstacle
-from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters

@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..geometry.distance import Clearance
-from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters

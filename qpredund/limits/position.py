@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 from ..state import StepState
 from .base import JointIntervalLimit
 from .registry import LimitEntry, Option, flag, number, parse_number

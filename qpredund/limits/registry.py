@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..problem import FloatArray
 from .base import Limit
 
 #: The kinds of option values, and so how the wire and TOML carry them: ``flag`` (bool),

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..geometry.distance import DEGENERATE_DISTANCE, closest_points_between_segments, segment_radius
-from ..problem import FloatArray
 from ..robots.base import Robot
 from ..state import StepState
 from .clearance import ClearanceLimit, ClearanceParameters

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray, as_vector, as_weight
 from ..errors import InvalidProblem
-from ..problem import FloatArray, as_vector, as_weight
 from ..state import StepState
 from .base import Limit
 from .rows import InequalityRows

@@ -44,8 +44,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray, as_vector, as_weight
 from ..errors import InvalidProblem, InvalidScenario
-from ..problem import FloatArray, Problem, Term, as_vector, as_weight
+from ..problem import Problem, Term
 
 #: The name every robot gives its end-effector control point.
 EE_POINT = "ee"

@@ -26,10 +26,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
 from ..geometry.distance import Clearance, Proximity
 from ..geometry.obstacles import Obstacle, PointCloud
-from ..problem import FloatArray
 
 #: Below this length (m) an obstacle's core is a point and the obstacle a sphere.
 POINT_CORE = 1e-12

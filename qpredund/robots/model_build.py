@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..problem import FloatArray
 
 
 @dataclass(frozen=True)

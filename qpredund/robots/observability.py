@@ -25,8 +25,9 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidProblem
-from ..problem import FloatArray, Problem
+from ..problem import Problem
 from .base import Robot
 
 #: A column whose largest entry is below this fraction of the largest entry of all Jacobians

@@ -45,10 +45,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..errors import InvalidProblem, InvalidScenario
 from ..geometry.distance import Clearance
 from ..geometry.obstacles import Obstacle
-from ..problem import FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
 from .collision_bodies import CollisionBodies
 from .model_build import (

@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import MAX_DOF, FloatArray
 from ..errors import InvalidProblem, InvalidScenario
-from ..problem import MAX_DOF, FloatArray
 from .base import EE_POINT, joint_limits, joint_positions, workspace_point
 
 #: Default position limit, rad: one full turn either way. The paper states no limits; this keeps

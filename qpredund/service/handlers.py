@@ -31,9 +31,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
+from ..arrays import FloatArray
 from ..dispatch import ControllerPool, answer_request
 from ..errors import InvalidProblem, InvalidRequest
-from ..problem import FloatArray, Problem
+from ..problem import Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
 from ..robots.base import Robot, build_problem, continuous_joints, is_ee_name, locked_joints, segment_names

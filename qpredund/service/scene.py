@@ -29,9 +29,10 @@ from typing import TYPE_CHECKING
 from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
+from ..arrays import FloatArray
 from ..errors import InvalidRequest, InvalidScenario
 from ..geometry.obstacles import Obstacle
-from ..problem import FloatArray, Problem
+from ..problem import Problem
 from ..references import ReferenceLaw
 
 if TYPE_CHECKING:

@@ -6,8 +6,8 @@ import enum
 from dataclasses import dataclass
 from typing import Protocol
 
+from ..arrays import FloatArray
 from ..formulation import DenseQP
-from ..problem import FloatArray
 
 
 class SolverOutcome(enum.Enum):

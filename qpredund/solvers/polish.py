@@ -24,8 +24,8 @@ import warnings
 import numpy as np
 import scipy.linalg
 
+from ..arrays import FloatArray
 from ..formulation import DenseQP
-from ..problem import FloatArray
 
 #: A bound or row within this distance (absolute + relative to its value) of the iterate is
 #: guessed active.

@@ -14,7 +14,7 @@ import abc
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 
 if TYPE_CHECKING:
     from ..state import StepState

@@ -22,8 +22,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray, as_weight
 from ..errors import InvalidProblem
-from ..problem import FloatArray, Term, as_weight
+from ..problem import Term
 from .base import CostTerm, Objective
 
 if TYPE_CHECKING:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 from .base import CostTerm, Objective
 
 if TYPE_CHECKING:

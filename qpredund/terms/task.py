@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..problem import FloatArray, as_vector, as_weight
+from ..arrays import FloatArray, as_vector, as_weight
 from .base import CostTerm, Objective
 
 if TYPE_CHECKING:

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..arrays import FloatArray
 from ..geometry import Obstacle, segment_proximity
-from ..problem import FloatArray
 from ..robots import Robot
 
 #: Row kinds that have a witness segment (see the module docstring).

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..problem import FloatArray
+from ..arrays import FloatArray
 
 #: Colour of a visual without a URDF material (light grey).
 DEFAULT_COLOR = (200, 200, 200)

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..errors import InvalidScenario
 from ..geometry import Obstacle
-from ..problem import FloatArray
 from ..robots import Robot, load_robot
 from ..scenario import parse_obstacles
 from .frames import ArmFrame, arm_frame

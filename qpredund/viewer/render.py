@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..geometry import Capsule, Obstacle, PointCloud
-from ..problem import FloatArray
 from .frames import ArmFrame, lift
 
 if TYPE_CHECKING:
