@@ -44,15 +44,10 @@ import numpy as np
 
 from . import closed_form
 from .arrays import FloatArray
-from .formulation import (
-    DenseQP,
-    QuadraticProgram,
-    ScaledTaskProgram,
-    floored_hessian,
-    formulate,
-    scaled_task_program,
-)
+from .formulation import QuadraticProgram, ScaledTaskProgram, formulate, scaled_task_program
+from .kkt import NotPositiveDefinite, TaskOptimum, floored_hessian, task_optimum
 from .problem import Problem
+from .qp import DenseQP
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
 from .solvers.polish import polish
@@ -166,7 +161,7 @@ class Controller:
         if check and answer.qdot is not None:
             try:
                 difference = relative_difference(answer.qdot, closed_form.weighted_closed_form(qp))
-            except closed_form.NotPositiveDefinite:
+            except NotPositiveDefinite:
                 difference = None
         elapsed = time.perf_counter() - started
         return self._result(qp, answer, elapsed, difference, bounded)
@@ -175,9 +170,9 @@ class Controller:
 
     def _solve_qp(self, qp: QuadraticProgram, strict: bool) -> _Answer:
         try:
-            optimum: closed_form.TaskOptimum | None = closed_form.task_optimum(
+            optimum: TaskOptimum | None = task_optimum(
                 qp.P, qp.q, qp.A, qp.b, floor=qp.eigenvalue_floor)
-        except closed_form.NotPositiveDefinite:
+        except NotPositiveDefinite:
             optimum = None
         if self.shortcut and optimum is not None:
             residual = _residual_if_feasible(qp, optimum.qdot)
@@ -246,7 +241,7 @@ class Controller:
     def _solve_closed_form(self, qp: QuadraticProgram) -> _Answer:
         try:
             qdot = _CLOSED_FORMS[self.method](qp)
-        except closed_form.NotPositiveDefinite as exc:
+        except NotPositiveDefinite as exc:
             return _Answer(None, Status.SINGULAR, str(exc), 0.0)
         if not np.isfinite(qdot).all():
             return _Answer(None, Status.SINGULAR, "non-finite closed-form solution", 0.0)

@@ -77,18 +77,15 @@ import scipy.linalg
 
 from .arrays import FloatArray
 from .errors import InvalidProblem
+from .kkt import EIGENVALUE_FLOOR, TaskOptimum, floored_hessian, task_optimum
 from .lazy import derived, materialised
 from .problem import Problem
+from .qp import DenseQP
 from .terms.base import CostTerm, Objective
-from .terms.regularisation import EIGENVALUE_FLOOR, floored_hessian
 
 if TYPE_CHECKING:   # the limits and the state import the robots (Pinocchio): loaded when used
     from .limits.base import Limit
     from .state import StepState
-
-
-if TYPE_CHECKING:   # closed_form imports this module
-    from .closed_form import TaskOptimum
 
 #: ``w`` and ``w1`` of the task-scale penalty ``w (1 - s)^2 + w1 (1 - s)``, in units of
 #: :func:`cost_unit`.
@@ -98,42 +95,6 @@ TASK_LINEAR_WEIGHT = 1e4
 #: at ``s = 0``); ``W = w``. Heavier weights (10, 100, 1e3) were measured to stall ProxQP for
 #: 1e3-1e5 iterations on the harvest steps that need the relaxation (DAQP: same answer).
 RELAXATION_WEIGHT = 1.0
-
-
-@dataclass(frozen=True)
-class DenseQP:
-    """``min 1/2 x'Px + q'x  s.t.  A x = b,  lb <= x <= ub,  G x <= h`` (G, h may be empty): what
-    every solver backend takes."""
-
-    P: FloatArray
-    q: FloatArray
-    A: FloatArray
-    b: FloatArray
-    lb: FloatArray
-    ub: FloatArray
-    G: FloatArray
-    h: FloatArray
-
-    @property
-    def n(self) -> int:
-        return int(self.P.shape[0])
-
-    @property
-    def n_eq(self) -> int:
-        return int(self.A.shape[0])
-
-    @property
-    def n_in(self) -> int:
-        return int(self.G.shape[0])
-
-    def rows_hold(self, x: FloatArray, tolerance: float) -> bool:
-        """Whether ``G x <= h`` holds on every finite row to ``tolerance * max(1, |h_k|)``
-        (rows with ``h = +inf`` are absent)."""
-        if not self.n_in:
-            return True
-        finite = np.isfinite(self.h)
-        excess = self.G[finite] @ x - self.h[finite]
-        return not (excess > tolerance * np.maximum(1.0, np.abs(self.h[finite]))).any()
 
 
 @dataclass(frozen=True)
@@ -350,7 +311,6 @@ def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None,
     if optimum is None:
         from scipy.linalg import LinAlgError
 
-        from .closed_form import task_optimum  # closed_form imports this module: imported here
         try:
             optimum = task_optimum(hessian, qp.q, qp.A, qp.b, "Sigma1~")
         except LinAlgError:
@@ -400,13 +360,6 @@ class ScaledTaskProgram(DenseQP):
         mean = float(np.mean(np.diag(self.P)[:n])) if n else 0.0
         d[n:] = math.sqrt(max(mean, 1e-12) / self.P[n, n])
         return d
-
-
-def column_scaled(qp: DenseQP, d: FloatArray) -> DenseQP:
-    """``qp`` in the variables ``y = x / d`` (``x = d y``): the same QP with columns scaled."""
-    return DenseQP(P=qp.P * np.outer(d, d), q=qp.q * d, A=qp.A * d, b=qp.b, lb=qp.lb / d,
-                   ub=qp.ub / d, G=qp.G * d, h=qp.h)
-
 
 
 def scaled_task_program(qp: QuadraticProgram,

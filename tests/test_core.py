@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 from qpredund import Controller, InvalidProblem, Method, Problem, Status, Term, formulate, solve
 from qpredund.controller import relative_difference
-from qpredund.formulation import floored_hessian
+from qpredund.kkt import floored_hessian
 from qpredund.examples import PAPER_THETA0, paper_example, planar_point_jacobian
 
 from strategies import problems

@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from strategies import problems
 
 from qpredund import Controller, Problem, Status, formulate
-from qpredund.formulation import DenseQP, scaled_task_program
+from qpredund.formulation import scaled_task_program
+from qpredund.qp import DenseQP
 from qpredund.solvers import make_solver
 from qpredund.solvers.polish import polish
 

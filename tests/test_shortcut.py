@@ -8,9 +8,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from qpredund import Controller, Problem, Status, Term, formulate
-from qpredund.closed_form import task_optimum
+from qpredund.kkt import task_optimum
 from qpredund.controller import SHORTCUT_MESSAGE, relative_difference
-from qpredund.formulation import floored_hessian
+from qpredund.kkt import floored_hessian
 
 from strategies import problems
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from ..arrays import FloatArray
-from ..formulation import DenseQP
+from ..qp import DenseQP
 
 
 class SolverOutcome(enum.Enum):

@@ -20,7 +20,8 @@ from dataclasses import replace
 import daqp
 import numpy as np
 
-from ..formulation import DenseQP, ScaledTaskProgram, column_scaled
+from ..formulation import ScaledTaskProgram
+from ..qp import DenseQP, column_scaled
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 #: DAQP exit flags: > 0 solved; -1 primal infeasible; -2 cycling; -3 unbounded; -4 iteration limit;

@@ -13,7 +13,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from ..formulation import DenseQP
+from ..qp import DenseQP
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 _INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent

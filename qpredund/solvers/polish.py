@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from ..arrays import FloatArray
-from ..formulation import DenseQP
+from ..qp import DenseQP
 
 #: A bound or row within this distance (absolute + relative to its value) of the iterate is
 #: guessed active.

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import proxsuite
 
-from ..formulation import DenseQP
+from ..qp import DenseQP
 from .base import SolverOutcome, SolverOutput, SolverSettings
 
 _proxqp = proxsuite.proxqp

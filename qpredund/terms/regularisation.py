@@ -16,32 +16,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..arrays import FloatArray
+from ..kkt import EIGENVALUE_FLOOR, floored_hessian
 from .base import CostTerm, Objective
 
 if TYPE_CHECKING:
     from ..state import StepState
-
-#: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
-EIGENVALUE_FLOOR = 1e-6
-
-
-def floored_hessian(P: FloatArray, fraction: float = EIGENVALUE_FLOOR) -> FloatArray:
-    """``P`` with eigenvalues below ``fraction * lambda_max`` lifted to that floor.
-
-    ``P`` itself (not a reconstruction) when no eigenvalue is below the floor, so well-posed
-    problems are solved exactly as posed.
-    """
-    if P.shape[0] == 0 or fraction <= 0.0:
-        return P
-    eigenvalues, vectors = np.linalg.eigh(P)
-    floor = fraction * max(float(eigenvalues[-1]), 1.0e-12)
-    if eigenvalues[0] >= floor:
-        return P
-    lifted = (vectors * np.maximum(eigenvalues, floor)) @ vectors.T
-    lifted += lifted.T
-    lifted *= 0.5
-    return lifted
-
 
 @dataclass(frozen=True)
 class EigenvalueFloor(CostTerm):
