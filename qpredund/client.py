@@ -60,8 +60,8 @@ from .wire import METHOD_TO_PROTO, SOLVER_TO_PROTO, request_from_problem
 if TYPE_CHECKING:
     import zenoh
 
-    from .constraints import ConstraintOptions
     from .geometry.obstacles import Obstacle
+    from .limits import ConstraintOptions
     from .posture import Posture
 
 __all__ = ["Client", "ClientError", "ProtocolError", "ServiceError", "ServiceTimeout",
@@ -241,8 +241,7 @@ def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any
         message.CopyFrom(constraints)
         constraint_options_from_proto(message)  # validates
     else:
-        from .constraints import ConstraintOptions
-        from .limits import options as registered_options
+        from .limits import ConstraintOptions, options as registered_options
         if not isinstance(constraints, ConstraintOptions):
             known = sorted(registered_options())
             for name in constraints:

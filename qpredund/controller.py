@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING
@@ -53,9 +52,7 @@ from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make
 from .solvers.polish import polish
 
 if TYPE_CHECKING:
-    from .limits.base import Limit
-    from .state import StepState
-    from .terms.base import CostTerm
+    from .step import Step
 
 #: Bound violation (absolute + relative to the bound) treated as solver noise and clipped away.
 BOUND_NOISE = 1e-6
@@ -135,20 +132,14 @@ class Controller:
         if self._backend is not None:
             self._backend.clear_warm_start()
 
-    def solve(self, problem: Problem, *, strict: bool | None = None,
+    def solve(self, source: Problem | Step, *, strict: bool | None = None,
               cross_check: bool | None = None) -> Result:
-        """Joint velocities for ``problem``; see the module docstring."""
+        """Joint velocities for a raw-mode :class:`~qpredund.Problem` or a model-path
+        :class:`~qpredund.step.Step` (the same QP either way,
+        :func:`~qpredund.formulation.formulate`); see the module docstring."""
         started = time.perf_counter()
-        return self._solve(formulate(problem), started, strict, cross_check, problem.has_bounds)
-
-    def solve_step(self, state: StepState, terms: Sequence[CostTerm],
-                   limits: Sequence[Limit], *, strict: bool | None = None,
-                   cross_check: bool | None = None) -> Result:
-        """Joint velocities for ``formulate(state, terms, limits)``
-        (:func:`~qpredund.formulation.formulate`): the same answer as :meth:`solve` of the
-        problem built from the same robot, references and limits."""
-        started = time.perf_counter()
-        return self._solve(formulate(state, terms, limits), started, strict, cross_check, True)
+        bounded = source.has_bounds if isinstance(source, Problem) else source.bounded
+        return self._solve(formulate(source), started, strict, cross_check, bounded)
 
     def _solve(self, qp: QuadraticProgram, started: float, strict: bool | None,
                cross_check: bool | None, bounded: bool) -> Result:

@@ -24,6 +24,7 @@ from .controller import Controller
 from .errors import InvalidProblem, InvalidRequest
 from .problem import Problem
 from .result import Method, Result, Solver
+from .step import Step
 from .wire import (
     METHOD_FROM_PROTO,
     SOLVER_FROM_PROTO,
@@ -32,10 +33,13 @@ from .wire import (
     response_from_result,
 )
 
-ProblemBuilder = Callable[[pb.SolveRequest], Problem]
-#: Solves a validated problem with the chosen method and solver: ``(request, problem, method,
+#: What a request is solved from: a raw-mode :class:`~qpredund.Problem` or a model-mode
+#: :class:`~qpredund.step.Step` (the controller formulates either the same way).
+Source = Problem | Step
+ProblemBuilder = Callable[[pb.SolveRequest], Source]
+#: Solves a validated problem with the chosen method and solver: ``(request, source, method,
 #: solver) -> Result`` (the request gives ``strict``, ``cross_check`` and ``client_id``).
-Run = Callable[[pb.SolveRequest, Problem, Method, Solver], Result]
+Run = Callable[[pb.SolveRequest, Source, Method, Solver], Result]
 
 
 def choose(request: pb.SolveRequest, method: Method = Method.QP,
@@ -69,17 +73,17 @@ class ControllerPool:
             controller = self._controllers[key] = Controller(method, solver)
         return controller
 
-    def run(self, request: pb.SolveRequest, problem: Problem, method: Method,
+    def run(self, request: pb.SolveRequest, source: Source, method: Method,
             solver: Solver) -> Result:
         """A :data:`Run`: this pool's warm Controller (its warm start kept)."""
-        return self.get(method, solver).solve(problem, strict=request.strict,
+        return self.get(method, solver).solve(source, strict=request.strict,
                                               cross_check=request.cross_check)
 
 
 def answer_request(request: pb.SolveRequest, run: Run | ControllerPool,
                    build_problem: ProblemBuilder = problem_from_request, *,
                    method: Method = Method.QP, solver: Solver = Solver.OSQP,
-                   finish: Callable[[pb.SolveResponse, Problem], None] | None = None
+                   finish: Callable[[pb.SolveResponse, Source], None] | None = None
                    ) -> tuple[pb.SolveResponse, bool]:
     """``(SolveResponse, ok)`` for one request; ``ok`` is False for an invalid request.
 

@@ -67,8 +67,7 @@ exist)::
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -76,16 +75,13 @@ import numpy as np
 import scipy.linalg
 
 from .arrays import FloatArray
-from .errors import InvalidProblem
 from .kkt import EIGENVALUE_FLOOR, TaskOptimum, floored_hessian, task_optimum
 from .lazy import derived, materialised
 from .problem import Problem
 from .qp import DenseQP
-from .terms.base import CostTerm, Objective
 
-if TYPE_CHECKING:   # the limits and the state import the robots (Pinocchio): loaded when used
-    from .limits.base import Limit
-    from .state import StepState
+if TYPE_CHECKING:
+    from .step import Step
 
 #: ``w`` and ``w1`` of the task-scale penalty ``w (1 - s)^2 + w1 (1 - s)``, in units of
 #: :func:`cost_unit`.
@@ -130,14 +126,6 @@ class QuadraticProgram(DenseQP):
     def __getstate__(self) -> dict[str, Any]:
         return materialised(self)
 
-    def with_task_scale(self, scale: float) -> QuadraticProgram:
-        """The same QP with ``b = scale * Xd_n`` (the scaled task of infeasible bounds).
-
-        ``q`` keeps ``Sigma2^`` of the unscaled ``Xd_n``: on ``A x = s b`` the ``k_n`` term is a
-        constant either way, so the minimiser is the same.
-        """
-        return replace(self, b=scale * self.b)
-
     def reference_cost(self, x: FloatArray) -> float:
         """Cost (3) at ``x``: ``sum_i k_i |Xd_i - J_i x|^2`` over the reference terms."""
         residual = self.reference_velocity - self.reference_jacobian @ x
@@ -155,50 +143,57 @@ class QuadraticProgram(DenseQP):
         return "\n".join(parts)
 
 
-def formulate(source: Problem | StepState, terms: Sequence[CostTerm] = (),
-              limits: Sequence[Limit] = ()) -> QuadraticProgram:
+def formulate(source: Problem | Step) -> QuadraticProgram:
     """The QP of cost (3) (Eqs. (9), (12)-(15)); see the module docstring.
 
     ``formulate(problem)``: a :class:`~qpredund.Problem` that carries its Jacobians, bounds and
-    rows (raw mode). ``formulate(state, terms, limits)``: the objective parts of ``terms``
-    (:mod:`qpredund.terms`; exactly one of them, the end-effector task, gives the equality) and
-    the rows and bounds of ``limits`` (:mod:`qpredund.limits`, in row order) at ``state``. The
-    state path sums the terms' parts in :func:`assemble`; the problem path forms the same sums
-    from its stacked rows in two products (:func:`_problem_program`, the request's hot path), and
-    tests/test_limits.py holds the two to 1e-12 on every bundled scene, so a problem built from the
-    same robot, references and limits gives the same QP either way.
+    rows (raw mode). ``formulate(step)``: a :class:`~qpredund.step.Step`, the rows of its terms
+    (:mod:`qpredund.terms`) and its task at its state, and the bounds and rows of its limits
+    (:mod:`qpredund.limits`, in row order). Both go through the one assembly
+    (:func:`_program`), so ``formulate(step)`` and ``formulate(Problem.from_step(step))`` are
+    the same QP, bit for bit.
     """
     if isinstance(source, Problem):
-        if terms or limits:
-            raise TypeError("formulate(problem) takes no terms or limits (they are in the problem)")
-        return _problem_program(source)
-    return _step_program(source, terms, limits)
+        problem = source
+        if problem.inequality_matrix is None or problem.inequality_bound is None:
+            G, h = np.zeros((0, problem.dof)), np.zeros(0)
+        else:
+            G, h = problem.inequality_matrix, problem.inequality_bound
+        return _program(problem.reference_jacobian, problem.reference_velocity,
+                        problem.reference_weight, problem.ee_jacobian, problem.ee_velocity,
+                        problem.ee_weight, problem.lower_bounds(), problem.upper_bounds(), G, h,
+                        problem.inequality_labels, problem.inequality_relaxation,
+                        EIGENVALUE_FLOOR)
+    step = source
+    jacobian, velocity, weight = step.reference_rows
+    A, b = step.equality
+    lower, upper, rows = step.limit_rows
+    return _program(jacobian, velocity, weight, A, b, step.ee_weight, lower, upper, rows.matrix,
+                    rows.bound, rows.labels, rows.relaxation, step.eigenvalue_floor)
 
 
-def _problem_program(problem: Problem) -> QuadraticProgram:
-    """:func:`assemble` for a problem's stacked rows, in two products.
+def _program(reference_jacobian: FloatArray, reference_velocity: FloatArray,
+             reference_weight: FloatArray, A: FloatArray, b: FloatArray, ee_weight: float,
+             lower: FloatArray, upper: FloatArray, G: FloatArray, h: FloatArray,
+             labels: tuple[str, ...], relaxation: FloatArray | None,
+             eigenvalue_floor: float) -> QuadraticProgram:
+    """The one assembly of cost (3): the stacked rows in two products.
 
-    With every row of the references and the task stacked, ``M = [J_1; ..; J_n]``, ``v = [Xd_1;
+    With every reference row and the task's rows stacked, ``M = [J_1; ..; J_n]``, ``v = [Xd_1;
     ..; Xd_n]`` and ``w`` the row weights ``2 k_i`` (``2 k_n`` on the task's rows): ``Sigma1^ =
     (M' diag(w)) M`` (symmetrised) and ``Sigma2^ = (M' diag(w)) v``. ``sigma1`` / ``sigma2`` (the
-    reference rows alone: the Moore-Penrose variants) are computed when first read. The same QP
-    as :func:`assemble` of the terms' objectives to rounding (tests/test_limits.py). (Products
+    reference rows alone: the Moore-Penrose variants) are computed when first read. (Products
     of ``diag(sqrt(w)) M`` with itself would be exactly symmetric without the symmetrisation, but
     the square roots' rounding moved ``Sigma1^`` by an ulp, enough to push OSQP past its
     iteration limit on the paper's planar example with tight bounds: tests/test_core.py.)
     """
-    A, b = problem.ee_jacobian, problem.ee_velocity
-    references = problem.reference_jacobian.shape[0]
-    if problem.inequality_matrix is None or problem.inequality_bound is None:
-        G, h = np.zeros((0, problem.dof)), np.zeros(0)
-    else:
-        G, h = problem.inequality_matrix, problem.inequality_bound
+    references = reference_jacobian.shape[0]
     weight = np.empty(references + A.shape[0])
-    weight[:references] = problem.reference_weight
-    weight[references:] = problem.ee_weight
+    weight[:references] = reference_weight
+    weight[references:] = ee_weight
     weight *= 2.0
-    rows = np.concatenate((problem.reference_jacobian, A))
-    velocity = np.concatenate((problem.reference_velocity, b))
+    rows = np.concatenate((reference_jacobian, A))
+    velocity = np.concatenate((reference_velocity, b))
     weighted = rows.T * weight              # sum_i 2 k_i J_i' as one block
     hessian = weighted @ rows
     # Symmetrise: the product is symmetric only up to rounding, and ProxQP reads the whole matrix.
@@ -206,89 +201,24 @@ def _problem_program(problem: Problem) -> QuadraticProgram:
     hessian *= 0.5
     linear = weighted @ velocity
     linear *= -1.0
-    relaxation = problem.inequality_relaxation
     if relaxation is not None and not np.any(relaxation > 0.0):
         relaxation = None
     qp = QuadraticProgram.__new__(QuadraticProgram)
     qp.__dict__.update(
-        P=hessian, q=linear, A=A, b=b, lb=problem.lower_bounds(), ub=problem.upper_bounds(),
-        G=G, h=h, reference_jacobian=problem.reference_jacobian,
-        reference_velocity=problem.reference_velocity, reference_weight=problem.reference_weight,
-        relaxation=relaxation, ee_weight=problem.ee_weight, labels=problem.inequality_labels,
-        eigenvalue_floor=EIGENVALUE_FLOOR,
-        _derivation=partial(_reference_sigmas, weighted[:, :references],
-                            problem.reference_jacobian, problem.reference_velocity))
+        P=hessian, q=linear, A=A, b=b, lb=lower, ub=upper, G=G, h=h,
+        reference_jacobian=reference_jacobian, reference_velocity=reference_velocity,
+        reference_weight=reference_weight, relaxation=relaxation, ee_weight=ee_weight,
+        labels=labels, eigenvalue_floor=eigenvalue_floor,
+        _derivation=partial(_reference_sigmas, weighted[:, :references], reference_jacobian,
+                            reference_velocity))
     return qp
 
 
 def _reference_sigmas(weighted: FloatArray, jacobian: FloatArray,
                       velocity: FloatArray) -> dict[str, FloatArray]:
     """``sigma1 = sum_i 2 k_i J_i' J_i`` and ``sigma2 = sum_i 2 k_i J_i' Xd_i`` of the reference
-    rows (``weighted``: their block of :func:`_problem_program`'s ``M' diag(w)``)."""
+    rows (``weighted``: their block of :func:`_program`'s ``M' diag(w)``)."""
     return {"sigma1": weighted @ jacobian, "sigma2": weighted @ velocity}
-
-
-def _step_program(state: StepState, terms: Sequence[CostTerm],
-                  limits: Sequence[Limit]) -> QuadraticProgram:
-    from .limits.base import assemble_limits
-
-    tasks = [(term, found) for term in terms
-             if (found := term.equality(state)) is not None]
-    if len(tasks) != 1:
-        raise InvalidProblem(f"terms: expected exactly one task (an EndEffectorTask), got "
-                             f"{len(tasks)}")
-    task, (A, b) = tasks[0]
-    objectives = [part for term in terms if (part := term.objective(state)) is not None]
-    floors = [floor for term in terms if (floor := term.regularisation()) is not None]
-    lower, upper, rows = assemble_limits(state, limits)
-    return assemble(objectives, A, b, float(getattr(task, "weight", 0.0)), lower, upper,
-                    rows.matrix, rows.bound, rows.labels, rows.relaxation,
-                    eigenvalue_floor=max(floors, default=0.0))
-
-
-def assemble(objectives: Sequence[Objective], A: FloatArray, b: FloatArray, ee_weight: float,
-             lower: FloatArray, upper: FloatArray, G: FloatArray, h: FloatArray,
-             labels: tuple[str, ...], relaxation: FloatArray | None, *,
-             eigenvalue_floor: float = EIGENVALUE_FLOOR) -> QuadraticProgram:
-    """The numeric core of ``formulate(state, terms, limits)``: the objective parts summed (``P``
-    symmetrised), the task ``A x = b``, the bounds ``lower <= x <= upper`` and the rows
-    ``G x <= h`` (one label each, or none; ``relaxation`` as :attr:`QuadraticProgram.relaxation`)
-    as a :class:`QuadraticProgram`.
-
-    ``sigma1``/``sigma2`` and the stacked reference rows are those of the parts that are
-    reference terms (:attr:`Objective.rows`).
-    """
-    n = int(A.shape[1])
-    references = [part for part in objectives if part.rows is not None]
-    others = [part for part in objectives if part.rows is None]
-    if references:
-        sigma1, minus_sigma2 = references[0].hessian, references[0].linear
-        if len(references) > 1:
-            sigma1 = sigma1 + sum(part.hessian for part in references[1:])
-            minus_sigma2 = minus_sigma2 + sum(part.linear for part in references[1:])
-        stacked = [part.rows for part in references if part.rows is not None]
-        jacobian, velocity, weight = stacked[0] if len(stacked) == 1 else (
-            np.concatenate([rows[i] for rows in stacked]) for i in range(3))
-    else:
-        sigma1, minus_sigma2 = np.zeros((n, n)), np.zeros(n)
-        jacobian, velocity, weight = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-    # (new arrays: sigma1 and -sigma2 stay as the reference parts gave them)
-    hessian = sigma1 + others[0].hessian if others else sigma1.copy()
-    linear = minus_sigma2 + others[0].linear if others else minus_sigma2.copy()
-    for part in others[1:]:
-        hessian += part.hessian
-        linear += part.linear
-    # Symmetrise: the products are symmetric only up to rounding, and ProxQP reads the whole
-    # matrix.
-    hessian += hessian.T
-    hessian *= 0.5
-    if relaxation is not None and not np.any(relaxation > 0.0):
-        relaxation = None
-    return QuadraticProgram(P=hessian, q=linear, A=A, b=b, lb=lower, ub=upper,
-                            G=G, h=h, sigma1=sigma1, sigma2=-minus_sigma2,
-                            reference_jacobian=jacobian, reference_velocity=velocity,
-                            reference_weight=weight, relaxation=relaxation, ee_weight=ee_weight,
-                            labels=labels, eigenvalue_floor=eigenvalue_floor)
 
 
 def cost_unit(qp: QuadraticProgram, hessian: FloatArray | None = None,

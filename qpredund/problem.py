@@ -45,6 +45,9 @@ from .arrays import (
 from .errors import InvalidProblem
 from .lazy import derived, materialised
 
+if TYPE_CHECKING:
+    from .step import Step
+
 
 @dataclass(frozen=True)
 class Term:
@@ -318,6 +321,22 @@ class Problem:
             # the Term views when first read (the formulation reads the stacked rows)
             _derivation=partial(_term_views, jacobian, velocity, rows, weights, points))
         return problem
+
+    @classmethod
+    def from_step(cls, step: Step) -> Problem:
+        """The raw-mode problem of a model-path :class:`~qpredund.step.Step`: its terms' rows,
+        its task, its velocity box (none when it has none) and its limits' rows; ``formulate``
+        gives the same QP for both, bit for bit."""
+        lower, upper, rows = step.limit_rows
+        A, b = step.equality
+        bounded = step.bounded
+        return cls(terms=step.reference_terms, ee_jacobian=A, ee_velocity=b,
+                   qdot_min=lower if bounded else None, qdot_max=upper if bounded else None,
+                   ee_weight=step.ee_weight,
+                   inequality_matrix=rows.matrix if rows.count else None,
+                   inequality_bound=rows.bound if rows.count else None,
+                   inequality_labels=rows.labels if rows.count else (),
+                   inequality_relaxation=rows.relaxation if rows.count else None)
 
     def _certify(self, stacked: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> bool:
         """Accept the common case in a few vectorised passes; False leaves every field as given.

@@ -59,10 +59,10 @@ A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the
     qdot_max = 1.0                  # optional override, rad/s (scalar or per joint)
     qdot_min = -1.0                 # optional override, rad/s (default -qdot_max)
 
-    [constraints]                   # optional, opt-in: hard QP rows (qpredund.constraints);
+    [constraints]                   # optional, opt-in: hard QP rows (qpredund.limits);
     collision = true                #  damper rows (rigid), impact rows (flexible obstacles)
     self_collision = false          #  damper rows between the arm's own segments
-    influence_distance = 0.15       # m, d_i        (defaults as qpredund.constraints.ConstraintOptions)
+    influence_distance = 0.15       # m, d_i        (defaults as qpredund.limits.ConstraintOptions)
     safety_distance = 0.02          # m, d_s
     damper_gain = 0.5               # m/s, xi; xi dt < d_i - d_s
     position_limits = true          # the robot's q_min/q_max as velocity bounds over dt
@@ -100,16 +100,18 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .arrays import FloatArray
-from .constraints import ConstraintOptions
-from .constraints.options import link_radii as constraint_link_radii, options_from_table
 from .errors import InvalidScenario
 from .geometry import Capsule, Circle, Obstacle, PointCloud, Sphere
+from .limits import ConstraintOptions
+from .limits.constraint_options import link_radii as constraint_link_radii, options_from_table
 from .posture import DEFAULT_GAIN, DEFAULT_WEIGHT, Posture
-from .problem import Problem, Term
-from .references import ReferenceLaw, explicit_references, link_references
-from .robots import Robot, build_problem, load_robot
+from .problem import Problem
+from .references import ReferenceLaw, explicit_references
+from .robots import Robot, load_robot
 from .robots.base import is_ee_name, segment_names
 from .robots.observability import generic_configurations
+from .step import StepSpec, reference_terms, step_spec
+from .terms import CostTerm
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
@@ -230,7 +232,7 @@ class Scenario:
         sweep_magnitudes, sweep_labels: the Figs. 6-7 family (may be empty).
         reference_magnitude: the common magnitude when a sweep value was applied, else ``None``.
         source_path: the file it came from, if any.
-        constraints: the :class:`~qpredund.constraints.ConstraintOptions` of ``[constraints]``
+        constraints: the :class:`~qpredund.limits.ConstraintOptions` of ``[constraints]``
             (``dt`` and ``link_radius`` the scenario's), or ``None``: no constraint rows.
     """
 
@@ -299,26 +301,43 @@ class Scenario:
             return {point: computed[point] for point in self.law_points}
         return {}
 
+    def terms(self, references: Mapping[str, ArrayLike] | None = None) -> tuple[CostTerm, ...]:
+        """The terms of cost (3) but the task (:func:`~qpredund.step.reference_terms`): the
+        explicit references, or the reference law on :attr:`law_points` (and along the links), and
+        the posture term. ``references``: given ``Xd_i`` (m/s) instead of the scenario's own (a
+        client that computed them; no link terms then)."""
+        weights = {p: self.weights.get(p, 1.0) for p in self.referenced_points}
+        if references is not None:
+            return reference_terms(references=references,
+                                   weights={p: self.weights.get(p, 1.0) for p in references},
+                                   posture=self.posture)
+        if self.reference_source == "explicit":
+            return reference_terms(references=self.references(self.q0), weights=weights,
+                                   posture=self.posture)
+        if self.reference_source == "obstacles":
+            assert self.law is not None
+            return reference_terms(law=self.law, law_points=self.law_points, weights=weights,
+                                   along_links=self.along_links, link_weight=self.link_weight,
+                                   link_radius=self.link_radius, posture=self.posture)
+        return reference_terms(posture=self.posture)
+
+    def step_spec(self, constraints: bool = True,
+                  references: Mapping[str, ArrayLike] | None = None) -> StepSpec:
+        """The :class:`~qpredund.step.StepSpec` of this scenario's steps: its terms, its velocity
+        bounds, the limits of its ``[constraints]`` (when ``constraints`` and it has them), its
+        obstacles, ``dt`` and ``k_n``."""
+        use = self.use_velocity_limits
+        return step_spec(self.robot, terms=self.terms(references),
+                         qdot_min=self.qdot_min if use else None,
+                         qdot_max=self.qdot_max if use else None, use_velocity_limits=use,
+                         constraints=self.constraints if constraints else None,
+                         obstacles=self.obstacles, dt=self.dt, ee_weight=self.ee_weight)
+
     def build_problem(self, q: ArrayLike, ee_velocity: ArrayLike,
                       references: Mapping[str, ArrayLike] | None = None) -> Problem:
-        """The problem of cost (3) at ``q`` for end-effector velocity ``ee_velocity`` (m/s)."""
-        refs = self.references(q) if references is None else references
-        problem = build_problem(self.robot, q, refs, {p: self.weights.get(p, 1.0) for p in refs},
-                                ee_velocity,
-                                qdot_min=self.qdot_min if self.use_velocity_limits else None,
-                                qdot_max=self.qdot_max if self.use_velocity_limits else None,
-                                ee_weight=self.ee_weight,
-                                use_velocity_limits=self.use_velocity_limits)
-        extra: tuple[Term, ...] = ()
-        if self.along_links and self.reference_source == "obstacles" and references is None:
-            assert self.law is not None
-            extra = tuple(Term(jacobian=r.jacobian, velocity=r.velocity, weight=self.link_weight,
-                               point=r.name)
-                          for r in link_references(self.law, self.robot, q, self.obstacles,
-                                                   self.link_radius))
-        if self.posture is not None:
-            extra += (self.posture.term(q),)
-        return replace(problem, terms=tuple(problem.terms) + extra) if extra else problem
+        """The raw-mode problem of cost (3) at ``q`` for ``ee_velocity`` (m/s), without the
+        ``[constraints]`` rows (:meth:`Problem.from_step` of :meth:`step_spec`'s step)."""
+        return Problem.from_step(self.step_spec(False, references).at(q, ee_velocity))
 
     def with_reference_magnitude(self, magnitude: float) -> Scenario:
         """The same scenario with every explicit reference at ``magnitude`` (m/s), same directions."""

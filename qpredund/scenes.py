@@ -10,7 +10,7 @@ run               old name    method        what bounds ``qd``
 ``qp+limits``     ``qp-       qp, DAQP      velocity bounds, position and acceleration limits of
                   limits``                  ``[constraints]`` (no collision rows)
 ``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact
-                  constrained``             rows (flexible obstacles) of :mod:`qpredund.constraints`
+                  constrained``             rows (flexible obstacles) of :mod:`qpredund.limits`
 ``qp+collision``  (same)      qp, ProxSuite the same, the other solver
 ================  ==========  ============  ================================================================
 
@@ -65,7 +65,9 @@ from typing import Any
 import numpy as np
 
 from .cli.table import format_table
-from .constraints import ConstraintOptions, acceleration_velocity_interval, position_velocity_interval
+from .limits import ConstraintOptions
+from .limits.acceleration import acceleration_velocity_interval
+from .limits.position import position_velocity_interval
 from .reachability import TargetClearance, best_clearance_at
 from .result import DEFAULT_SOLVER, Method, Solver, Status
 from .scenario import Scenario
@@ -175,7 +177,7 @@ def acceleration_intervals(trace: Trace, scenario: Scenario
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Per step, the acceleration interval the rows imposed, ``(lo, hi, relaxed)``: (N, dof) rad/s
     and (N,) bool (the limit conflicted with the position/velocity interval and was relaxed, see
-    :mod:`qpredund.constraints.acceleration`); recomputed from ``q_k`` and ``qd_{k-1}``. ``None``
+    :mod:`qpredund.limits.acceleration`); recomputed from ``q_k`` and ``qd_{k-1}``. ``None``
     without acceleration limits."""
     options = scenario.constraints
     if options is None:

@@ -50,9 +50,9 @@ Contacts, checked at every state (and the step that led to it):
 Contacts between samples (a link passing through an obstacle within one step) are not detected;
 at the default ``dt`` a link moves a few cm per step, less than the obstacles' sizes.
 
-Constraints (opt-in, the scenario's ``[constraints]``): a local QP run adds the rows of
-:func:`qpredund.constraints.apply_constraints` to every step's problem, at ``q_k`` with the previous
-step's command as ``qdot_previous`` (zeros at ``k = 0``); the closed forms ignore them. Recorded per
+Constraints (opt-in, the scenario's ``[constraints]``): a local QP run adds the rows of its
+limits (:mod:`qpredund.limits`) to every step (:class:`~qpredund.servo.Servo`), at ``q_k`` with the
+previous step's command as ``qdot_previous`` (zeros at ``k = 0``); the closed forms ignore them. Recorded per
 step: the labels of the binding rows (``active_constraints``) and, for every flexible obstacle in
 contact at ``k`` or ``k + 1``, the instantaneous approach speed ``-n^T J_p qd_k`` at ``q_k`` of the
 segments in contact (``impact_speed``, m/s; NaN without contact): the speed the impact rows bound.
@@ -71,7 +71,6 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -79,12 +78,14 @@ from typing import Any
 import numpy as np
 
 from .arrays import FloatArray
-from .constraints import ConstraintOptions, apply_constraints, approach_speeds
 from .controller import Controller
 from .geometry import clearances
-from .problem import Problem
-from .result import DEFAULT_SOLVER, Method, Solver, Status
+from .limits import ConstraintOptions
+from .limits.collision import approach_speeds
+from .result import Method, Solver, Status
 from .scenario import Scenario, scene_table
+from .servo import Servo
+from .state import StepState
 
 #: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
 TRACKING_TOLERANCE = 1e-3
@@ -437,24 +438,6 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-@dataclass(frozen=True)
-class StepOutcome:
-    """What one control step's solve returned (locally or through the server)."""
-
-    qdot: FloatArray | None
-    status: Status
-    solve_time_s: float
-    task_scale: float
-    bound_active: bool
-    active_constraints: tuple[str, ...] = ()   # labels of the binding constraint rows
-    acceleration_relaxation: float = 0.0       # sigma of Result.acceleration_relaxation
-
-
-#: One control step: ``(k, q, ee_velocity) -> (outcome, problem)``; ``problem`` is the scenario's
-#: problem at that state (for the Eq. (21) cross-check), or ``None`` when the step did not build it.
-StepFunction = Callable[[int, FloatArray, FloatArray], tuple[StepOutcome, Problem | None]]
-
-
 def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
              solver: Solver | str | None = None, *, progress: bool | None = None,
              cross_check: bool | None = None) -> Trace:
@@ -463,47 +446,29 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
     Args:
         cross_check: evaluate Eq. (21) on every state too (default: for QP runs only).
     """
-    method = Method(method)
-    solver_enum = (Solver(solver) if solver is not None else DEFAULT_SOLVER) if method is Method.QP else None
-    controller = Controller(method, solver_enum or DEFAULT_SOLVER)
-    options = scenario.constraints if method is Method.QP else None
-    previous = [np.zeros(scenario.robot.dof)]      # the last command, for the acceleration rows
-
-    def local_step(k: int, q: FloatArray, ee_velocity: FloatArray
-                   ) -> tuple[StepOutcome, Problem | None]:
-        problem = scenario.build_problem(q, ee_velocity)
-        if options is not None:
-            problem = apply_constraints(problem, scenario.robot, q, scenario.obstacles,
-                                        options.with_previous(previous[0]))
-        result = controller.solve(problem)
-        previous[0] = np.zeros_like(previous[0]) if result.qdot is None else result.qdot
-        return StepOutcome(result.qdot, result.status, result.solve_time_s, result.task_scale,
-                           bool(result.active_bounds), result.active_constraints,
-                           result.acceleration_relaxation), problem
-
-    return run_closed_loop(scenario, method, solver_enum, local_step, progress=progress,
-                           cross_check=cross_check)
+    return run_closed_loop(scenario, Servo.from_scenario(scenario, method, solver),
+                           progress=progress, cross_check=cross_check)
 
 
-def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, step: StepFunction,
-                    *, progress: bool | None = None, cross_check: bool | None = None) -> Trace:
-    """The closed loop of the module docstring around any solve ``step`` (local or remote).
+def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None = None,
+                    cross_check: bool | None = None) -> Trace:
+    """The closed loop of the module docstring around ``servo`` (local, or a remote one).
 
-    ``Xd_n = xdot_d + K (x_d - x)`` at each step with ``x_d`` at the path clock ``tau``, ``q``
-    integrated with the returned ``qd`` at ``dt`` (zero velocity when the step returned none),
-    ``tau`` advanced by ``s dt`` (``s`` the outcome's task scale, 0 without ``qd``) until it reaches
-    the duration or the run reaches :data:`MAX_DURATION_FACTOR` times its nominal steps;
-    ``step_time_s`` is the whole step.
+    At each step ``servo.step(q)`` (the path's ``Xd_n`` at the clock, the step, the answer, the
+    clock advanced by ``s dt``); ``q`` integrated with the returned ``qd`` at ``dt`` (zero velocity
+    when the step got none), until the clock reaches the duration or the run reaches
+    :data:`MAX_DURATION_FACTOR` times its nominal steps; ``step_time_s`` is the whole step.
     """
+    method, solver = servo.method, servo.solver
     check = method is Method.QP if cross_check is None else cross_check
     reference = Controller(Method.CLOSED_FORM) if check else None
+    plain = scenario.step_spec(constraints=False) if check else None
 
     robot = scenario.robot
     obstacles = scenario.obstacles
-    nominal = scenario.steps
+    nominal = servo.nominal_steps
     capacity = math.ceil(MAX_DURATION_FACTOR * nominal - 1e-9)
-    dt = scenario.dt
-    gain = scenario.tracking_gain
+    dt = servo.dt
     dof = robot.dof
     dim = robot.ee_task_size
     segment_names = tuple(name for name, _, _ in robot.segments(scenario.q0))
@@ -527,19 +492,19 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
     relaxation = np.zeros(capacity)
     reference_log: list[dict[str, FloatArray]] = []
 
-    def record_state(k: int, q: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def record_state(k: int, q: FloatArray, tau: float, x: FloatArray, x_desired: FloatArray,
+                     state: StepState | None = None) -> None:
         q_log[k] = q
-        x = robot.ee_pose(q)
-        x_desired, xdot_desired, _ = scenario.path(tau)
         x_log[k] = x
         xd_log[k] = x_desired
         xn_log[k] = scenario.path.position(float(t[k]))
         clock[k] = tau
         if n_obs:
-            values = [c.distance for c in clearances(robot, q, obstacles, scenario.link_radius,
-                                                     scenario.link_radii)]
-            clearance[k] = np.asarray(values).reshape(n_seg, n_obs)
-        return x, x_desired, xdot_desired
+            found = (state.clearances(scenario.link_radius, scenario.link_radii)
+                     if state is not None and state.obstacles == obstacles
+                     else clearances(robot, q, obstacles, scenario.link_radius,
+                                     scenario.link_radii))
+            clearance[k] = np.asarray([c.distance for c in found]).reshape(n_seg, n_obs)
 
     q = np.array(scenario.q0, dtype=np.float64)
     bar = None
@@ -547,45 +512,44 @@ def run_closed_loop(scenario: Scenario, method: Method, solver: Solver | None, s
         from tqdm import tqdm
         bar = tqdm(total=nominal, desc=f"{scenario.name} {method.value}", unit="step", leave=False,
                    file=sys.stderr)
-    zero = np.zeros(dof)
-    # the clock in steps (tau = progress dt): exact integers while nothing is scaled
-    progress_steps = 0.0
     steps = 0
     try:
-        while progress_steps < nominal - 1e-9 and steps < capacity:
+        while not servo.done and steps < capacity:
             k = steps
-            x, x_desired, xdot_desired = record_state(k, q, progress_steps * dt)
+            tau = servo.path_time
             started = time.perf_counter()
-            ee_velocity = xdot_desired + gain * (x_desired - x)
-            outcome, problem = step(k, q, ee_velocity)
+            command = servo.step(q)
             step_time[k] = time.perf_counter() - started
-            solve_time[k] = outcome.solve_time_s
-            status.append(outcome.status)
-            task_scale[k] = outcome.task_scale
-            bound_active[k] = outcome.bound_active
-            active_log.append(outcome.active_constraints)
-            relaxation[k] = outcome.acceleration_relaxation
-            qdot = zero if outcome.qdot is None else np.asarray(outcome.qdot, dtype=np.float64)
-            if reference is not None and outcome.qdot is not None:
-                if problem is None:
-                    problem = scenario.build_problem(q, ee_velocity)
-                closed = reference.solve(problem)
+            assert command.x is not None and command.x_desired is not None  # a path's servo
+            step = command.step
+            record_state(k, q, tau, command.x, command.x_desired,
+                         None if step is None else step.state)
+            solve_time[k] = command.solve_time_s
+            status.append(command.status)
+            task_scale[k] = command.task_scale
+            bound_active[k] = command.bound_active
+            active_log.append(command.active_constraints)
+            relaxation[k] = command.acceleration_relaxation
+            if plain is not None and step is None:   # a remote step: Eq. (21) on the local model
+                step = plain.at(q, command.ee_velocity)
+            if reference is not None and command.answered:
+                assert step is not None
+                closed = reference.solve(step)
                 if closed.qdot is not None:
-                    diff[k] = float(np.max(np.abs(qdot - closed.qdot)))
-            reference_log.append({term.point: term.velocity for term in problem.terms}
-                                 if problem is not None else scenario.references(q))
-            qdot_log[k] = qdot
-            q = q + qdot * dt
-            scale = 0.0 if outcome.qdot is None else min(1.0, max(0.0, float(outcome.task_scale)))
-            progress_steps += scale
+                    diff[k] = float(np.max(np.abs(command.qdot - closed.qdot)))
+            reference_log.append({term.point: term.velocity for term in step.reference_terms}
+                                 if step is not None else scenario.references(q))
+            qdot_log[k] = command.qdot
+            q = q + command.qdot * dt
             steps += 1
             if bar is not None:
-                bar.update(scale)
+                bar.update(command.task_scale if command.answered else 0.0)
     finally:
         if bar is not None:
             bar.close()
-    record_state(steps, q, progress_steps * dt)
-    path_done = progress_steps >= nominal - 1e-9
+    x_end = robot.ee_pose(q)
+    record_state(steps, q, servo.path_time, x_end, scenario.path(servo.path_time)[0])
+    path_done = servo.done
     t, q_log, x_log, xd_log, xn_log, clock = (
         a[:steps + 1] for a in (t, q_log, x_log, xd_log, xn_log, clock))
     clearance = clearance[:steps + 1]

@@ -9,7 +9,7 @@ Constraints (beyond the paper): a request may carry extra rows ``G qd <= h``
 (``inequality_matrix``, ``inequality_bound``, ``inequality_labels``; raw or model mode) and, in
 model mode, ``obstacles`` and a ``constraints`` message from which the server builds the collision,
 impact, position- and acceleration-limit rows (:func:`apply_request_constraints`, using
-:mod:`qpredund.constraints`). The response lists the binding rows by label in
+:mod:`qpredund.limits`). The response lists the binding rows by label in
 ``active_constraints``.
 """
 
@@ -31,7 +31,7 @@ from .problem import Problem, Term
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used
-    from .constraints import ConstraintOptions
+    from .limits import ConstraintOptions
     from .limits.registry import Option
     from .robots.base import Robot
 
@@ -421,7 +421,7 @@ def constraints_to_proto(options: ConstraintOptions) -> pb.Constraints:
 
 
 def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
-    """The :class:`~qpredund.constraints.ConstraintOptions` of a ``Constraints`` message.
+    """The :class:`~qpredund.limits.ConstraintOptions` of a ``Constraints`` message.
 
     Flags (``collision``, ``position_limits``, ``self_collision``) are as sent (opt-in); an unset
     optional number keeps the option's default; an empty repeated number (``qddot_max``,
@@ -432,7 +432,7 @@ def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
     Raises:
         InvalidRequest: naming ``constraints.<field>`` and the value.
     """
-    from .constraints import ConstraintOptions
+    from .limits import ConstraintOptions
 
     values: dict[str, object] = {}
     for name, option in _constraint_fields().items():
@@ -463,57 +463,31 @@ def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
         raise InvalidRequest(str(exc)) from None
 
 
-def apply_request_constraints(request: pb.SolveRequest, robot: Robot, problem: Problem,
-                              obstacles: Sequence[Obstacle] | None = None,
-                              server_options: ConstraintOptions | None = None) -> Problem:
-    """A model-mode ``problem`` (built from ``request`` for ``robot``) with the request's rows added.
-
-    First the request's own ``inequality_matrix`` rows, then, when ``constraints`` is set, the rows
-    of :func:`qpredund.constraints.apply_constraints` for ``request.obstacles`` at ``request.q``.
-    Obstacles without ``constraints`` are an error (they would be silently ignored otherwise).
-    ``server_options``: the server configuration's constraints (``[defaults.constraints]``), the
-    options of a request that sends none (a request's own ``constraints`` replace them).
-    ``obstacles``: the request's scene as already parsed (its obstacles and its world's,
-    :func:`qpredund.service.scene.request_scene`, which checks that something uses them).
+def request_constraint_options(request: pb.SolveRequest, robot: Robot,
+                               server_options: ConstraintOptions | None = None
+                               ) -> ConstraintOptions | None:
+    """The constraint options of a model-mode request: its own ``constraints``, else the server
+    configuration's (``[defaults.constraints]``, ``server_options``), else ``None`` (no rows but
+    the request's own ``inequality_matrix``); link radii checked against ``robot``'s segments.
 
     Raises:
-        InvalidRequest: naming the field (rows, obstacles, options, sizes against the robot).
+        InvalidRequest: naming the field (an invalid option, an unknown link).
     """
-    from dataclasses import replace
+    if request.HasField("constraints"):
+        options = constraint_options_from_proto(request.constraints)
+    elif server_options is not None:
+        options = server_options
+    else:
+        return None
+    if options.link_radii:
+        from .robots.base import segment_names
 
-    from .constraints import apply_constraints
-    from .errors import InvalidProblem
-
-    matrix, bound, labels = inequalities_from_request(request, problem.dof)
-    try:
-        if matrix is not None:
-            problem = replace(problem, inequality_matrix=matrix, inequality_bound=bound,
-                              inequality_labels=labels)
-        if not request.HasField("constraints") and server_options is None:
-            if request.obstacles and obstacles is None:
-                raise InvalidRequest("obstacles: given without constraints (set "
-                                     "constraints.collision = true to keep the links from them)")
-            return problem
-        if obstacles is None:
-            obstacles = obstacles_from_proto(request.obstacles)
-        if request.HasField("constraints"):
-            options = constraint_options_from_proto(request.constraints)
-        else:
-            assert server_options is not None
-            options = server_options
-        if options.link_radii:
-            from .robots.base import segment_names
-
-            known = segment_names(robot)
-            for link in options.link_radii:
-                if link not in known:
-                    raise InvalidRequest(f"constraints.link_radii: {link!r} is not a link segment of "
-                                         f"robot {robot.name!r} (segments: {', '.join(known)})")
-        return apply_constraints(problem, robot, list(request.q), obstacles, options)
-    except InvalidRequest:
-        raise
-    except (InvalidProblem, InvalidScenario) as exc:
-        raise InvalidRequest(str(exc)) from None
+        known = segment_names(robot)
+        for link in options.link_radii:
+            if link not in known:
+                raise InvalidRequest(f"constraints.link_radii: {link!r} is not a link segment of "
+                                     f"robot {robot.name!r} (segments: {', '.join(known)})")
+    return options
 
 
 def request_from_problem(problem: Problem, *, method: Method | str = Method.QP,

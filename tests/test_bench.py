@@ -102,7 +102,7 @@ def test_quick_writes_every_section(quick_run) -> None:
     assert rt["server_workers_only"]["exit_code"] == 0
     handler = rt["handler_in_process"]
     assert set(handler["stats"]) == {"handler", "parse", "problem", "solve", "response",
-                                     "model handler", "model problem", "qpsolvers/osqp"}
+                                     "model handler", "model step", "qpsolvers/osqp"}
     for stats in handler["stats"].values():
         _finite_stats(stats)
     for side in ("serve", "serve-workers"):

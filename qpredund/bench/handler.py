@@ -13,8 +13,8 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
   ``response`` (``Result`` to reply bytes);
 * model mode, the same steps as a robot client sends them (the bundled Panda with the pose task,
   :data:`~qpredund.bench.roundtrip.MODEL_CONFIG`: ``q``, five references, bounds):
-  ``model handler`` (bytes in, reply bytes out) and ``model problem``
-  (:func:`~qpredund.service.handlers.model_problem`: kinematics at ``q``, the terms, the bounds,
+  ``model handler`` (bytes in, reply bytes out) and ``model step``
+  (:func:`~qpredund.service.handlers.model_step`: kinematics at ``q``, the terms, the bounds,
   the rows);
 * the baseline, in the same run: ``qpsolvers/osqp``, the hand-written ``qpsolvers.solve_qp`` step
   of benchmark 1 on the same matrices (what a user would write without qpredund, without a
@@ -51,7 +51,7 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     from ..controller import Controller
     from ..service import ServeConfig
     from ..service.config import parse_config
-    from ..service.handlers import PoolCache, RequestHandler, ServedRobot, model_problem
+    from ..service.handlers import PoolCache, RequestHandler, ServedRobot, model_step
     from ..wire import parse_request, problem_from_request, response_from_result
     from .baselines import qpsolvers_settings, qpsolvers_step
     from .roundtrip import CLIENT_ID, MODEL_CONFIG, MODEL_ROBOT
@@ -89,7 +89,7 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
         m = len(model_payloads)
         functions["model handler"] = lambda i: model_handler.handle(model_payloads[i % m], served,
                                                                     pools)
-        functions["model problem"] = lambda i: model_problem(model_requests[i % m], served)
+        functions["model step"] = lambda i: model_step(model_requests[i % m], served)
     functions["qpsolvers/osqp"] = lambda i: qpsolvers_step(raws[i % len(raws)], "osqp", options)
     stats: dict[str, Stats] = {}
     with warnings.catch_warnings(), Progress(len(functions), "handler in process") as bar:
@@ -101,7 +101,7 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     return {
         "stats": {name: s.as_dict() for name, s in stats.items()},
         "stages_p50_us": {name: stats[name].median_us
-                          for name in ("parse", "problem", "solve", "response", "model problem")
+                          for name in ("parse", "problem", "solve", "response", "model step")
                           if name in stats},
         "solver": config.defaults.solver.value,
         "ratios": {"handler p50 / qpsolvers/osqp p50":

@@ -23,13 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import apply_constraints
 from ..controller import Controller
 from ..formulation import formulate
 from ..problem import Problem
 from ..result import DEFAULT_SOLVER, Method, Status
 from ..scenario import load_scenario
-from ..simulation import StepOutcome, run_closed_loop
+from ..servo import Servo
 from ..solvers import make_solver
 from .common import target
 from .lexicographic import largest_task_scale, lexicographic_step
@@ -39,28 +38,24 @@ MEAN_TARGET_US, MAX_TARGET_US = 1000.0, 5000.0
 
 
 def harvest_problems(name: str = "harvest_panda", steps: int | None = None) -> list[Problem]:
-    """The constrained run's problems, step by step (the closed loop with the default solver)."""
+    """The constrained run's problems, step by step (the closed loop with the default solver):
+    :meth:`Problem.from_step` of every step the run's :class:`~qpredund.servo.Servo` solved."""
     scenario = load_scenario(name)
     if steps is not None:
         from dataclasses import replace
         scenario = replace(scenario, duration=min(scenario.duration, steps * scenario.dt))
-    options = scenario.constraints
-    if options is None:
+    if scenario.constraints is None:
         raise ValueError(f"scenario {name!r}: no [constraints] (the constrained step is benchmarked)")
-    controller = Controller(Method.QP, DEFAULT_SOLVER)
-    previous = [np.zeros(scenario.robot.dof)]
+    servo = Servo.from_scenario(scenario, Method.QP, DEFAULT_SOLVER)
     problems: list[Problem] = []
-
-    def step(k: int, q: np.ndarray, ee_velocity: np.ndarray) -> tuple[StepOutcome, Problem]:
-        problem = apply_constraints(scenario.build_problem(q, ee_velocity), scenario.robot, q,
-                                    scenario.obstacles, options.with_previous(previous[0]))
-        problems.append(problem)
-        result = controller.solve(problem)
-        previous[0] = np.zeros_like(previous[0]) if result.qdot is None else result.qdot
-        return StepOutcome(result.qdot, result.status, result.solve_time_s, result.task_scale,
-                           bool(result.active_bounds)), problem
-
-    run_closed_loop(scenario, Method.QP, DEFAULT_SOLVER, step, progress=False, cross_check=False)
+    q = np.array(scenario.q0, dtype=np.float64)
+    for _ in range(servo.nominal_steps * 3):
+        if servo.done:
+            break
+        command = servo.step(q)
+        assert command.step is not None  # a local servo
+        problems.append(Problem.from_step(command.step))
+        q = q + command.qdot * servo.dt
     return problems
 
 

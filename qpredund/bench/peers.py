@@ -116,7 +116,8 @@ class QpredundStep:
     """qpredund on the same job: the robot's Jacobians, ``build_problem``, ``Controller.solve``."""
 
     def __init__(self, sequence: ControlSequence, solver: str) -> None:
-        from ..robots import build_problem, load_robot
+        from ..robots import load_robot
+        from ..step import build_problem
 
         self.robot = load_robot({"kind": "panda", "ee_task": "pose"})
         self.build_problem = build_problem

@@ -123,7 +123,8 @@ def _bounded(make: Callable[[int, FloatArray | None], Problem], steps: int, name
 
 def panda_sequence(steps: int) -> ControlSequence:
     """The 7-DoF Panda control loop (module docstring)."""
-    from ..robots import build_problem, load_robot
+    from ..robots import load_robot
+    from ..step import build_problem
 
     robot = load_robot({"kind": "panda", "ee_task": "pose"})
     phases = np.linspace(0.0, 2.0 * np.pi, robot.dof, endpoint=False)
@@ -159,7 +160,8 @@ def panda_sequence(steps: int) -> ControlSequence:
 
 def planar_sequence(dof: int, steps: int) -> ControlSequence:
     """A planar arm of ``dof`` links (module docstring)."""
-    from ..robots import PlanarArm, build_problem
+    from ..robots import PlanarArm
+    from ..step import build_problem
 
     robot = PlanarArm([1.5 / dof] * dof, name=f"planar{dof}")
     # A curl of 3/4 of a turn spread over the links keeps the arm far from the straight (singular)

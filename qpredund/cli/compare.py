@@ -15,7 +15,7 @@ non-QP methods), collided, min_clearance_m, max_ee_error_m, max_abs_qdot,
 max_qdot_diff_vs_closed_form (QP rows: the largest per-step |qd - qd21| in rad/s, with Eq. (21)
 on the same state; 0 for closed-form itself; null for the other closed forms), mean_step_us, plus
 extras (see qpredund.compare).
---constraints adds the default constraint rows (qpredund.constraints) to a scenario without a
+--constraints adds the default constraint rows (qpredund.limits) to a scenario without a
 [constraints] table; a scenario with constraints is compared as a constraint scene: Eq. (21),
 the QP with joint limits only, the QP with collision constraints (OSQP and ProxSuite), with rigid
 contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.scenes).

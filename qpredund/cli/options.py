@@ -35,10 +35,12 @@ def warn_unseen_joints(scenario, command: str) -> None:
     closed forms will answer ``singular``), naming the joints and the fix."""
     import numpy as np
 
-    from ..robots.observability import describe_unseen, problem_unseen_joints
+    from ..robots.observability import describe_unseen, unseen_terms_joints
 
-    problem = scenario.build_problem(scenario.q0, np.zeros(scenario.robot.ee_task_size))
-    sentence = describe_unseen(problem_unseen_joints(problem, scenario.robot.joint_names))
+    step = scenario.step_spec(constraints=False).at(scenario.q0,
+                                                    np.zeros(scenario.robot.ee_task_size))
+    sentence = describe_unseen(unseen_terms_joints(step.equality[0], step.reference_terms,
+                                                   scenario.robot.joint_names))
     if sentence:
         print(f"qpredund {command}: warning: {scenario.name}: robot {scenario.robot.name!r}: "
               f"{sentence}", file=sys.stderr)

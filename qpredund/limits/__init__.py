@@ -11,7 +11,7 @@
 Each is a frozen dataclass of its own parameters (:mod:`.base`); :mod:`.clearance` holds the
 parameters the collision limits share. :func:`build_limits` turns the flat options of the
 scenario's ``[constraints]``, the request's ``Constraints`` and
-:class:`~qpredund.constraints.ConstraintOptions` into the list, through :mod:`.registry`: each
+:class:`~qpredund.limits.ConstraintOptions` into the list, through :mod:`.registry`: each
 module listed below registers its ``ENTRY`` on import; rows come in the entries' ``order``.
 """
 
@@ -45,7 +45,10 @@ for _module in (clearance, collision, blocked_task, impact, self_collision, posi
     register(_module.ENTRY)
 register(STEP_ENTRY)
 
-__all__ = ["AccelerationLimit", "ClearanceLimit", "ClearanceParameters", "DamperLimit", "ImpactLimit",
-           "InequalityRows", "JointIntervalLimit", "Limit", "LimitEntry", "Option",
-           "PositionLimit", "SelfCollisionLimit", "BlockedTaskLimit", "VelocityLimit",
-           "assemble_limits", "build_limits", "entries", "normalise", "options", "register", "unregister"]
+from .constraint_options import ConstraintOptions, options_from_table  # noqa: E402 - the registry is filled
+
+__all__ = ["AccelerationLimit", "BlockedTaskLimit", "ClearanceLimit", "ClearanceParameters",
+           "ConstraintOptions", "DamperLimit", "ImpactLimit", "InequalityRows", "JointIntervalLimit",
+           "Limit", "LimitEntry", "Option", "PositionLimit", "SelfCollisionLimit", "VelocityLimit",
+           "assemble_limits", "build_limits", "entries", "normalise", "options", "options_from_table",
+           "register", "unregister"]

@@ -1,7 +1,7 @@
 """The one registry that turns flat constraint options into a list of limits.
 
 The scenario's ``[constraints]`` table, the request's ``Constraints`` message and the Python
-:class:`~qpredund.constraints.ConstraintOptions` are all the same flat mapping ``name -> value``
+:class:`~qpredund.limits.ConstraintOptions` are all the same flat mapping ``name -> value``
 (``collision``, ``influence_distance``, ``qddot_max``, ...). Each limit module declares the options
 it reads and a factory (:class:`LimitEntry`) that builds its :class:`~qpredund.limits.base.Limit`
 objects from the validated mapping; :func:`build_limits` runs every registered entry in order. So

@@ -28,14 +28,14 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InvalidScenario
-from .base import EE_POINT, Robot, build_problem
+from .base import EE_POINT, Robot
 from .catalog import ARMS, package_arm
 from .model_build import FrameSpec, frame_specs, srdf_disabled_pairs, urdf_collision_model
 from .pinocchio_arm import PANDA_URDF, PinocchioArm, panda_arm
 from .planar import PlanarArm
 
 __all__ = ["ARMS", "EE_POINT", "FrameSpec", "PANDA_URDF", "PinocchioArm", "PlanarArm", "Robot",
-           "build_problem", "load_robot", "package_arm", "panda_arm"]
+           "load_robot", "package_arm", "panda_arm"]
 
 _MODEL_OPTIONS = frozenset({"control_frames", "ee_task", "name", "frames", "locked_joints",
                             "link_radii"})

@@ -1,15 +1,14 @@
-"""The robot interface every kinematic model offers, and the one place a :class:`Problem` is built.
+"""The robot interface every kinematic model offers.
 
-``build_problem`` rejects a reference on ``ee_point`` (it is the constraint) and gives ``k_i = 1``
-to a point missing from ``weights``; ``load_robot`` takes an optional ``base_dir`` for relative URDF
-paths; the pose task's ``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)``
-(below).
+``load_robot`` takes an optional ``base_dir`` for relative URDF paths; the pose task's
+``ee_pose`` is ``(p, log3(R))`` and its Jacobian rows are ``(v; omega)`` (below).
 
 A robot here is kinematics only: joint positions ``q`` (rad) in, positions (m) and linear-velocity
 Jacobians (m/rad) of named *control points* out. The paper's Eq. (2) ``Xd_i = J_i qd`` relates the
-joint velocities ``qd`` (rad/s) to the velocity of control point ``i``; :func:`build_problem` turns
-one reference velocity ``Xd_i`` per control point into one term ``k_i |Xd_i - J_i qd|^2`` of
-cost (3), and the end-effector velocity into the constraint ``J_n qd = Xd_n`` of Eq. (7)/(11).
+joint velocities ``qd`` (rad/s) to the velocity of control point ``i``; the terms of
+:mod:`qpredund.terms` turn one reference velocity ``Xd_i`` per control point into one term ``k_i
+|Xd_i - J_i qd|^2`` of cost (3), and the end-effector velocity into the constraint ``J_n qd =
+Xd_n`` of Eq. (7)/(11) (:func:`qpredund.step.build_step`).
 
 Conventions shared by every implementation:
 
@@ -38,15 +37,14 @@ naming the name. Robot *descriptions* (URDF files, ``load_robot`` specs) raise
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Collection
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..arrays import FloatArray, as_vector, as_weight
-from ..errors import InvalidProblem, InvalidScenario
-from ..problem import Problem, Term
+from ..arrays import FloatArray, as_vector
+from ..errors import InvalidScenario
 
 #: The name every robot gives its end-effector control point.
 EE_POINT = "ee"
@@ -132,91 +130,6 @@ def joint_positions(robot: Robot, q: ArrayLike) -> FloatArray:
 def workspace_point(robot: Robot, point: ArrayLike, field_name: str = "point") -> FloatArray:
     """Validate a finite (workspace_dim,) world point, m (raises InvalidProblem)."""
     return as_vector(point, field_name, size=robot.workspace_dim)
-
-
-def build_problem(robot: Robot, q: ArrayLike, references: Mapping[str, ArrayLike],
-                  weights: Mapping[str, float], ee_velocity: ArrayLike, *,
-                  qdot_min: ArrayLike | None = None, qdot_max: ArrayLike | None = None,
-                  ee_weight: float = 1.0, use_velocity_limits: bool = True) -> Problem:
-    """The problem of cost (3) with constraint (7) for ``robot`` at joint positions ``q`` (rad).
-
-    One :class:`~qpredund.problem.Term` ``k_i |Xd_i - J_i qd|^2`` per entry of ``references``
-    (point name -> reference velocity ``Xd_i``, (workspace_dim,), m/s), in the mapping's order, with
-    ``k_i = weights[point]`` (default 1.0 for a point missing from ``weights``; a weight for a known
-    point without a reference is unused). The end-effector task is ``J_n qd = Xd_n`` with
-    ``J_n = robot.ee_jacobian(q)`` and ``Xd_n = ee_velocity`` (ee_task_size,). The end-effector
-    point itself cannot carry a reference: it is the constraint.
-
-    Joint-velocity bounds (rad/s): explicit ``qdot_min``/``qdot_max`` win; a side left ``None`` is
-    ``-robot.qdot_max``/``+robot.qdot_max`` when ``use_velocity_limits`` and unbounded otherwise.
-    ``ee_weight`` is ``k_n`` of Eq. (12) (it never changes the constrained optimum).
-
-    Raises:
-        InvalidProblem: an unknown point name (in ``references`` or ``weights``), a reference on the
-            end-effector point, a wrong-sized or non-finite ``q``, velocity or bound, a negative weight.
-    """
-    known = set(robot.control_points)
-    for point in references:
-        if is_ee_name(robot, point):
-            raise InvalidProblem(
-                f"references: {point!r} is the end-effector, whose velocity is the constraint "
-                f"(give it as ee_velocity)")
-    for mapping_name, mapping in (("references", references), ("weights", weights)):
-        for point in mapping:
-            if point not in known and not is_ee_name(robot, point):
-                raise InvalidProblem(
-                    f"{mapping_name}: unknown control point {point!r} of robot {robot.name!r} "
-                    f"(known: {', '.join(robot.control_points)})")
-    if robot.ee_point in references:
-        raise InvalidProblem(
-            f"references: {robot.ee_point!r} is the end-effector, whose velocity is the constraint "
-            f"(give it as ee_velocity)")
-    q_checked = joint_positions(robot, q)
-    jacobians = robot.point_jacobians(q_checked, references.keys()) if references else {}
-    lower = qdot_min
-    upper = qdot_max
-    if use_velocity_limits:
-        lower = -robot.qdot_max if lower is None else lower
-        upper = robot.qdot_max if upper is None else upper
-    ee_jacobian = robot.ee_jacobian(q_checked)
-    problem = _gathered_problem(jacobians, references, weights, ee_jacobian, ee_velocity,
-                                lower, upper, ee_weight)
-    if problem is not None:
-        return problem
-    # the long way, which names the first invalid field
-    terms = tuple(
-        Term(jacobian=jacobians[point], velocity=velocity,
-             weight=as_weight(weights.get(point, 1.0), f"weights[{point!r}]"), point=point)
-        for point, velocity in references.items())
-    return Problem(terms=terms, ee_jacobian=ee_jacobian,
-                   ee_velocity=ee_velocity, qdot_min=lower, qdot_max=upper, ee_weight=ee_weight)
-
-
-def _gathered_problem(jacobians: Mapping[str, FloatArray], references: Mapping[str, ArrayLike],
-                      weights: Mapping[str, float], ee_jacobian: FloatArray,
-                      ee_velocity: ArrayLike, lower: ArrayLike | None, upper: ArrayLike | None,
-                      ee_weight: float) -> Problem | None:
-    """:func:`build_problem`'s problem from one array of every number
-    (:meth:`Problem.from_buffer`), or ``None`` where a shape, type or value is not certified."""
-    try:
-        dof = ee_jacobian.shape[1]
-        parts = [jacobians[point].ravel() for point in references]
-        velocities = [np.asarray(v, dtype=np.float64) for v in references.values()]
-        rows = [part.size // dof for part in parts]
-        if any(v.shape != (r,) for v, r in zip(velocities, rows)):
-            return None
-        ee = np.asarray(ee_velocity, dtype=np.float64)
-        buffer = np.concatenate([*parts, *velocities, ee_jacobian.ravel(), ee])
-        qdot_min = None if lower is None else np.array(lower, dtype=np.float64)  # (copies: the
-        qdot_max = None if upper is None else np.array(upper, dtype=np.float64)  # caller's stay)
-        numbers = [float(weights.get(point, 1.0)) for point in references]
-        ee_weight = float(ee_weight)
-    except (TypeError, ValueError, KeyError, IndexError, AttributeError):
-        return None
-    if ee.shape != ee_jacobian.shape[:1]:
-        return None
-    return Problem.from_buffer(buffer, dof, rows, numbers, list(references), ee.size, qdot_min,
-                               qdot_max, ee_weight)
 
 
 def joint_limits(q_min: ArrayLike, q_max: ArrayLike, qdot_max: ArrayLike, dof: int,

@@ -21,14 +21,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..arrays import FloatArray
 from ..errors import InvalidProblem
-from ..problem import Problem
 from .base import Robot
+
+
+class WeightedRows(Protocol):
+    """A term's rows as :func:`unseen_terms_joints` reads them (a :class:`~qpredund.problem.Term`)."""
+
+    @property
+    def jacobian(self) -> FloatArray: ...
+    @property
+    def weight(self) -> float: ...
 
 #: A column whose largest entry is below this fraction of the largest entry of all Jacobians
 #: (m/rad, relative) counts as zero: Pinocchio leaves ~1e-17 where the exact value is 0.
@@ -84,11 +93,11 @@ def unseen_joints(robot: Robot, q: ArrayLike | Iterable[ArrayLike] | None = None
     return tuple(robot.joint_names[j] for j in sorted(unseen))
 
 
-def problem_unseen_joints(problem: Problem, joint_names: Sequence[str]) -> tuple[str, ...]:
-    """Names of the joints whose column is zero in every weighted term and the task of ``problem``
-    (the diagonal of its ``Sigma1^`` is zero there)."""
-    stacked = np.vstack([problem.ee_jacobian] + [term.jacobian for term in problem.terms
-                                                 if term.weight > 0.0])
+def unseen_terms_joints(ee_jacobian: FloatArray, terms: Sequence[WeightedRows],
+                        joint_names: Sequence[str]) -> tuple[str, ...]:
+    """Names of the joints whose column is zero in every weighted term and in the task ``J_n``
+    (the diagonal of ``Sigma1^`` is zero there)."""
+    stacked = np.vstack([ee_jacobian] + [term.jacobian for term in terms if term.weight > 0.0])
     return tuple(joint_names[j] for j in zero_columns(stacked))
 
 
@@ -108,4 +117,4 @@ def _configurations(robot: Robot, q: ArrayLike | Iterable[ArrayLike] | None) -> 
 
 
 __all__ = ["FIX", "ZERO_COLUMN_TOLERANCE", "describe_unseen", "generic_configurations",
-           "problem_unseen_joints", "unseen_joints", "zero_columns"]
+           "unseen_joints", "unseen_terms_joints", "zero_columns"]

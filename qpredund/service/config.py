@@ -64,8 +64,7 @@ from .keys import DEFAULT_ENDPOINT, DEFAULT_PREFIX, valid_chunk, valid_prefix
 from .world import WorldOptions
 
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded when a table uses them
-    from ..constraints import ConstraintOptions
-    from ..limits import Limit
+    from ..limits import ConstraintOptions, Limit
 
 MODES = ("peer", "client", "router")
 DEFAULT_MAX_SESSIONS = 256
@@ -221,8 +220,8 @@ def _defaults(table: Mapping[str, Any], where: str, base: Defaults) -> Defaults:
             raise ConfigError(f"{where}.velocity_scale: must be a number in (0, 1], got {scale!r}")
         values["velocity_scale"] = float(scale)
     if "constraints" in table:
-        from ..constraints.options import options_from_table
         from ..errors import InvalidScenario
+        from ..limits.constraint_options import options_from_table
 
         try:
             values["constraints"] = options_from_table(

@@ -28,25 +28,30 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..arrays import FloatArray
-from ..dispatch import ControllerPool, answer_request
-from ..errors import InvalidProblem, InvalidRequest
+from ..dispatch import ControllerPool, Source, answer_request
+from ..errors import InvalidProblem, InvalidRequest, InvalidScenario
+from ..limits import Limit
+from ..limits.given import GivenRows
 from ..problem import Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
-from ..robots.base import Robot, build_problem, continuous_joints, is_ee_name, locked_joints, segment_names
-from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
+from ..robots.base import Robot, continuous_joints, is_ee_name, locked_joints, segment_names
+from ..robots.observability import describe_unseen, unseen_joints, unseen_terms_joints
+from ..step import DEFAULT_DT, Step, build_step, velocity_limit
+from ..terms import CostTerm, ReferenceTerm
+from ..terms.posture import PostureTerm
 from ..wire import (
     _check_counts,
-    apply_request_constraints,
     bounds_from_request,
     ee_weight_from_request,
+    inequalities_from_request,
     invalid_response,
     parse_request,
     problem_from_request,
+    request_constraint_options,
 )
 from .config import Defaults, RobotEntry
 from .scene import (
@@ -55,7 +60,7 @@ from .scene import (
     referencable_points,
     reject_in_raw_mode,
     request_scene,
-    server_references,
+    server_reference_term,
 )
 from .world import StaleWorld, WorldStore, stale_reply
 
@@ -135,15 +140,17 @@ def forward_kinematics(payload: bytes, served: ServedRobot) -> tuple[bool, bytes
     return True, response.SerializeToString()
 
 
-def model_problem(request: pb.SolveRequest, served: ServedRobot,
-                  scene: Scene | None = None) -> Problem:
-    """The :class:`Problem` of a model-mode request: Jacobians from the served robot at ``q``.
+def model_step(request: pb.SolveRequest, served: ServedRobot,
+               scene: Scene | None = None) -> Step:
+    """The :class:`~qpredund.step.Step` of a model-mode request: the served robot at ``q``.
 
     Terms name control points (velocity and weight, no Jacobian), or ``references`` asks for the
     reference law at ``q`` on the ``scene``'s obstacles (:mod:`qpredund.service.scene`); bounds
     left empty are the served robot's limits (``velocity_scale`` applied) unless
-    ``use_velocity_limits`` is off; extra rows come from
-    :func:`qpredund.wire.apply_request_constraints`. Raises :class:`InvalidRequest` naming the field.
+    ``use_velocity_limits`` is off; the limits: the request's own ``inequality_matrix`` rows, then
+    those of its constraint options (:func:`qpredund.wire.request_constraint_options`). Built by
+    :func:`qpredund.step.build_step` (the one model-mode builder), evaluated here: every error is
+    an :class:`InvalidRequest` naming the field.
     """
     if scene is None:
         scene = request_scene(request, None,
@@ -157,7 +164,7 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
                              "(or send the request to the raw-mode key)")
     if not request.q:
         raise InvalidRequest(f"q: missing (model mode needs the {robot.dof} joint positions, rad)")
-    given: dict[str, list[float]] = {}
+    given: dict[str, FloatArray] = {}
     weights: dict[str, float] = {}
     for index, term in enumerate(request.terms):
         label = f"terms[{index}]"
@@ -180,49 +187,55 @@ def model_problem(request: pb.SolveRequest, served: ServedRobot,
         if len(term.velocity) != robot.workspace_dim:
             raise InvalidRequest(f"{label}.velocity: has {len(term.velocity)} values, expected "
                                  f"{robot.workspace_dim} (a velocity of point {point!r}, m/s)")
-        given[point] = list(term.velocity)
+        given[point] = np.array(term.velocity, dtype=np.float64)
         weights[point] = term.weight
-    references: Mapping[str, ArrayLike] = given
+    terms: list[CostTerm] = []
     if request.HasField("references"):
         if request.terms:
             raise InvalidRequest("terms: given with references (the server computes the terms "
                                  "from references.from_obstacles; send one or the other)")
-        references, weights = server_references(request.references, robot,
-                                                 served.reference_points, list(request.q),
-                                                 scene.obstacles)
-    lower, upper = bounds_from_request(request)
-    if served.defaults.use_velocity_limits:
-        lower = -served.qdot_limit if lower is None else lower
-        upper = served.qdot_limit if upper is None else upper
-    try:
-        problem = build_problem(robot, list(request.q), references, weights,
-                                list(request.ee_velocity), qdot_min=lower, qdot_max=upper,
-                                ee_weight=ee_weight_from_request(request),
-                                use_velocity_limits=False)
-    except InvalidProblem as exc:
-        raise InvalidRequest(str(exc)) from None
+        terms.append(server_reference_term(request.references, robot, served.reference_points))
+    elif given:
+        terms.append(ReferenceTerm(given, weights))
     if request.HasField("posture"):
-        problem = _with_posture(problem, request)
-    # the request's extra rows: inequality_matrix, and obstacles + constraints (collision dampers,
-    # position and acceleration limits) built from the served robot at q
-    return apply_request_constraints(request, robot, problem, obstacles=scene.obstacles,
-                                     server_options=served.defaults.constraints)
+        terms.append(_posture_term(request, robot.dof))
+    lower, upper = bounds_from_request(request)
+    limits: list[Limit] = []
+    box = velocity_limit(robot, -served.qdot_limit if lower is None else lower,
+                         served.qdot_limit if upper is None else upper) \
+        if served.defaults.use_velocity_limits \
+        else velocity_limit(robot, lower, upper, use_velocity_limits=False)
+    if box is not None:
+        limits.append(box)
+    matrix, bound, labels = inequalities_from_request(request, robot.dof)
+    if matrix is not None and bound is not None:
+        limits.append(GivenRows(matrix, bound, labels))
+    options = request_constraint_options(request, robot, served.defaults.constraints)
+    try:
+        if options is not None:
+            limits.extend(options.limits)
+        return build_step(robot, list(request.q), list(request.ee_velocity), terms=terms,
+                          limits=limits, obstacles=scene.obstacles,
+                          dt=DEFAULT_DT if options is None else options.dt,
+                          qdot_previous=None if options is None else options.qdot_previous,
+                          ee_weight=ee_weight_from_request(request))
+    except (InvalidProblem, InvalidScenario) as exc:
+        if isinstance(exc, InvalidRequest):
+            raise
+        raise InvalidRequest(str(exc)) from None
 
 
-def _with_posture(problem: Problem, request: pb.SolveRequest) -> Problem:
-    """``problem`` with the request's posture term (:mod:`qpredund.posture`)."""
-    from dataclasses import replace
-
+def _posture_term(request: pb.SolveRequest, dof: int) -> PostureTerm:
+    """The request's posture term (:mod:`qpredund.posture`)."""
     from ..posture import DEFAULT_GAIN, Posture
 
     message = request.posture
-    if len(message.q_nominal) != problem.dof:
+    if len(message.q_nominal) != dof:
         raise InvalidRequest(f"posture.q_nominal: has {len(message.q_nominal)} values, expected "
-                             f"{problem.dof} (one per joint, rad)")
+                             f"{dof} (one per joint, rad)")
     try:
-        posture = Posture(list(message.q_nominal), message.weight,
-                          message.gain if message.HasField("gain") else DEFAULT_GAIN)
-        return replace(problem, terms=tuple(problem.terms) + (posture.term(list(request.q)),))
+        return PostureTerm(Posture(list(message.q_nominal), message.weight,
+                                   message.gain if message.HasField("gain") else DEFAULT_GAIN))
     except InvalidProblem as exc:
         raise InvalidRequest(str(exc)) from None
 
@@ -295,8 +308,10 @@ class PoolCache:
         return len(self._pools)
 
 
-def _size(problem: Problem) -> tuple[int, int, int]:
-    return problem.dof, problem.task_size, problem.inequality_count
+def _size(source: Source) -> tuple[int, int, int]:
+    if isinstance(source, Problem):
+        return source.dof, source.task_size, source.inequality_count
+    return source.size
 
 
 class RequestHandler:
@@ -325,11 +340,11 @@ class RequestHandler:
         for served in self.robots.values():
             robot = served.robot
             q = np.clip(np.zeros(robot.dof), robot.q_min, robot.q_max)
-            problem = build_problem(robot, q, {}, {}, np.zeros(robot.ee_task_size),
-                                    qdot_min=-served.qdot_limit, qdot_max=served.qdot_limit,
-                                    use_velocity_limits=False)
-            pool = pools.get((served.name, *_size(problem)))
-            pool.get(served.defaults.method, served.defaults.solver).solve(problem)
+            box = velocity_limit(robot, -served.qdot_limit, served.qdot_limit)
+            step = build_step(robot, q, np.zeros(robot.ee_task_size),
+                              limits=() if box is None else (box,))
+            pool = pools.get((served.name, *_size(step)))
+            pool.get(served.defaults.method, served.defaults.solver).solve(step)
 
     def solve(self, payload: bytes, served: ServedRobot | None,
               pools: PoolCache | ControllerPool, *, block: bool = True
@@ -350,21 +365,21 @@ class RequestHandler:
                                     f"limit of {MAX_CLIENT_ID}", seq), False
         robot = served.name if served is not None else ""
 
-        def run(request: pb.SolveRequest, problem: Problem, method: Method,
+        def run(request: pb.SolveRequest, source: Source, method: Method,
                 solver: Solver) -> Result:
             if request.client_id:  # the client's own warm Controllers, one solve at a time
                 session = self.sessions.get(robot, request.client_id)
                 if not session.lock.acquire(blocking=block):
                     raise SessionBusy(request.client_id)
                 try:
-                    return session.pool.run(request, problem, method, solver)
+                    return session.pool.run(request, source, method, solver)
                 finally:
                     session.lock.release()
-            pool = (pools.get((robot, *_size(problem))) if isinstance(pools, PoolCache)
+            pool = (pools.get((robot, *_size(source))) if isinstance(pools, PoolCache)
                     else pools)
             controller = pool.get(method, solver)
             controller.clear_warm_start()  # the answer depends on this request only
-            return controller.solve(problem, strict=request.strict,
+            return controller.solve(source, strict=request.strict,
                                     cross_check=request.cross_check)
 
         if served is None:
@@ -382,14 +397,15 @@ class RequestHandler:
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)
         server_side = request.HasField("references")
 
-        def finish(response: pb.SolveResponse, problem: Problem) -> None:
+        def finish(response: pb.SolveResponse, source: Source) -> None:
+            assert isinstance(source, Step)  # model mode
             if response.status == pb.STATUS_SINGULAR:
-                response.message = _name_unseen(response.message, problem, served)
-            describe_scene(response, scene, problem, server_side)
+                response.message = _name_unseen(response.message, source, served)
+            describe_scene(response, scene, source.reference_terms, server_side)
 
         defaults = served.defaults
         return answer_request(
-            request, run, lambda r: model_problem(r, served, scene), method=defaults.method,
+            request, run, lambda r: model_step(r, served, scene), method=defaults.method,
             solver=defaults.solver,
             finish=finish)
 
@@ -400,7 +416,8 @@ def _raw_problem(request: pb.SolveRequest) -> Problem:
     return problem_from_request(request)
 
 
-def _name_unseen(message: str, problem: Problem, served: ServedRobot) -> str:
+def _name_unseen(message: str, step: Step, served: ServedRobot) -> str:
     """The ``singular`` message with the names of the joints that no term of this request moves."""
-    sentence = describe_unseen(problem_unseen_joints(problem, served.robot.joint_names))
+    sentence = describe_unseen(unseen_terms_joints(step.equality[0], step.reference_terms,
+                                                   served.robot.joint_names))
     return f"{message}; robot {served.name!r}: {sentence}" if sentence else message

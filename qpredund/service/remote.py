@@ -41,14 +41,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
+from ..arrays import FloatArray
 from ..client import Client, model_request
 from ..errors import InvalidScenario, QpredundError
-from ..problem import Problem
+from ..limits import ConstraintOptions
 from ..result import DEFAULT_SOLVER, Method, Solver, Status
 from ..scenario import Scenario
-from ..simulation import StepOutcome, Trace, run_closed_loop
+from ..servo import Answer, Servo
+from ..simulation import Trace, run_closed_loop
 from ..wire import constraints_to_proto, obstacle_to_proto
 from .world import WorldOptions
 
@@ -133,35 +136,57 @@ def simulate_remote(client: Client, robot: str, scenario: Scenario,
     obstacles = ([obstacle_to_proto(o) for o in scenario.obstacles]
                  if uses_obstacles and scenario.obstacles and not world else [])
     references_message = reference_request(scenario) if server_side else None
-    previous = [np.zeros(dof)]      # the last command, for the acceleration rows
+    servo = RemoteServo(client, robot, scenario, method, solver_enum, lower=lower, upper=upper,
+                        weights=weights, server_side=server_side, options=options,
+                        obstacles=obstacles, world=world if uses_obstacles else "",
+                        references_message=references_message, client_id=client_id)
+    return run_closed_loop(scenario, servo, cross_check=check)
 
-    def remote_step(k: int, q: np.ndarray, ee_velocity: np.ndarray
-                    ) -> tuple[StepOutcome, Problem | None]:
-        terms = None if server_side else scenario.references(q)
-        request = model_request(robot, q.tolist(), ee_velocity.tolist(), terms, weights,
-                                qdot_min=lower, qdot_max=upper, method=method,
-                                solver=solver_enum or DEFAULT_SOLVER, ee_weight=scenario.ee_weight,
-                                posture=scenario.posture, client_id=client_id, seq=k + 1)
-        request.obstacles.extend(obstacles)
-        if world and uses_obstacles:
-            request.world = world
-        if references_message is not None:
-            request.references.CopyFrom(references_message)
-        if options is not None:
-            request.constraints.CopyFrom(constraints_to_proto(options.with_previous(previous[0])))
-        response = client.solve(request)
+
+class RemoteServo(Servo):
+    """A :class:`~qpredund.servo.Servo` whose steps are solved by the server's model mode: the
+    same path clock, tracking and previous command, with the step built and solved remotely
+    (:func:`simulate_remote`'s module docstring says what travels)."""
+
+    def __init__(self, client: Client, robot: str, scenario: Scenario, method: Method,
+                 solver: Solver | None, *, lower: list[float], upper: list[float],
+                 weights: dict[str, float], server_side: bool,
+                 options: ConstraintOptions | None, obstacles: list[pb.Obstacle], world: str,
+                 references_message: pb.ReferenceRequest | None, client_id: str) -> None:
+        super().__init__(scenario.step_spec(constraints=False), path=scenario.path,
+                         duration=scenario.duration, tracking_gain=scenario.tracking_gain,
+                         method=method, solver=solver, link_radius=scenario.link_radius,
+                         link_radii=scenario.link_radii)
+        self.client, self.robot_name, self.scenario = client, robot, scenario
+        self.lower, self.upper, self.weights = lower, upper, weights
+        self.server_side, self.options, self.obstacles = server_side, options, obstacles
+        self.world, self.references_message, self.client_id = world, references_message, client_id
+        self.requests = 0
+
+    def _solve(self, q: ArrayLike, ee_velocity: FloatArray, dt: float) -> Answer:
+        scenario = self.scenario
+        q = np.asarray(q, dtype=np.float64)
+        terms = None if self.server_side else scenario.references(q)
+        self.requests += 1
+        request = model_request(self.robot_name, q.tolist(), ee_velocity.tolist(), terms,
+                                self.weights, qdot_min=self.lower, qdot_max=self.upper,
+                                method=self.method, solver=self.solver or DEFAULT_SOLVER,
+                                ee_weight=scenario.ee_weight, posture=scenario.posture,
+                                client_id=self.client_id, seq=self.requests)
+        request.obstacles.extend(self.obstacles)
+        if self.world:
+            request.world = self.world
+        if self.references_message is not None:
+            request.references.CopyFrom(self.references_message)
+        if self.options is not None:
+            request.constraints.CopyFrom(constraints_to_proto(
+                self.options.with_previous(self.previous)))
+        response = self.client.solve(request)
         qdot = np.asarray(response.qdot, dtype=np.float64) if len(response.qdot) else None
-        previous[0] = np.zeros(dof) if qdot is None else qdot
-        outcome = StepOutcome(
-            qdot=qdot, status=STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
-            solve_time_s=response.solve_time_us * 1e-6, task_scale=response.task_scale,
-            bound_active=len(response.active_bounds) > 0,
-            active_constraints=tuple(response.active_constraints),
-            acceleration_relaxation=response.acceleration_relaxation)
-        problem = scenario.build_problem(q, ee_velocity, terms) if check else None
-        return outcome, problem
-
-    return run_closed_loop(scenario, method, solver_enum, remote_step, cross_check=check)
+        return Answer(qdot, STATUS_FROM_PROTO.get(response.status, Status.SOLVER_FAILED),
+                      float(response.task_scale), tuple(response.active_constraints),
+                      response.solve_time_us * 1e-6, len(response.active_bounds) > 0,
+                      response.acceleration_relaxation)
 
 
 def served_robot_table(scenario: Scenario, name: str) -> dict[str, Any]:

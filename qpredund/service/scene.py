@@ -23,17 +23,16 @@ Rules (each violation an :class:`~qpredund.errors.InvalidRequest` naming the fie
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from numpy.typing import ArrayLike
-
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..arrays import FloatArray
 from ..errors import InvalidRequest, InvalidScenario
 from ..geometry.obstacles import Obstacle
-from ..problem import Problem
+from ..problem import Term
 from ..references import ReferenceLaw
+from ..terms.law import LawReferences
 
 if TYPE_CHECKING:
     from ..robots.base import Robot
@@ -107,11 +106,10 @@ def law_from_proto(message: pb.ObstacleReferenceLaw) -> ReferenceLaw:
             from None
 
 
-def server_references(message: pb.ReferenceRequest, robot: Robot, referencable: tuple[str, ...],
-                      q: ArrayLike, obstacles: tuple[Obstacle, ...]
-                      ) -> tuple[dict[str, FloatArray], dict[str, float]]:
-    """``(references, weights)`` of ``references`` at ``q``: the law's ``Xd_i`` (m/s) for the
-    requested points, in their order, and ``k_i`` per point.
+def server_reference_term(message: pb.ReferenceRequest, robot: Robot,
+                          referencable: tuple[str, ...]) -> LawReferences:
+    """The term of ``references``: the law's ``Xd_i`` (m/s) at the step's ``q`` and obstacles for
+    the requested points, in their order, with ``k_i`` per point (validated here, once).
 
     ``referencable``: the robot's points that may carry a reference (no end-effector, no alias).
     """
@@ -140,12 +138,7 @@ def server_references(message: pb.ReferenceRequest, robot: Robot, referencable: 
             raise InvalidRequest(f"references.weights[{point!r}]: must be finite and >= 0, "
                                  f"got {weight!r}")
         weights[point] = float(weight)
-    try:
-        computed = law(robot, q, obstacles)
-    except InvalidScenario as exc:
-        raise InvalidRequest(str(exc)) from None
-    return ({point: computed[point] for point in points},
-            {point: weights.get(point, 1.0) for point in points})
+    return LawReferences(law, points, {point: weights.get(point, 1.0) for point in points})
 
 
 def _unknown(field_name: str, point: str, robot: Robot, referencable: tuple[str, ...]) -> str:
@@ -156,14 +149,14 @@ def _unknown(field_name: str, point: str, robot: Robot, referencable: tuple[str,
             f"(known: {', '.join(referencable)})")
 
 
-def describe_scene(response: pb.SolveResponse, scene: Scene | None, problem: Problem | None,
+def describe_scene(response: pb.SolveResponse, scene: Scene | None, terms: Sequence[Term],
                    server_side: bool) -> None:
     """Write the world used and (for server-side references) the terms used into ``response``."""
     if scene is not None and scene.world is not None:
         response.world = scene.world.name
         response.world_stamp = scene.world.stamp
-    if server_side and problem is not None:
-        for term in problem.terms:
+    if server_side:
+        for term in terms:
             response.references.add(point=term.point, velocity=term.velocity.tolist(),
                                     weight=term.weight)
 

@@ -1,46 +1,33 @@
-"""The small base class of the objective's terms, and the part of the objective each gives.
+"""The small base class of the objective's terms: each gives rows of cost (3), the assembly sums them.
 
-A :class:`CostTerm` (Pink's ``Task.compute_qp_objective``) gives its part of
-``1/2 qd' P qd + q' qd`` at a :class:`~qpredund.state.StepState` (:meth:`CostTerm.objective`); the
-formulation sums the parts (:func:`qpredund.formulation.formulate`). A term that is a task (the
-end-effector velocity, Eq. (7)) also gives the equality ``A qd = b``
-(:meth:`CostTerm.equality`); a regularisation changes the summed Hessian instead
-(:meth:`CostTerm.regularisation`).
+A :class:`CostTerm` (Pink's ``Task``) gives, at a :class:`~qpredund.state.StepState`, the rows
+``k_i |Xd_i - J_i qd|^2`` it adds to cost (3) (:meth:`CostTerm.terms`, each row a
+:class:`~qpredund.problem.Term`: ``J_i`` in m/rad or rad/rad, ``Xd_i`` in m/s or rad/s, ``k_i >=
+0``). The one assembly (:func:`qpredund.formulation.formulate`) stacks every term's rows and forms
+``Sigma1^ = sum 2 k_i J_i' J_i`` and ``Sigma2^ = sum 2 k_i J_i' Xd_i`` (Eqs. (9), (15)) in two
+products. The task (the end-effector velocity, Eq. (7)) gives the equality ``J_n qd = Xd_n``
+instead (:meth:`CostTerm.equality`), with its weight ``k_n`` of Eq. (12); a regularisation changes
+the summed Hessian (:meth:`CostTerm.regularisation`).
 """
 
 from __future__ import annotations
 
-import abc
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..arrays import FloatArray
 
 if TYPE_CHECKING:
+    from ..problem import Term
     from ..state import StepState
 
 
-@dataclass(frozen=True)
-class Objective:
-    """``1/2 qd' hessian qd + linear' qd``: one term's part of the objective.
-
-    ``rows`` (optional): the term's stacked least-squares rows ``(J, Xd, k per row)`` when the part is
-    ``sum_rows k |Xd - J qd|^2`` of cost (3) (``hessian = 2 J' diag(k) J``, ``linear = -2 J' diag(k)
-    Xd``), so that cost (3) and the Moore-Penrose variants can be evaluated; ``None`` for a part
-    that is not a reference term (the end-effector term of Eq. (12)).
-    """
-
-    hessian: FloatArray
-    linear: FloatArray
-    rows: tuple[FloatArray, FloatArray, FloatArray] | None = None
-
-
-class CostTerm(abc.ABC):
+class CostTerm:
     """One term of the objective (module docstring)."""
 
-    @abc.abstractmethod
-    def objective(self, state: StepState) -> Objective | None:
-        """This term's part at ``state``; ``None``: it adds nothing to the sum."""
+    def terms(self, state: StepState) -> tuple[Term, ...]:
+        """The rows ``k_i |Xd_i - J_i qd|^2`` this term adds to cost (3) at ``state`` (none by
+        default: a task or a regularisation)."""
+        return ()
 
     def equality(self, state: StepState) -> tuple[FloatArray, FloatArray] | None:
         """``(A, b)`` of the equality ``A qd = b`` this term imposes; ``None`` for a soft term."""

@@ -7,9 +7,9 @@ For control points ``i = 1 .. n-1`` with Jacobians ``J_i`` (m/rad), reference ve
 
     Sigma1 = sum_i 2 k_i J_i' J_i,     Sigma2 = sum_i 2 k_i J_i' Xd_i
 
-:func:`reference_objective` is the one computation of ``Sigma1``, ``Sigma2`` from the stacked rows,
-used by :class:`ReferenceTerm` (the Jacobians from the robot at ``q``) and by the raw-mode
-:class:`~qpredund.Problem`, whose Jacobians come in the request.
+Each term gives its rows; the one assembly (:func:`qpredund.formulation.formulate`) forms
+``Sigma1``, ``Sigma2`` from every term's rows stacked (:func:`stacked_rows`), as it does for the
+raw-mode :class:`~qpredund.Problem`, whose Jacobians come in the request.
 """
 
 from __future__ import annotations
@@ -25,17 +25,10 @@ from numpy.typing import ArrayLike
 from ..arrays import FloatArray, as_weight
 from ..errors import InvalidProblem
 from ..problem import Term
-from .base import CostTerm, Objective
+from .base import CostTerm
 
 if TYPE_CHECKING:
     from ..state import StepState
-
-
-def reference_objective(jacobian: FloatArray, velocity: FloatArray,
-                        weight: FloatArray) -> Objective:
-    """``(Sigma1, -Sigma2)`` of the stacked rows ``J`` (k x dof), ``Xd`` (k,), ``k`` per row (k,)."""
-    weighted = jacobian.T * (2.0 * weight)   # sum_i 2 k_i J_i' as one block
-    return Objective(weighted @ jacobian, -(weighted @ velocity), (jacobian, velocity, weight))
 
 
 @dataclass(frozen=True)
@@ -80,8 +73,6 @@ class ReferenceTerm(CostTerm):
                           weight=self.weights.get(point, 1.0), point=point)
                      for point, velocity in self.references.items())
 
-    def objective(self, state: StepState) -> Objective | None:
-        return reference_objective(*stacked_rows(self.terms(state), state.dof))
 
 
 def stacked_rows(terms: Sequence[Term], dof: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -101,13 +92,13 @@ class GivenReferences(CostTerm):
     """Reference terms whose Jacobians are given (:class:`~qpredund.problem.Term`: a raw-mode
     request's, the link references along the links, a posture term), not read from the robot."""
 
-    terms: tuple[Term, ...]
+    given: tuple[Term, ...]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "terms", tuple(self.terms))
+        object.__setattr__(self, "given", tuple(self.given))
 
-    def objective(self, state: StepState) -> Objective | None:
-        return reference_objective(*stacked_rows(self.terms, state.dof))
+    def terms(self, state: StepState) -> tuple[Term, ...]:
+        return self.given
 
 
 def reference_term(references: Mapping[str, ArrayLike],

@@ -17,10 +17,10 @@ import numpy as np
 
 from ..arrays import FloatArray
 from ..kkt import EIGENVALUE_FLOOR, floored_hessian
-from .base import CostTerm, Objective
+from .base import CostTerm
 
 if TYPE_CHECKING:
-    from ..state import StepState
+    pass
 
 @dataclass(frozen=True)
 class EigenvalueFloor(CostTerm):
@@ -34,9 +34,6 @@ class EigenvalueFloor(CostTerm):
             from ..errors import InvalidProblem
             raise InvalidProblem(f"eigenvalue_floor: must be in [0, 1), got {self.fraction!r}")
         object.__setattr__(self, "fraction", fraction)
-
-    def objective(self, state: StepState) -> Objective | None:
-        return None  # it acts on the summed Hessian (regularisation), not as an added part
 
     def regularisation(self) -> float:
         return self.fraction

@@ -3,7 +3,8 @@
 The end-effector velocity ``Xd_n`` (m/s, or rad/s rows of a pose task) is the constraint of
 Eqs. (7)/(11). The paper adds ``k_n |Xd_n - J_n qd|^2`` to cost (3) (Eq. (12)) to make
 ``Sigma1^ = Sigma1 + 2 k_n J_n' J_n`` invertible; on ``J_n qd = s Xd_n`` it is a constant plus
-``k_n |Xd_n|^2 (1 - s)^2``, so it never changes the constrained optimum.
+``k_n |Xd_n|^2 (1 - s)^2``, so it never changes the constrained optimum. The assembly stacks its
+rows after every reference row, with the weight ``k_n`` (:func:`qpredund.formulation.formulate`).
 """
 
 from __future__ import annotations
@@ -15,16 +16,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..arrays import FloatArray, as_vector, as_weight
-from .base import CostTerm, Objective
+from ..errors import InvalidProblem
+from .base import CostTerm
 
 if TYPE_CHECKING:
     from ..state import StepState
-
-
-def task_objective(jacobian: FloatArray, velocity: FloatArray, weight: float) -> Objective:
-    """``(2 k_n J_n' J_n, -2 k_n J_n' Xd_n)``: the end-effector part of Eq. (12)."""
-    weighted = jacobian.T * (2.0 * weight)
-    return Objective(weighted @ jacobian, -(weighted @ velocity))
 
 
 @dataclass(frozen=True)
@@ -50,11 +46,6 @@ class EndEffectorTask(CostTerm):
     def equality(self, state: StepState) -> tuple[FloatArray, FloatArray]:
         jacobian = state.ee_jacobian
         if jacobian.shape[0] != self.velocity.size:
-            from ..errors import InvalidProblem
             raise InvalidProblem(f"ee_velocity: has {self.velocity.size} values, expected "
                                  f"{jacobian.shape[0]}")
         return jacobian, self.velocity
-
-    def objective(self, state: StepState) -> Objective:
-        jacobian, velocity = self.equality(state)
-        return task_objective(jacobian, velocity, self.weight)

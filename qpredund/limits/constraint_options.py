@@ -25,8 +25,16 @@ from numpy.typing import ArrayLike
 
 from ..arrays import FloatArray
 from ..errors import InvalidScenario
-from ..limits import ClearanceParameters, Limit, build_limits, normalise
-from ..limits.registry import joint_values, link_radii, options as registered_options, scenario_option_names
+from .base import Limit
+from .clearance import ClearanceParameters
+from .registry import (
+    build_limits,
+    joint_values,
+    link_radii,
+    normalise,
+    options as registered_options,
+    scenario_option_names,
+)
 
 if TYPE_CHECKING:
     from ..geometry.obstacles import Obstacle
@@ -37,7 +45,7 @@ __all__ = ["ConstraintOptions", "link_radii", "options_from_table"]
 
 
 class ConstraintOptions:
-    """The constraint set of :func:`~qpredund.constraints.apply_constraints` (module docstring).
+    """The flat constraint options of a step, and the limits they build (module docstring).
 
     Keyword arguments are the registered options (``qpredund.limits.options()``; built in:
     ``collision``, ``influence_distance``, ``safety_distance``, ``damper_gain``, ``link_radius``,
