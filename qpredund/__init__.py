@@ -13,7 +13,17 @@ from .problem import Problem, Term
 from .result import Method, Result, Solver, Status
 from .solvers import SolverSettings
 
-__all__ = ["Controller", "InvalidProblem", "InvalidRequest", "InvalidScenario", "Method",
-           "Problem", "QpredundError", "QuadraticProgram", "Result", "Solver", "SolverSettings",
+__all__ = ["Command", "Controller", "InvalidProblem", "InvalidRequest", "InvalidScenario", "Method",
+           "Problem", "QpredundError", "QuadraticProgram", "Result", "Servo", "Solver", "SolverSettings",
            "Status", "Term", "formulate", "solve"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> object:
+    # The step API loads the robot models (Pinocchio): imported when first named, so that a
+    # raw-mode user (Problem, Controller) does not pay for it.
+    if name in ("Command", "Servo"):
+        from . import servo
+
+        return getattr(servo, name)
+    raise AttributeError(f"module 'qpredund' has no attribute {name!r}")
