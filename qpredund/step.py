@@ -121,10 +121,21 @@ class Step:
         return self.state.dof, int(self.equality[1].size), self.limit_rows[2].count
 
     def evaluate(self) -> Step:
-        """This step with its task, terms and rows computed (raising what is wrong with them)."""
-        self.equality  # noqa: B018 - cached_property, computed for its checks
-        self.reference_rows  # noqa: B018
-        self.limit_rows  # noqa: B018
+        """This step with its task, terms and rows computed, each checked against the robot's
+        joints (an :class:`~qpredund.errors.InvalidProblem` naming the field otherwise)."""
+        dof = self.state.dof
+        A, _ = self.equality
+        if A.shape[1] != dof:
+            raise InvalidProblem(f"ee_jacobian: has {A.shape[1]} columns, expected {dof} (the DoF)")
+        for index, term in enumerate(self.reference_terms):
+            if term.jacobian.shape[1] != dof:
+                raise InvalidProblem(f"terms[{index}].jacobian ({term.point!r}): has "
+                                     f"{term.jacobian.shape[1]} columns, expected {dof} (the DoF)")
+        self.reference_rows  # noqa: B018 - cached_property, computed here, at the edge
+        rows = self.limit_rows[2]
+        if rows.matrix.shape[1] != dof:
+            raise InvalidProblem(f"inequality_matrix: has {rows.matrix.shape[1]} columns, "
+                                 f"expected {dof} (the DoF)")
         return self
 
 
@@ -206,10 +217,10 @@ def reference_terms(*, references: Mapping[str, ArrayLike] | None = None,
     references of ``law`` when ``along_links``; the ``posture`` term; ``extra`` given terms."""
     weights = dict(weights or {})
     terms: list[CostTerm] = []
-    if references:
+    if references or (weights and law is None):
+        # every weight is checked against the robot's points, also one without a reference
         terms.append(ReferenceTerm({point: np.asarray(v, dtype=np.float64)
-                                    for point, v in references.items()},
-                                   {point: weights.get(point, 1.0) for point in references}))
+                                    for point, v in (references or {}).items()}, weights))
     if law is not None:
         if law_points:
             terms.append(LawReferences(law, tuple(law_points),

@@ -140,7 +140,7 @@ def load_variants() -> list[Variant]:
     from qpredund.client import model_request
     from qpredund.examples import PAPER_THETA0, paper_example
     from qpredund.robots import load_robot
-    from qpredund.robots.base import build_problem
+    from qpredund.step import build_problem
     from qpredund.wire import STATUS_TO_PROTO, request_from_problem
 
     variants: list[Variant] = []

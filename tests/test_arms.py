@@ -17,8 +17,9 @@ from service_fixtures import start_server
 from qpredund import Controller, Problem, Term, solve
 from qpredund.client import Client, model_request
 from qpredund.errors import InvalidScenario
-from qpredund.robots import ARMS, PANDA_URDF, FrameSpec, PinocchioArm, build_problem, load_robot
+from qpredund.robots import ARMS, PANDA_URDF, FrameSpec, PinocchioArm, load_robot
 from qpredund.robots.model_build import configuration
+from qpredund.step import build_problem
 
 try:
     import example_robot_data

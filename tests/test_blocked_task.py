@@ -17,9 +17,8 @@ import pytest
 import scipy.linalg
 
 from qpredund import InvalidScenario
-from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import Capsule
-from qpredund.limits import BlockedTaskLimit, ClearanceParameters
+from qpredund.limits import BlockedTaskLimit, ClearanceParameters, ConstraintOptions
 from qpredund.limits.blocked_task import blocked_direction
 from qpredund.reachability import best_clearance_at
 from qpredund.result import DEFAULT_SOLVER
@@ -174,15 +173,15 @@ def test_holding_still_at_the_branch_is_answered_by_every_solver() -> None:
     while that row was posed on ``qd`` (linearly dependent on the task and damper rows); posed
     as the bound on ``s`` it is (formulation.task_space_rows)."""
     from qpredund import Controller
-    from qpredund.constraints import apply_constraints
     from qpredund.result import Solver, Status
+
+    from step_helpers import constrained_problem
 
     row, trace = _collision_run("ur5_forearm_branch")
     scenario = load_scenario(CONFIGS / "ur5_forearm_branch.toml")
     options = scene_runs(scenario)[2].scenario.constraints
     q = trace.q[-1]
-    problem = apply_constraints(scenario.build_problem(q, np.zeros(3)), scenario.robot, q,
-                                scenario.obstacles, options)
+    problem = constrained_problem(scenario, q, np.zeros(3), options)
     labels = problem.inequality_labels
     bound = dict(zip(labels, problem.inequality_bound))
     assert np.isfinite(bound["blocked:forearm_link/branch"])
@@ -203,7 +202,8 @@ def test_a_row_in_the_task_row_space_bounds_the_task_scale() -> None:
     from qpredund import Controller
     from qpredund.formulation import formulate, task_space_rows
     from qpredund.result import Solver, Status
-    from qpredund.robots import build_problem, panda_arm
+    from qpredund.robots import panda_arm
+    from qpredund.step import build_problem
 
     robot = panda_arm()
     q = np.array([0.1, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6])

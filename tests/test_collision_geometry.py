@@ -8,9 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from qpredund.constraints import ConstraintOptions, apply_constraints
 from qpredund.geometry import Capsule, Sphere, clearances
-from qpredund.robots import PinocchioArm, build_problem, load_robot
+from qpredund.limits import ConstraintOptions
+from qpredund.robots import PinocchioArm, load_robot
+from qpredund.step import build_problem
 
 try:
     import example_robot_data
@@ -100,7 +101,7 @@ def test_approach_rows_predict_the_clearance_change(model: str) -> None:
     ee = arm.ee_pose(q)[:3]
     obstacles = [Sphere(ee + [0.12, 0.05, -0.05], 0.03, id="ball"),
                  Capsule(ee + [-0.3, 0.15, 0.1], ee + [0.3, 0.15, 0.1], 0.02, id="branch")]
-    from qpredund.constraints.collision import approach_row
+    from qpredund.limits.collision import approach_row
 
     base = clearances(arm, q, obstacles)
     qd = rng.normal(size=arm.dof)
@@ -123,8 +124,8 @@ def test_damper_rows_use_the_exact_clearance() -> None:
     tcp = arm.ee_pose(READY)
     ball = Sphere(tcp + np.array([0.0, 0.0, -0.08]), 0.02, id="fruit")
     options = ConstraintOptions(position_limits=False, influence_distance=0.15)
-    problem = apply_constraints(build_problem(arm, READY, {}, {}, [0.0, 0.0, 0.0]), arm, READY,
-                                [ball], options)
+    problem = build_problem(arm, READY, {}, {}, [0.0, 0.0, 0.0], obstacles=[ball],
+                            constraints=options)
     row = problem.inequality_labels.index("damper:panda_link7/fruit")
     (hand,) = [c for c in clearances(arm, READY, [ball]) if c.segment == "panda_link7"]
     assert hand.distance < 0.15

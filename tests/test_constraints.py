@@ -10,12 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from qpredund import Controller, InvalidProblem, InvalidScenario, Problem, Status
-from qpredund.constraints import (ConstraintOptions, acceleration_velocity_interval,
-                                  apply_constraints, build_constrained_problem, constraint_rows,
-                                  position_velocity_interval)
 from qpredund.examples import PAPER_THETA0
 from qpredund.geometry import Capsule, Circle, Sphere, clearances
-from qpredund.robots import PlanarArm, build_problem, panda_arm
+from qpredund.limits import ConstraintOptions, InequalityRows, VelocityLimit
+from qpredund.limits.acceleration import acceleration_velocity_interval
+from qpredund.limits.given import GivenRows
+from qpredund.limits.position import position_velocity_interval
+from qpredund.robots import PlanarArm, panda_arm
+from qpredund.step import build_problem, build_step, reference_terms, step_spec
+from qpredund.terms import GivenReferences
 
 SOLVERS = ("osqp", "proxsuite", "daqp")
 #: Held to the random-problem tests (OSQP is not accurate on the task-scale QP: tests/test_core.py).
@@ -32,9 +35,19 @@ def arm() -> PlanarArm:
     return PlanarArm([1.0, 1.0, 1.0])
 
 
-def elbow_problem(arm: PlanarArm, push: tuple[float, float] = (1.0, 0.0)) -> Problem:
-    """The elbow (end of link 2, at (-1, 1)) pulled along ``push`` (m/s), the ee held still."""
-    return build_problem(arm, Q0, {"link2": push}, {"link2": 1.0}, [0.0, 0.0])
+def elbow_problem(arm: PlanarArm, push: tuple[float, float] = (1.0, 0.0), obstacles=(),
+                  options: ConstraintOptions | None = None) -> Problem:
+    """The elbow (end of link 2, at (-1, 1)) pulled along ``push`` (m/s), the ee held still;
+    with the rows of ``options`` for ``obstacles``."""
+    return build_problem(arm, Q0, {"link2": push}, {"link2": 1.0}, [0.0, 0.0],
+                         obstacles=obstacles, constraints=options)
+
+
+def elbow_rows(arm: PlanarArm, q, obstacles, options: ConstraintOptions) -> InequalityRows:
+    """The rows of ``options`` (what ``constraint_rows`` gave) for the elbow's step at ``q``."""
+    spec = step_spec(arm, terms=reference_terms(references={"link2": (1.0, 0.0)}),
+                     constraints=options, obstacles=obstacles)
+    return spec.at(q, [0.0, 0.0], qdot_previous=options.qdot_previous).limit_rows[2]
 
 
 def approach_speed(arm, q, obstacle, segment: str, qdot) -> tuple[float, float]:
@@ -76,23 +89,37 @@ def test_invalid_options_name_the_field(field, value) -> None:
 
 
 def test_wrong_sizes_and_mismatches_raise(arm) -> None:
-    problem = elbow_problem(arm)
     with pytest.raises(InvalidScenario, match="constraints.qddot_max"):
-        apply_constraints(problem, arm, Q0, [], ConstraintOptions(qddot_max=[1.0, 2.0]))
+        elbow_problem(arm, options=ConstraintOptions(qddot_max=[1.0, 2.0]))
     with pytest.raises(InvalidScenario, match="obstacles"):
-        apply_constraints(problem, arm, Q0, [Sphere([0, 0, 0], 0.1, id="s")], ConstraintOptions())
-    with pytest.raises(InvalidProblem, match="joints"):
-        apply_constraints(problem, PlanarArm([1.0, 1.0]), Q0[:2], [], ConstraintOptions())
+        elbow_problem(arm, obstacles=[Sphere([0, 0, 0], 0.1, id="s")],
+                      options=ConstraintOptions())
+    with pytest.raises(InvalidProblem, match="qdot_min: has 3 values, expected 2"):
+        build_problem(PlanarArm([1.0, 1.0]), Q0[:2], {}, {}, [0.0, 0.0],
+                      qdot_min=np.full(3, -1.0), constraints=ConstraintOptions())
     with pytest.raises(InvalidProblem, match="q"):
-        apply_constraints(problem, arm, [0.0, float("nan"), 0.0], [], ConstraintOptions())
+        build_problem(arm, [0.0, float("nan"), 0.0], {"link2": (1.0, 0.0)}, {}, [0.0, 0.0],
+                      constraints=ConstraintOptions())
+
+
+def test_given_terms_and_rows_of_another_robot_raise(arm) -> None:
+    """Rows and terms given as they are (a 3-DoF problem's) on a 2-DoF arm: refused where the
+    step is built, as a malformed term is (build_step's contract), not left to the solver."""
+    problem = elbow_problem(arm)
+    two = PlanarArm([1.0, 1.0])
+    with pytest.raises(InvalidProblem):
+        build_step(two, Q0[:2], [0.0, 0.0], terms=(GivenReferences(problem.terms),))
+    with pytest.raises(InvalidProblem):
+        build_step(two, Q0[:2], [0.0, 0.0],
+                   limits=(VelocityLimit(), GivenRows(np.ones((1, 3)), np.ones(1))))
 
 
 def test_row_count_and_labels_do_not_depend_on_q(arm) -> None:
     obstacles = [Circle([-0.85, 1.0], 0.05, id="branch"),
                  Circle([5.0, 5.0], 0.1, id="leaf", flexible=True, max_impact_speed=0.1)]
     options = ConstraintOptions(qddot_max=5.0)
-    near = constraint_rows(elbow_problem(arm), arm, Q0, obstacles, options)
-    far = constraint_rows(elbow_problem(arm), arm, Q0 + 0.3, obstacles, options)
+    near = elbow_rows(arm, Q0, obstacles, options)
+    far = elbow_rows(arm, Q0 + 0.3, obstacles, options)
     # dampers, blocked-task rows (one per rigid pair each), impact rows, position, acceleration
     assert near.labels == far.labels and near.count == 3 * 3 + 2 * 3 + 2 * 3
     assert near.labels[:7] == ("damper:link1/branch", "damper:link2/branch",
@@ -103,13 +130,20 @@ def test_row_count_and_labels_do_not_depend_on_q(arm) -> None:
 
 
 def test_existing_rows_are_kept_first(arm) -> None:
-    base = elbow_problem(arm)
-    own = Problem(base.terms, base.ee_jacobian, base.ee_velocity, base.qdot_min, base.qdot_max,
-                  inequality_matrix=[[1.0, 0.0, 0.0]], inequality_bound=[0.3])
-    constrained = apply_constraints(own, arm, Q0, [Circle([-0.85, 1.0], 0.05, id="b")],
-                                    ONLY_COLLISION)
+    """Given rows (a request's own ``inequality_matrix``) after the velocity box, before the
+    rows of the options; an unlabelled given row is ``row<i>``."""
+    step = build_step(arm, Q0, [0.0, 0.0],
+                      terms=reference_terms(references={"link2": (1.0, 0.0)}),
+                      limits=(VelocityLimit(), GivenRows(np.array([[1.0, 0.0, 0.0]]),
+                                                         np.array([0.3])),
+                              *ONLY_COLLISION.limits),
+                      obstacles=[Circle([-0.85, 1.0], 0.05, id="b")])
+    constrained = Problem.from_step(step)
     assert constrained.inequality_labels[0] == "row0"
     assert constrained.inequality_bound[0] == 0.3 and constrained.inequality_count == 1 + 3 + 3
+    np.testing.assert_array_equal(constrained.inequality_matrix[0], [1.0, 0.0, 0.0])
+    assert constrained.inequality_labels[1:] == elbow_rows(
+        arm, Q0, [Circle([-0.85, 1.0], 0.05, id="b")], ONLY_COLLISION).labels
 
 
 # -- the velocity damper (rigid obstacles) --------------------------------------------------------
@@ -124,7 +158,7 @@ def test_damper_binds_on_the_approach(arm, solver) -> None:
     allowed = options.damper_gain * (d - options.safety_distance) / (
         options.influence_distance - options.safety_distance)
     assert free_speed > allowed + 0.1                    # unconstrained, it would approach faster
-    constrained = apply_constraints(problem, arm, Q0, [branch], options)
+    constrained = elbow_problem(arm, obstacles=[branch], options=options)
     result = Controller(solver=solver).solve(constrained)
     assert result.status is Status.OK
     _, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
@@ -137,15 +171,16 @@ def test_damper_never_slows_moving_away(arm) -> None:
     branch = Circle([-0.85, 1.0], 0.05, id="branch")
     problem = elbow_problem(arm, push=(-1.0, 0.0))       # pulled away from the branch
     free = Controller().solve(problem)
-    result = Controller().solve(apply_constraints(problem, arm, Q0, [branch], ONLY_COLLISION))
+    result = Controller().solve(elbow_problem(arm, push=(-1.0, 0.0), obstacles=[branch],
+                                              options=ONLY_COLLISION))
     np.testing.assert_allclose(result.qdot, free.qdot, atol=1e-7)
     assert result.active_constraints == ()
 
 
 def test_damper_demands_separation_inside_the_safety_distance(arm) -> None:
     branch = Circle([-0.94, 1.0], 0.05, id="branch")     # d = 0.01 m < d_s = 0.02 m
-    result = Controller().solve(apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0,
-                                                  [branch], ONLY_COLLISION))
+    result = Controller().solve(elbow_problem(arm, push=(0.0, 0.0), obstacles=[branch],
+                                              options=ONLY_COLLISION))
     d, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
     assert d < ONLY_COLLISION.safety_distance and speed < 0.0       # moving away
     assert result.status is Status.OK
@@ -159,9 +194,9 @@ def test_damper_on_the_panda() -> None:
     middle = 0.5 * (a + b)
     centre = middle + np.array([0.0, 0.0, 0.09])         # above the forearm, 0.04 m clear
     branch = Capsule(centre - [0, 0.3, 0], centre + [0, 0.3, 0], 0.05, id="branch")
-    problem = build_problem(robot, q, {"panda_link5": [0.0, 0.0, 1.0]}, {}, [0.0, 0.0, 0.0])
     options = ConstraintOptions(position_limits=False)
-    constrained = apply_constraints(problem, robot, q, [branch], options)
+    constrained = build_problem(robot, q, {"panda_link5": [0.0, 0.0, 1.0]}, {}, [0.0, 0.0, 0.0],
+                                obstacles=[branch], constraints=options)
     result = Controller().solve(constrained)
     assert result.ok
     assert any(label.startswith("damper:") and label.endswith("/branch")
@@ -181,7 +216,7 @@ def test_damper_on_the_panda() -> None:
 @pytest.mark.parametrize("gap", [0.10, 0.01, -0.02])   # m: outside d_s, inside d_s, in contact
 def test_impact_speed_binds_and_contact_is_allowed(arm, solver, gap) -> None:
     leaf = Circle([-1.0 + gap + 0.05, 1.0], 0.05, id="leaf", flexible=True, max_impact_speed=0.05)
-    problem = apply_constraints(elbow_problem(arm), arm, Q0, [leaf], ONLY_COLLISION)
+    problem = elbow_problem(arm, obstacles=[leaf], options=ONLY_COLLISION)
     result = Controller(solver=solver).solve(problem)
     assert result.status is Status.OK
     d, speed = approach_speed(arm, Q0, leaf, "link2", result.qdot)
@@ -197,9 +232,10 @@ def test_impact_speed_binds_and_contact_is_allowed(arm, solver, gap) -> None:
 
 # -- position limits -------------------------------------------------------------------------------
 
-def joint1_problem(arm: PlanarArm, q) -> Problem:
-    """Link 1's end pulled down hard (+qd_1), the ee held still."""
-    return build_problem(arm, q, {"link1": [0.0, -1.0], "link2": [0.0, 0.0]}, {}, [0.0, 0.0])
+def joint1_problem(arm: PlanarArm, q, options: ConstraintOptions | None = None) -> Problem:
+    """Link 1's end pulled down hard (+qd_1), the ee held still; with the rows of ``options``."""
+    return build_problem(arm, q, {"link1": [0.0, -1.0], "link2": [0.0, 0.0]}, {}, [0.0, 0.0],
+                         constraints=options)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -210,7 +246,7 @@ def test_position_limit_binds(solver) -> None:
     options = ConstraintOptions(collision=False, dt=0.01, position_gain=0.5)
     allowed = 0.5 * 0.002 / 0.01                          # g (q_max - q) / dt = 0.1 rad/s
     assert free.qdot[0] > allowed + 0.1
-    result = Controller(solver=solver).solve(apply_constraints(problem, arm, Q1, [], options))
+    result = Controller(solver=solver).solve(joint1_problem(arm, Q1, options))
     assert result.status is Status.OK
     assert result.qdot[0] == pytest.approx(allowed, abs=1e-7)
     assert "position:joint1/upper" in result.active_constraints
@@ -223,7 +259,7 @@ def test_start_outside_the_limits_is_feasible_and_moves_back() -> None:
     controller = Controller()
     q = Q1.copy()
     for step in range(40):
-        problem = apply_constraints(joint1_problem(arm, q), arm, q, [], options)
+        problem = joint1_problem(arm, q, options)
         result = controller.solve(problem)
         assert result.status is Status.OK, (step, result.message)
         if q[0] > q_max[0]:
@@ -240,7 +276,7 @@ def test_start_outside_the_limits_is_feasible_and_moves_back() -> None:
 def test_acceleration_limit_binds(arm) -> None:
     previous = np.array([0.0, 0.01, -0.01])
     options = ConstraintOptions(collision=False, qddot_max=2.0, qdot_previous=previous, dt=0.01)
-    problem = apply_constraints(elbow_problem(arm), arm, Q0, [], options)
+    problem = elbow_problem(arm, options=options)
     result = Controller().solve(problem)
     assert result.status is Status.OK
     assert (np.abs(result.qdot - previous) <= 2.0 * 0.01 + 1e-7).all()
@@ -252,7 +288,7 @@ def test_acceleration_yields_to_the_position_limit() -> None:
     arm = PlanarArm([1.0, 1.0, 1.0], q_max=[np.pi + 0.002, 2 * np.pi, 2 * np.pi])
     options = ConstraintOptions(collision=False, qddot_max=[5.0, np.inf, np.inf], dt=0.01,
                                 qdot_previous=[0.9, 0.0, 0.0])   # joint 1: 0.85 .. 0.95 rad/s
-    problem = apply_constraints(joint1_problem(arm, Q1), arm, Q1, [], options)
+    problem = joint1_problem(arm, Q1, options)
     result = Controller().solve(problem)
     assert result.ok
     assert result.qdot[0] == pytest.approx(0.1, abs=1e-6)       # the position limit wins
@@ -308,9 +344,9 @@ def test_every_row_holds_whenever_there_is_an_answer(data) -> None:
     options = ConstraintOptions(qddot_max=floats(0.5, 50.0),
                                 qdot_previous=[floats(-1, 1) for _ in range(3)],
                                 recovery_fraction=floats(0.0, 1.0))
-    problem = build_constrained_problem(
+    problem = build_problem(
         arm, q, {"link1": [floats(-1, 1), floats(-1, 1)], "link2": [floats(-1, 1), floats(-1, 1)]},
-        {}, [floats(-1, 1), floats(-1, 1)], obstacles, options)
+        {}, [floats(-1, 1), floats(-1, 1)], obstacles=obstacles, constraints=options)
     verdict = None
     for solver in ACCURATE[::-1]:        # DAQP first: its verdict on infeasibility is a certificate
         result = Controller(solver=solver).solve(problem)
@@ -330,8 +366,8 @@ def test_every_row_holds_whenever_there_is_an_answer(data) -> None:
 
 def test_a_task_into_a_rigid_obstacle_is_scaled_or_reported(arm) -> None:
     branch = Circle([-0.85, 2.0], 0.05, id="branch")      # 0.10 m right of the ee
-    problem = build_problem(arm, Q0, {"link2": [0.0, 0.0]}, {}, [0.5, 0.0])   # ee into it
-    constrained = apply_constraints(problem, arm, Q0, [branch], ONLY_COLLISION)
+    constrained = build_problem(arm, Q0, {"link2": [0.0, 0.0]}, {}, [0.5, 0.0],   # ee into it
+                                obstacles=[branch], constraints=ONLY_COLLISION)
     result = Controller().solve(constrained)
     assert result.status is Status.SCALED and 0.0 < result.task_scale < 1.0
     assert "damper:link3/branch" in result.active_constraints
@@ -346,7 +382,7 @@ def test_a_separation_demand_scales_with_the_task_instead_of_widening_accelerati
     limits hold, nothing is widened."""
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
     options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01)  # but no room
-    problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch], options)
+    problem = elbow_problem(arm, push=(0.0, 0.0), obstacles=[branch], options=options)
     for solver in ACCURATE:
         result = Controller(solver=solver).solve(problem)
         assert result.status is Status.SCALED and result.acceleration_relaxation == 0.0
@@ -354,8 +390,8 @@ def test_a_separation_demand_scales_with_the_task_instead_of_widening_accelerati
         assert_rows_hold(problem, result.qdot, 0.0, result.task_scale)
         _, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
         assert speed <= 1e-9                                  # never towards the branch
-    roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
-                              ConstraintOptions(position_limits=False, qddot_max=50.0, dt=0.01))
+    roomy = elbow_problem(arm, push=(0.0, 0.0), obstacles=[branch],
+                          options=ConstraintOptions(position_limits=False, qddot_max=50.0, dt=0.01))
     for solver in SOLVERS:
         result = Controller(solver=solver).solve(roomy)
         assert result.acceleration_relaxation == 0.0
@@ -371,7 +407,7 @@ def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
     previous = np.array([0.5, -0.5, 0.5])
     options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01,
                                 qdot_previous=previous)
-    problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [], options)
+    problem = elbow_problem(arm, push=(0.0, 0.0), options=options)
     for solver in ACCURATE:
         result = Controller(solver=solver).solve(problem)
         assert result.ok and result.acceleration_relaxation > 0.0, result.message
@@ -382,8 +418,7 @@ def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
         narrower = linprog(np.zeros(3), A_eq=problem.ee_jacobian, b_eq=np.zeros(2),
                            bounds=list(zip(previous - step, previous + step)))
         assert narrower.status == 2                           # infeasible
-    roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [],
-                              options.replace(qddot_max=100.0))
+    roomy = elbow_problem(arm, push=(0.0, 0.0), options=options.replace(qddot_max=100.0))
     for solver in ACCURATE:
         assert Controller(solver=solver).solve(roomy).acceleration_relaxation == 0.0
 
@@ -393,8 +428,7 @@ def test_infeasible_even_at_rest_is_reported_not_raised(arm) -> None:
     and the step is answered); a velocity box that excludes every command holding the ee still
     does, and is reported."""
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
-    problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
-                                ONLY_COLLISION)
+    problem = elbow_problem(arm, push=(0.0, 0.0), obstacles=[branch], options=ONLY_COLLISION)
     tight = replace(problem, qdot_min=np.full(3, -1e-4), qdot_max=np.full(3, 1e-4))  # no room
     for solver in ("daqp",):    # ProxQP calls this 1e-4 rad/s box infeasible (no certificate)
         result = Controller(solver=solver).solve(tight)

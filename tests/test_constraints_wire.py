@@ -9,16 +9,19 @@ import pytest
 
 from qpredund import Controller, Problem
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
-from qpredund.constraints import ConstraintOptions, apply_constraints
 from qpredund.dispatch import ControllerPool, solve_request
 from qpredund.errors import InvalidRequest
 from qpredund.examples import PAPER_THETA0, paper_example
 from qpredund.geometry import Capsule, Circle, Sphere
-from qpredund.robots import PlanarArm, build_problem
-from qpredund.wire import (apply_request_constraints, constraint_options_from_proto,
-                           constraints_to_proto, obstacle_to_proto, obstacles_from_proto,
-                           parse_json_request, problem_from_request, request_from_problem,
-                           response_from_result, response_to_json)
+from qpredund.limits import ConstraintOptions
+from qpredund.robots import PlanarArm
+from qpredund.service.config import default_robots
+from qpredund.service.handlers import ServedRobot, model_step
+from qpredund.step import build_problem
+from qpredund.wire import (constraint_options_from_proto, constraints_to_proto,
+                           obstacle_to_proto, obstacles_from_proto, parse_json_request,
+                           problem_from_request, request_constraint_options,
+                           request_from_problem, response_from_result, response_to_json)
 
 Q0 = list(PAPER_THETA0)
 
@@ -164,32 +167,39 @@ def model_request_with_branch(**constraints) -> pb.SolveRequest:
     return request
 
 
-def test_apply_request_constraints_matches_the_library():
+def _planar3() -> ServedRobot:
+    return ServedRobot.load(default_robots()[0])
+
+
+def test_request_constraints_match_the_library():
     robot = PlanarArm([1.0, 1.0, 1.0], name="planar3")
     request = model_request_with_branch(collision=True, position_limits=True)
-    problem = build_problem(robot, Q0, {"link2": [1.0, 0.0]}, {"link2": 1.0}, [0.0, 0.0])
-    wired = apply_request_constraints(request, robot, problem)
-    local = apply_constraints(problem, robot, Q0, [Circle([-0.85, 1.0], 0.05, id="branch")],
-                              ConstraintOptions(position_limits=True))
+    options = request_constraint_options(request, robot)
+    assert options is not None and options.collision and options.position_limits
+    wired = Problem.from_step(model_step(request, _planar3()))
+    local = build_problem(robot, Q0, {"link2": [1.0, 0.0]}, {"link2": 1.0}, [0.0, 0.0],
+                          obstacles=[Circle([-0.85, 1.0], 0.05, id="branch")],
+                          constraints=ConstraintOptions(position_limits=True))
+    assert local.inequality_count > 0
     assert wired.inequality_labels == local.inequality_labels
     np.testing.assert_array_equal(wired.inequality_bound, local.inequality_bound)
     np.testing.assert_array_equal(wired.inequality_matrix, local.inequality_matrix)
 
 
 def test_model_mode_obstacles_need_constraints_and_the_right_dimension():
-    robot = PlanarArm([1.0, 1.0, 1.0], name="planar3")
-    problem = build_problem(robot, Q0, {}, {}, [0.0, 0.0])
+    served = _planar3()
     request = model_request_with_branch(collision=True)
     request.ClearField("constraints")
+    assert request_constraint_options(request, served.robot) is None
     with pytest.raises(InvalidRequest, match="obstacles: given without constraints"):
-        apply_request_constraints(request, robot, problem)
+        model_step(request, served)
     request = model_request_with_branch(collision=True)
     request.obstacles.add(id="ball", sphere=pb.Sphere(center=[0, 0, 0], radius=0.1))
     with pytest.raises(InvalidRequest, match="3-D"):
-        apply_request_constraints(request, robot, problem)
+        model_step(request, served)
     request = model_request_with_branch(collision=False, qddot_max=[1.0, 2.0])
     with pytest.raises(InvalidRequest, match="constraints.qddot_max"):
-        apply_request_constraints(request, robot, problem)
+        model_step(request, served)
 
 
 def test_the_service_handler_applies_model_mode_constraints():
@@ -245,8 +255,8 @@ def test_a_served_model_mode_request_with_an_obstacle():
                for label in response.active_constraints)
     assert list(free.active_constraints) == []
     # the served answer is the library's answer on the same problem
-    problem = build_problem(robot, q, {"panda_link5": [0.0, 0.0, 1.0]}, {"panda_link5": 1.0},
-                            [0.0, 0.0, 0.0])
-    local = Controller().solve(apply_constraints(problem, robot, q, [branch],
-                                                 ConstraintOptions(position_limits=True)))
+    local = Controller().solve(build_problem(robot, q, {"panda_link5": [0.0, 0.0, 1.0]},
+                                             {"panda_link5": 1.0}, [0.0, 0.0, 0.0],
+                                             obstacles=[branch],
+                                             constraints=ConstraintOptions(position_limits=True)))
     np.testing.assert_allclose(response.qdot, local.qdot, atol=1e-6)

@@ -12,9 +12,12 @@ import pytest
 
 from qpredund import Controller
 from qpredund.errors import InvalidScenario
-from qpredund.robots import PinocchioArm, build_problem
+from qpredund.robots import PinocchioArm
 from qpredund.robots.observability import unseen_joints
 from qpredund.scenario import load_scenario, parse_scenario
+from qpredund.step import build_problem
+
+from step_helpers import constrained_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -251,7 +254,7 @@ def test_model_request_validates_at_the_edge(changes, message):
 
 def test_model_request_with_obstacles_and_constraints_solves_like_the_local_rows():
     from qpredund.client import model_request
-    from qpredund.constraints import ConstraintOptions, apply_constraints
+    from qpredund.limits import ConstraintOptions
     from qpredund.service.config import Defaults, RobotEntry
     from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
 
@@ -267,9 +270,9 @@ def test_model_request_with_obstacles_and_constraints_solves_like_the_local_rows
                             constraints=options, qdot_previous=previous)
     response, ok = handler.solve(request.SerializeToString(), served, PoolCache())
     assert ok, response.message
-    local = apply_constraints(scenario.build_problem(q, [0.0, 0.0, -0.1], references={}),
-                              scenario.robot, q, scenario.obstacles,
-                              ConstraintOptions(**options).with_previous(previous))
+    local = constrained_problem(scenario, q, [0.0, 0.0, -0.1],
+                                ConstraintOptions(**options).with_previous(previous),
+                                references={})
     expected = Controller("qp").solve(local)
     assert expected.qdot is not None, expected.message
     np.testing.assert_allclose(response.qdot, expected.qdot, atol=1e-7)

@@ -1,5 +1,6 @@
 """The one-array ways in: Problem.from_buffer and build_problem equal the term-by-term problems,
-and everything they cannot certify goes the long way, which raises naming the field."""
+and everything they cannot certify goes the long way, which raises naming the field; the one
+assembly of the QP (formulate) equals Eqs. (9), (15) computed term by term."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from hypothesis import strategies as st
 
 from qpredund import InvalidProblem, Problem, Term
 from qpredund.robots import load_robot
-from qpredund.robots.base import build_problem
+from qpredund.step import build_problem
 
 from test_request_path import _same
 
@@ -103,7 +104,10 @@ def test_build_problem_equals_the_term_by_term_problem(panda, seed: int, count: 
     ee_velocity = rng.normal(size=6)
     fast = build_problem(panda, q, references, weights, ee_velocity, use_velocity_limits=False,
                          **bounds)
-    _same(fast, _by_terms(panda, q, references, weights, ee_velocity, **bounds))
+    # the model path's velocity box gives both sides: one left out is +inf (unbounded), not None
+    given = dict(bounds, qdot_max=np.full(7, np.inf)) if bounded == "lower" else bounds
+    _same(fast, _by_terms(panda, q, references, weights, ee_velocity, **given))
+    assert fast.has_bounds == (bounded != "none")
 
 
 @pytest.mark.parametrize("bad", ["nested velocity", "short velocity", "nan velocity",
@@ -182,17 +186,36 @@ def test_from_stacked_equals_the_term_by_term_problem_or_raises_the_same(data, d
         assert jacobian.flags.writeable     # the caller's arrays are copied, not frozen
 
 
+def _expected_sigmas(terms, ee_jacobian, ee_velocity, ee_weight):
+    """Eqs. (9), (15) term by term (no stacking): ``Sigma1``, ``Sigma2`` of the reference terms and
+    ``Sigma1^ = Sigma1 + 2 k_n J_n' J_n``, ``Sigma2^ = Sigma2 + 2 k_n J_n' Xd_n``."""
+    dof = ee_jacobian.shape[1]
+    sigma1, sigma2 = np.zeros((dof, dof)), np.zeros(dof)
+    for term in terms:
+        sigma1 += 2.0 * term.weight * term.jacobian.T @ term.jacobian
+        sigma2 += 2.0 * term.weight * term.jacobian.T @ term.velocity
+    hat1 = sigma1 + 2.0 * ee_weight * ee_jacobian.T @ ee_jacobian
+    hat2 = sigma2 + 2.0 * ee_weight * ee_jacobian.T @ ee_velocity
+    return sigma1, sigma2, hat1, hat2
+
+
+def _close(got, want, name) -> None:
+    assert got.shape == want.shape, name
+    np.testing.assert_allclose(got, want, rtol=1e-12,
+                               atol=1e-12 * max(1.0, np.abs(want).max(initial=0.0)), err_msg=name)
+
+
 @settings(max_examples=80, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dof=st.integers(1, 12), terms=st.integers(0, 5),
        task=st.integers(1, 3), zero_weight=st.booleans(), rows=st.booleans())
-def test_formulate_in_two_products_equals_the_objectives_summed(seed: int, dof: int, terms: int,
-                                                                task: int, zero_weight: bool,
-                                                                rows: bool) -> None:
+def test_formulate_in_two_products_equals_eqs_9_and_15(seed: int, dof: int, terms: int,
+                                                       task: int, zero_weight: bool,
+                                                       rows: bool) -> None:
     """formulate(problem) (the stacked rows, two products, sigma1/sigma2 derived when read) is
-    the QP of assemble() over the terms' objectives, to rounding; P exactly symmetric."""
-    from qpredund.formulation import assemble, formulate
-    from qpredund.terms.reference import reference_objective, stacked_rows
-    from qpredund.terms.task import task_objective
+    ``P = Sigma1^``, ``q = -Sigma2^`` of Eqs. (9), (15) summed term by term, to rounding, with
+    the problem's task, bounds and rows as they are; P exactly symmetric."""
+    from qpredund.formulation import formulate
+    from qpredund.kkt import EIGENVALUE_FLOOR
 
     rng = np.random.default_rng(seed)
     term_list = []
@@ -209,23 +232,90 @@ def test_formulate_in_two_products_equals_the_objectives_summed(seed: int, dof: 
                       -np.ones(dof), np.ones(dof), ee_weight=float(rng.uniform(0.5, 2.0)),
                       **extra)
     qp = formulate(problem)
-    jacobian, velocity, weight = stacked_rows(problem.terms, dof)
+    sigma1, sigma2, hat1, hat2 = _expected_sigmas(problem.terms, problem.ee_jacobian,
+                                                  problem.ee_velocity, problem.ee_weight)
+    assert "_derivation" in vars(qp)
+    _close(qp.P, hat1, "P")
+    _close(qp.q, -hat2, "q")
+    _close(qp.sigma1, sigma1, "sigma1")
+    _close(qp.sigma2, sigma2, "sigma2")
+    assert "_derivation" not in vars(qp)
     G = problem.inequality_matrix if rows else np.zeros((0, dof))
     h = problem.inequality_bound if rows else np.zeros(0)
-    expected = assemble([reference_objective(jacobian, velocity, weight),
-                         task_objective(problem.ee_jacobian, problem.ee_velocity,
-                                        problem.ee_weight)],
-                        problem.ee_jacobian, problem.ee_velocity, problem.ee_weight,
-                        problem.lower_bounds(), problem.upper_bounds(), G, h,
-                        problem.inequality_labels, None)
-    assert "_derivation" in vars(qp)
-    for name in ("P", "q", "sigma1", "sigma2", "A", "b", "lb", "ub", "G", "h",
-                 "reference_jacobian", "reference_velocity", "reference_weight"):
-        got, want = getattr(qp, name), getattr(expected, name)
+    for name, want in (("A", problem.ee_jacobian), ("b", problem.ee_velocity),
+                       ("lb", problem.lower_bounds()), ("ub", problem.upper_bounds()), ("G", G),
+                       ("h", h), ("reference_jacobian", problem.reference_jacobian),
+                       ("reference_velocity", problem.reference_velocity),
+                       ("reference_weight", problem.reference_weight)):
+        got = getattr(qp, name)
         assert got.shape == want.shape, name
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(want).max(
-            initial=0.0)), err_msg=name)
-    assert "_derivation" not in vars(qp)
+        np.testing.assert_array_equal(got, want, err_msg=name)
     np.testing.assert_array_equal(qp.P, qp.P.T)
-    assert qp.labels == expected.labels and qp.ee_weight == expected.ee_weight
-    assert qp.eigenvalue_floor == expected.eigenvalue_floor and qp.relaxation is None
+    assert qp.labels == problem.inequality_labels and qp.ee_weight == problem.ee_weight
+    assert qp.eigenvalue_floor == EIGENVALUE_FLOOR and qp.relaxation is None
+
+
+QP_FIELDS = ("P", "q", "sigma1", "sigma2", "A", "b", "lb", "ub", "G", "h", "reference_jacobian",
+             "reference_velocity", "reference_weight")
+
+
+def assert_same_qp(a, b) -> None:
+    """Two QPs equal bit for bit (every array, the labels, the weights, the floor)."""
+    for name in QP_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        np.testing.assert_array_equal(x, y, err_msg=name)
+    assert a.labels == b.labels and a.ee_weight == b.ee_weight
+    assert a.eigenvalue_floor == b.eigenvalue_floor
+    assert (a.relaxation is None) == (b.relaxation is None)
+    if a.relaxation is not None:
+        np.testing.assert_array_equal(a.relaxation, b.relaxation)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.integers(0, 4), rows=st.booleans(),
+       limited=st.booleans())
+def test_formulate_of_a_step_is_formulate_of_its_problem_bit_for_bit(panda, seed: int,
+                                                                     count: int, rows: bool,
+                                                                     limited: bool) -> None:
+    """A model-path Step and its raw-mode Problem (Problem.from_step) are one QP (the one
+    assembly), and it is Eqs. (9), (15) of the step's terms and task, to rounding."""
+    from qpredund.formulation import formulate
+    from qpredund.limits import ConstraintOptions
+    from qpredund.limits.given import GivenRows
+    from qpredund.step import reference_terms, step_spec
+
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(panda.q_min, panda.q_max)
+    points = [p for p in panda.control_points if p != panda.ee_point][:count]
+    references = {p: rng.normal(size=3) for p in points}
+    weights = {p: float(rng.uniform(0.1, 3.0)) for p in points}
+    spec = step_spec(panda, terms=reference_terms(references=references, weights=weights),
+                     constraints=ConstraintOptions(collision=False, qddot_max=5.0)
+                     if limited else None, ee_weight=float(rng.uniform(0.5, 2.0)))
+    if rows:
+        from dataclasses import replace
+
+        given = GivenRows(rng.normal(size=(2, 7)), rng.uniform(0.1, 1.0, size=2), ("a", "b"))
+        spec = replace(spec, limits=(spec.limits[0], given, *spec.limits[1:]))
+    step = spec.at(q, rng.normal(size=6), qdot_previous=rng.normal(size=7) * 0.1)
+    qp = formulate(step)
+    problem = Problem.from_step(step)
+    assert_same_qp(qp, formulate(problem))
+    jacobian, velocity = step.equality
+    sigma1, sigma2, hat1, hat2 = _expected_sigmas(step.reference_terms, jacobian, velocity,
+                                                  step.ee_weight)
+    _close(qp.P, hat1, "P")
+    _close(qp.q, -hat2, "q")
+    _close(qp.sigma1, sigma1, "sigma1")
+    _close(qp.sigma2, sigma2, "sigma2")
+    lower, upper, limit_rows = step.limit_rows
+    np.testing.assert_array_equal(qp.lb, lower)
+    np.testing.assert_array_equal(qp.ub, upper)
+    np.testing.assert_array_equal(qp.G, limit_rows.matrix)
+    np.testing.assert_array_equal(qp.h, limit_rows.bound)
+    assert qp.labels == limit_rows.labels
+    assert (qp.n_in > 0) == (rows or limited)
+    if rows:
+        assert qp.labels[:2] == ("a", "b")
+    assert (qp.relaxation is not None) == limited

@@ -1,8 +1,9 @@
 """The composable structure: a step state, terms and limits give the QP a Problem gives.
 
-* ``formulate(state, terms, limits)`` equals ``formulate(problem)`` of the problem built from the
-  same robot, references and constraint options, to 1e-12, on the bundled scenes and robots, and
-  the Controller answers both alike;
+* ``formulate(step)`` of a scene's step (its terms, velocity box and constraint options) equals
+  ``formulate(Problem.from_step(step))`` bit for bit and Eqs. (9), (15) computed term by term
+  from the robot, the references and the task, to 1e-12, on the bundled scenes and robots, and
+  the Controller answers the step and its problem alike;
 * every limit's row count is fixed per robot and obstacle list;
 * a limit defined here, registered with its one option, works end to end (options, the scenario
   TOML, the simulation, formulate and the Controller) without a change to any other module.
@@ -18,20 +19,23 @@ from typing import Any, Mapping
 import numpy as np
 import pytest
 
-from qpredund import Controller, InvalidRequest, InvalidScenario
-from qpredund.constraints import ConstraintOptions, apply_constraints
+from qpredund import Controller, InvalidRequest, InvalidScenario, Problem
 from qpredund.formulation import formulate
 from qpredund.geometry import Circle, Sphere
-from qpredund.limits import (AccelerationLimit, ClearanceParameters, DamperLimit, ImpactLimit,
-                             InequalityRows, Limit, LimitEntry, Option, PositionLimit,
-                             SelfCollisionLimit, BlockedTaskLimit, VelocityLimit, register,
-                             unregister)
+from qpredund.limits import (AccelerationLimit, ClearanceParameters, ConstraintOptions,
+                             DamperLimit, ImpactLimit, InequalityRows, Limit, LimitEntry, Option,
+                             PositionLimit, SelfCollisionLimit, BlockedTaskLimit, VelocityLimit,
+                             assemble_limits, register, unregister)
 from qpredund.limits.registry import parse_number
-from qpredund.robots import PlanarArm, build_problem, panda_arm
+from qpredund.references import link_references
+from qpredund.robots import PlanarArm, panda_arm
 from qpredund.scenario import builtin_names, builtin_path, load_scenario, parse_scenario
 from qpredund.simulation import simulate
 from qpredund.state import StepState
-from qpredund.terms import EigenvalueFloor, EndEffectorTask, GivenReferences, ReferenceTerm
+from qpredund.step import Step, build_problem
+from qpredund.terms import EigenvalueFloor, EndEffectorTask, ReferenceTerm
+
+from step_helpers import constrained_step
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SCENES = [*builtin_names(), str(CONFIGS / "ur5_branch.toml"), str(CONFIGS / "ur5_forearm_branch.toml")]
@@ -39,33 +43,45 @@ QP_FIELDS = ("P", "q", "A", "b", "lb", "ub", "G", "h", "sigma1", "sigma2", "refe
              "reference_velocity", "reference_weight")
 
 
-def scenario_terms(scenario, q: np.ndarray, ee_velocity: np.ndarray) -> list:
-    """The terms of ``scenario.build_problem(q, ee_velocity)``: the references at the control
-    points, the given extra terms (links, posture), the task and the regularisation."""
+def scenario_rows(scenario, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """``(J_i, Xd_i, k_i)`` of every term of cost (3) of ``scenario`` at ``q``, computed here from
+    the robot and the scenario's own parts (not from the step's terms): the references at the
+    control points, the link references (along the links), the posture term."""
+    robot = scenario.robot
     references = scenario.references(q)
-    problem = scenario.build_problem(q, ee_velocity)
-    extra = problem.terms[len(references):]
-    return [ReferenceTerm(references, {p: scenario.weights.get(p, 1.0) for p in references}),
-            GivenReferences(extra), EndEffectorTask(ee_velocity, scenario.ee_weight),
-            EigenvalueFloor()]
+    jacobians = robot.point_jacobians(q, references.keys()) if references else {}
+    rows = [(jacobians[p], v, scenario.weights.get(p, 1.0)) for p, v in references.items()]
+    if scenario.along_links and scenario.reference_source == "obstacles":
+        rows += [(r.jacobian, r.velocity, scenario.link_weight)
+                 for r in link_references(scenario.law, robot, q, scenario.obstacles,
+                                          scenario.link_radius)]
+    if scenario.posture is not None:
+        term = scenario.posture.term(q)
+        rows.append((term.jacobian, term.velocity, term.weight))
+    return rows
 
 
-def assert_same_program(a, b, tolerance: float = 1e-12) -> None:
+def assert_close(got: np.ndarray, want: np.ndarray, name: str, tolerance: float = 1e-12) -> None:
+    assert got.shape == want.shape, name
+    scale = max(1.0, float(np.max(np.abs(want), initial=0.0)))
+    assert np.max(np.abs(got - want), initial=0.0) <= tolerance * scale, name
+
+
+def assert_same_program(a, b) -> None:
+    """Two QPs equal bit for bit (every array, labels, weights, floor, relaxation)."""
     for name in QP_FIELDS:
         x, y = getattr(a, name), getattr(b, name)
         assert x.shape == y.shape, name
-        finite = np.isfinite(x)
-        assert (finite == np.isfinite(y)).all() and (x[~finite] == y[~finite]).all(), name
-        scale = max(1.0, float(np.max(np.abs(x[finite]), initial=0.0)))
-        assert np.max(np.abs(x[finite] - y[finite]), initial=0.0) <= tolerance * scale, name
+        np.testing.assert_array_equal(x, y, err_msg=name)
     assert (a.relaxation is None) == (b.relaxation is None)
     if a.relaxation is not None:
         np.testing.assert_array_equal(a.relaxation, b.relaxation)
+    assert a.labels == b.labels
     assert a.ee_weight == b.ee_weight and a.eigenvalue_floor == b.eigenvalue_floor
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda s: Path(s).stem)
-def test_formulate_state_terms_limits_equals_formulate_problem(scene: str) -> None:
+def test_formulate_step_equals_formulate_problem_and_eqs_9_15(scene: str) -> None:
     scenario = load_scenario(scene)
     robot = scenario.robot
     options = scenario.constraints or ConstraintOptions(dt=scenario.dt,
@@ -77,17 +93,41 @@ def test_formulate_state_terms_limits_equals_formulate_problem(scene: str) -> No
         if k:
             q = np.clip(q + rng.normal(0.0, 0.3, robot.dof), robot.q_min, robot.q_max)
         ee_velocity = rng.normal(0.0, 0.05, robot.ee_task_size)
-        step = options.with_previous(rng.normal(0.0, 0.3, robot.dof))
-        problem = apply_constraints(scenario.build_problem(q, ee_velocity), robot, q,
-                                    scenario.obstacles, step)
-        state = StepState(robot, q, step.dt, step.qdot_previous, scenario.obstacles)
-        box = VelocityLimit.of(problem.qdot_min, problem.qdot_max)
-        terms = scenario_terms(scenario, q, ee_velocity)
-        limits = (box, *step.limits)
-        from_problem, from_state = formulate(problem), formulate(state, terms, limits)
-        assert_same_program(from_problem, from_state)
-        assert from_state.labels == problem.inequality_labels
-        one, other = controller.solve(problem), stepper.solve_step(state, terms, limits)
+        previous = options.with_previous(rng.normal(0.0, 0.3, robot.dof))
+        step = constrained_step(scenario, q, ee_velocity, previous)
+        problem = Problem.from_step(step)
+        from_step, from_problem = formulate(step), formulate(problem)
+        # one assembly: the step and its raw-mode problem are the same QP, bit for bit
+        assert_same_program(from_step, from_problem)
+        assert from_step.labels == problem.inequality_labels
+        # ... and it is Eqs. (9), (15) of the scenario's terms and the task, term by term
+        rows = scenario_rows(scenario, q)
+        assert len(step.reference_terms) == len(rows)
+        sigma1 = sum((2.0 * k_i * J.T @ J for J, _, k_i in rows), np.zeros((robot.dof,) * 2))
+        sigma2 = sum((2.0 * k_i * J.T @ v for J, v, k_i in rows), np.zeros(robot.dof))
+        J_n, k_n = robot.ee_jacobian(q), scenario.ee_weight
+        assert_close(from_step.sigma1, sigma1, "sigma1")
+        assert_close(from_step.sigma2, sigma2, "sigma2")
+        assert_close(from_step.P, sigma1 + 2.0 * k_n * J_n.T @ J_n, "P")
+        assert_close(from_step.q, -(sigma2 + 2.0 * k_n * J_n.T @ ee_velocity), "q")
+        np.testing.assert_array_equal(from_step.A, J_n)
+        np.testing.assert_array_equal(from_step.b, ee_velocity)
+        assert from_step.ee_weight == k_n
+        # the box is the scenario's; the rows those of the options' limits after it
+        if scenario.use_velocity_limits:
+            np.testing.assert_array_equal(from_step.lb, scenario.velocity_floor)
+            np.testing.assert_array_equal(from_step.ub, scenario.velocity_limit)
+        else:
+            assert np.isinf(from_step.lb).all() and np.isinf(from_step.ub).all()
+        state = StepState(robot, q, previous.dt, previous.qdot_previous, scenario.obstacles)
+        box = VelocityLimit(scenario.velocity_floor, scenario.velocity_limit) \
+            if scenario.use_velocity_limits else None
+        lower, upper, rows_given = assemble_limits(
+            state, ((box,) if box is not None else ()) + tuple(previous.limits))
+        np.testing.assert_array_equal(from_step.G, rows_given.matrix)
+        np.testing.assert_array_equal(from_step.h, rows_given.bound)
+        assert from_step.labels == rows_given.labels
+        one, other = controller.solve(problem), stepper.solve(step)
         assert one.status is other.status
         assert one.active_constraints == other.active_constraints
         if one.qdot is not None:
@@ -190,15 +230,15 @@ def test_a_registered_limit_works_through_formulate_and_the_controller(speed_sum
     terms = [ReferenceTerm({"link2": np.array([1.0, 0.0])}), EndEffectorTask(np.zeros(2)),
              EigenvalueFloor()]
     limits = (VelocityLimit(), *options.limits)
-    qp = formulate(state, terms, limits)
+    qp = formulate(Step(state, terms, limits))
     assert qp.labels == ("speed_sum:upper", "speed_sum:lower")
-    result = Controller("qp").solve_step(state, terms, limits)
-    free = Controller("qp").solve_step(state, terms, (VelocityLimit(),))
+    result = Controller("qp").solve(Step(state, terms, limits))
+    free = Controller("qp").solve(Step(state, terms, (VelocityLimit(),)))
     assert result.ok and abs(free.qdot.sum()) > 0.05          # it binds
     assert abs(result.qdot.sum()) <= 0.05 + 1e-7
     assert set(result.active_constraints) & {"speed_sum:upper", "speed_sum:lower"}
     plain = build_problem(arm, q, {"link2": [1.0, 0.0]}, {}, [0.0, 0.0])
-    problem = apply_constraints(plain, arm, q, (), options)
+    problem = build_problem(arm, q, {"link2": [1.0, 0.0]}, {}, [0.0, 0.0], constraints=options)
     assert plain.inequality_count == 0
     assert problem.inequality_labels == ("speed_sum:upper", "speed_sum:lower")
     np.testing.assert_allclose(Controller("qp").solve(problem).qdot, result.qdot, atol=1e-9)
@@ -255,7 +295,7 @@ def test_options_round_trip_through_the_wire_and_keep_their_limits() -> None:
 
 def test_the_server_configuration_builds_limits_for_requests_without_constraints() -> None:
     from qpredund.service.config import ConfigError, parse_config
-    from qpredund.service.handlers import ServedRobot, model_problem
+    from qpredund.service.handlers import ServedRobot, model_step
     from qpredund.wire import pb
 
     robots = [{"name": "planar3", "kind": "planar", "link_lengths": [1.0, 1.0, 1.0]},
@@ -273,14 +313,14 @@ def test_the_server_configuration_builds_limits_for_requests_without_constraints
 
     request = pb.SolveRequest(q=[0.3, 0.6, 0.4], ee_velocity=[0.0, 0.0])
     request.obstacles.add(id="branch", circle=pb.Circle(center=[1.2, 0.6], radius=0.05))
-    problem = model_problem(request, served)
+    problem = Problem.from_step(model_step(request, served))
     labels = problem.inequality_labels
     assert "damper:link2/branch" in labels and "position:joint1/upper" in labels
     assert any(label.startswith("self:") for label in labels)
     with pytest.raises(InvalidRequest, match="obstacles: given without constraints"):
-        model_problem(request, bare)
+        model_step(request, bare)
     request.constraints.position_limits = True              # the request's own replace them
-    own = model_problem(request, served)
+    own = Problem.from_step(model_step(request, served))
     assert not any(label.startswith(("damper:", "self:")) for label in own.inequality_labels)
 
     with pytest.raises(ConfigError, match="defaults.constraints.qddot_max: the acceleration"):

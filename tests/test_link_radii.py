@@ -6,14 +6,18 @@ import numpy as np
 import pytest
 
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
-from qpredund.constraints import ConstraintOptions, apply_constraints
 from qpredund.errors import InvalidRequest, InvalidScenario
 from qpredund.examples import PAPER_THETA0
 from qpredund.geometry import Circle, Sphere, clearances
-from qpredund.robots import PlanarArm, build_problem, load_robot
+from qpredund.limits import ConstraintOptions
+from qpredund.problem import Problem
+from qpredund.robots import PlanarArm, load_robot
 from qpredund.scenario import load_scenario, parse_scenario
-from qpredund.wire import (apply_request_constraints, constraint_options_from_proto,
-                           constraints_to_proto)
+from qpredund.service.config import default_robots
+from qpredund.service.handlers import ServedRobot, model_step
+from qpredund.step import build_problem
+from qpredund.wire import (constraint_options_from_proto, constraints_to_proto,
+                           request_constraint_options)
 
 Q0 = list(PAPER_THETA0)
 
@@ -36,12 +40,12 @@ def test_a_fat_hand_gets_a_damper_row_a_thin_one_does_not() -> None:
     q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
     name, start, end = panda.segments(q)[-1]
     ball = Sphere(end + np.array([0.0, 0.0, -0.22]), 0.01, id="twig")
-    problem = build_problem(panda, q, {}, {}, [0.0, 0.0, 0.0])
     options = ConstraintOptions(position_limits=False, influence_distance=0.15, link_radius=0.02)
-    thin = apply_constraints(problem, panda, q, [ball], options)
-    fat = apply_constraints(problem, panda, q, [ball],
-                            ConstraintOptions(position_limits=False, influence_distance=0.15,
-                                              link_radius=0.02, link_radii={name: 0.10}))
+    thin = build_problem(panda, q, {}, {}, [0.0, 0.0, 0.0], obstacles=[ball], constraints=options)
+    fat = build_problem(panda, q, {}, {}, [0.0, 0.0, 0.0], obstacles=[ball],
+                        constraints=ConstraintOptions(position_limits=False,
+                                                      influence_distance=0.15, link_radius=0.02,
+                                                      link_radii={name: 0.10}))
     row = fat.inequality_labels.index(f"damper:{name}/twig")
     assert thin.inequality_labels[row] == f"damper:{name}/twig"
     assert thin.inequality_bound[row] == np.inf          # 0.19 m away: beyond d_i, no bound
@@ -71,17 +75,22 @@ def test_radii_round_trip_on_the_wire_and_are_checked_against_the_robot() -> Non
     with pytest.raises(InvalidRequest, match=r"link_radii\[2\]: link 'link2' twice"):
         constraint_options_from_proto(message)
     robot = PlanarArm([1.0, 1.0, 1.0], name="planar3")
-    problem = build_problem(robot, Q0, {}, {}, [0.0, 0.0])
+    served = ServedRobot.load(default_robots()[0])      # the same planar3, served
     request = pb.SolveRequest(robot="planar3", q=Q0, ee_velocity=[0.0, 0.0])
     request.constraints.CopyFrom(pb.Constraints(collision=True))
     request.constraints.link_radii.add(link="forearm", radius=0.1)
     with pytest.raises(InvalidRequest, match="'forearm' is not a link segment of robot 'planar3'"):
-        apply_request_constraints(request, robot, problem)
+        request_constraint_options(request, robot)
+    with pytest.raises(InvalidRequest, match="'forearm' is not a link segment of robot 'planar3'"):
+        model_step(request, served)
     request.constraints.link_radii[0].link = "link2"
     request.obstacles.add(id="branch", circle=pb.Circle(center=[-0.85, 1.0], radius=0.05))
-    wired = apply_request_constraints(request, robot, problem)
-    local = apply_constraints(problem, robot, Q0, [Circle([-0.85, 1.0], 0.05, id="branch")],
-                              ConstraintOptions(position_limits=False, link_radii={"link2": 0.1}))
+    wired = Problem.from_step(model_step(request, served))
+    local = build_problem(robot, Q0, {}, {}, [0.0, 0.0],
+                          obstacles=[Circle([-0.85, 1.0], 0.05, id="branch")],
+                          constraints=ConstraintOptions(position_limits=False,
+                                                        link_radii={"link2": 0.1}))
+    assert wired.inequality_count > 0
     np.testing.assert_array_equal(wired.inequality_matrix, local.inequality_matrix)
     np.testing.assert_array_equal(wired.inequality_bound, local.inequality_bound)
 

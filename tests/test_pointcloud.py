@@ -6,13 +6,15 @@ import numpy as np
 import pytest
 
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
-from qpredund.constraints import ConstraintOptions, apply_constraints
 from qpredund.errors import InvalidRequest, InvalidScenario
 from qpredund.geometry import MAX_CLOUD_POINTS, Circle, PointCloud, Sphere, clearances
 from qpredund.geometry.distance import segment_proximity
+from qpredund.limits import ConstraintOptions
 from qpredund.references import ReferenceLaw
 from qpredund.scenario import load_scenario
 from qpredund.wire import obstacle_to_proto, obstacles_from_proto
+
+from step_helpers import constrained_problem
 
 
 @pytest.fixture(scope="module")
@@ -54,9 +56,13 @@ def test_points_and_spheres_give_the_same_rows(harvest):
     cloud = PointCloud(points, 0.01, id="leaves")
     spheres = [Sphere(p, 0.01, id=f"s{k}") for k, p in enumerate(points)]
     options = ConstraintOptions(collision=True, influence_distance=0.3, link_radius=0.0)
-    base = harvest.build_problem(q, np.zeros(3), references={})
-    with_cloud = apply_constraints(base, robot, q, [cloud], options)
-    with_spheres = apply_constraints(base, robot, q, spheres, options)
+
+    def constrained(obstacles):   # the scenario's box (no reference), the rows of the options
+        return constrained_problem(harvest, q, np.zeros(3), options, obstacles=obstacles,
+                                   references={})
+
+    with_cloud = constrained([cloud])
+    with_spheres = constrained(spheres)
     rows_spheres = dict(zip(with_spheres.inequality_labels,
                             zip(with_spheres.inequality_matrix, with_spheres.inequality_bound)))
     found = clearances(robot, q, spheres)
@@ -76,8 +82,8 @@ def test_points_and_spheres_give_the_same_rows(harvest):
 
     one = PointCloud(points[:1], 0.01, id="x")
     sphere = Sphere(points[0], 0.01, id="x")
-    a = apply_constraints(base, robot, q, [one], options)
-    b = apply_constraints(base, robot, q, [sphere], options)
+    a = constrained([one])
+    b = constrained([sphere])
     np.testing.assert_array_equal(a.inequality_matrix, b.inequality_matrix)
     np.testing.assert_array_equal(a.inequality_bound, b.inequality_bound)
     assert a.inequality_labels == b.inequality_labels

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from qpredund.errors import InvalidScenario
 from qpredund.geometry import Capsule, Circle, Sphere, point_proximity
 from qpredund.references import ReferenceLaw, explicit_references
-from qpredund.robots import PlanarArm, build_problem, panda_arm
+from qpredund.robots import PlanarArm, panda_arm
+from qpredund.step import build_problem
 
 THETA0 = np.array([np.pi, -np.pi / 2, 0.0])  # link1 end (-1, 0), link2 end (-1, 1), ee (-1, 2)
 ARM = PlanarArm([1, 1, 1])

@@ -23,14 +23,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from qpredund import Controller
+from qpredund import Controller, Problem
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import Client, ServiceError
 from qpredund.errors import InvalidProblem
 from qpredund.examples import paper_example
 from qpredund.robots import load_robot
 from qpredund.service.config import Defaults, default_robots
-from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot, model_problem
+from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot, model_step
 from qpredund.wire import parse_request, problem_from_request, request_from_problem
 
 from reliability_helpers import (LoadClient, assert_safe_qp, bounded_call, json_config,
@@ -491,7 +491,9 @@ def handler():
 
 
 def _problem_as_served(request: pb.SolveRequest, served):
-    return problem_from_request(request) if served is None else model_problem(request, served)
+    if served is None:
+        return problem_from_request(request)
+    return Problem.from_step(model_step(request, served))
 
 
 def check_reply(response: pb.SolveResponse, ok: bool, payload: bytes, served) -> None:
@@ -641,7 +643,7 @@ def test_slow_proxqp_request_gives_up_in_bounded_time():
 
     request = text_format.Parse(SLOW_PROXQP_REQUEST, pb.SolveRequest())
     planar = ServedRobot.load(default_robots()[0])
-    result = Controller("qp", "proxsuite").solve(model_problem(request, planar))
+    result = Controller("qp", "proxsuite").solve(model_step(request, planar))
     # Regression: max_iter bounded ProxQP's outer loop only and this ran 23.5 million inner
     # iterations (~2 minutes); max_iter_in now bounds each outer step.
     # ProxQP's iteration count is of inner iterations. It still fails this problem (OSQP solves

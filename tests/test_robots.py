@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 from qpredund.errors import InvalidProblem, InvalidScenario
-from qpredund.robots import (PANDA_URDF, PinocchioArm, PlanarArm, Robot, build_problem,
-                             load_robot, panda_arm)
+from qpredund.robots import PANDA_URDF, PinocchioArm, PlanarArm, Robot, load_robot, panda_arm
+from qpredund.step import build_problem
 
 PLANAR3_URDF = Path(__file__).resolve().parents[1] / "qpredund" / "robots" / "data" / "planar3.urdf"
 STEP = 1e-6  # central-difference step, rad

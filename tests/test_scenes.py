@@ -16,9 +16,9 @@ import pytest
 from scipy.optimize import least_squares
 
 from qpredund import InvalidScenario, Method, Solver, Status
-from qpredund.result import DEFAULT_SOLVER
-from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import clearances, point_proximity
+from qpredund.limits import ConstraintOptions
+from qpredund.result import DEFAULT_SOLVER
 from qpredund.scenario import load_scenario, parse_scenario
 from qpredund.scenes import (constraint_violations, default_constraints,
                              format_scene_rows, run_scene, scene_row, scene_runs)

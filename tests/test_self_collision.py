@@ -7,10 +7,11 @@ import pytest
 
 from qpredund import Controller
 from qpredund._generated.qpredund.v1 import controller_pb2 as pb
-from qpredund.constraints import ConstraintOptions, apply_constraints
-from qpredund.constraints.self_collision import (pair_clearance, self_clearances,
-                                                 self_collision_pairs, self_collision_rows)
-from qpredund.robots import PlanarArm, build_problem, load_robot
+from qpredund.limits import ConstraintOptions
+from qpredund.limits.self_collision import (pair_clearance, self_clearances,
+                                            self_collision_pairs, self_collision_rows)
+from qpredund.robots import PlanarArm, load_robot
+from qpredund.step import build_problem
 from qpredund.wire import constraint_options_from_proto, constraints_to_proto
 
 try:
@@ -99,7 +100,9 @@ def test_a_folding_planar_arm_is_held_off_itself() -> None:
     problem = build_problem(arm, FOLDED, references, {}, arm.ee_jacobian(FOLDED) @ folding)
     free = Controller().solve(problem)
     np.testing.assert_allclose(free.qdot, folding, atol=1e-6)
-    held = Controller().solve(apply_constraints(problem, arm, FOLDED, [], options))
+    held = Controller().solve(build_problem(arm, FOLDED, references, {},
+                                            arm.ee_jacobian(FOLDED) @ folding,
+                                            constraints=options))
     assert "self:link1/link4" in held.active_constraints
     assert coefficients @ held.qdot == pytest.approx(bound, abs=1e-6)
     assert coefficients @ free.qdot > bound                    # unconstrained, it breaks it

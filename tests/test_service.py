@@ -25,7 +25,7 @@ from qpredund.client import (Client, ServiceError, ServiceTimeout, ServiceUnavai
 from qpredund.errors import InvalidRequest
 from qpredund.examples import PAPER_THETA0, paper_example
 from qpredund.robots import load_robot
-from qpredund.robots.base import build_problem
+from qpredund.step import build_problem
 from qpredund.wire import MAX_REQUEST_BYTES, request_from_problem
 
 from service_fixtures import free_port, service_server, start_server  # noqa: F401

@@ -13,10 +13,10 @@ from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import model_request
 from qpredund.examples import PAPER_THETA0, paper_example
 from qpredund.result import Method, Solver
-from qpredund.robots.base import build_problem
 from qpredund.service.config import (ConfigError, Defaults, ServeConfig, default_robots,
                                      load_config, parse_config, server_zenoh_config)
 from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot, SessionCache
+from qpredund.step import build_problem
 from qpredund.wire import request_from_problem
 
 REPO = Path(__file__).resolve().parents[1]
