@@ -1,8 +1,7 @@
 """Model-path helpers shared by the tests (qpredund.step): a scenario's step with given options.
 
-What ``apply_constraints(scenario.build_problem(q, Xd_n, references), robot, q, obstacles,
-options)`` was before the one model path: the scenario's terms and velocity box (not its own
-``[constraints]``), then the limits of ``options`` (their ``dt`` and ``qdot_previous``).
+The scenario's terms and velocity box (not its own ``[constraints]``), then the limits of the
+given ``options`` (their ``dt`` and ``qdot_previous``), for the obstacles given.
 """
 
 from __future__ import annotations
