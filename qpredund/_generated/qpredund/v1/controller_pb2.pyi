@@ -131,7 +131,7 @@ class Posture(_message.Message):
     def __init__(self, q_nominal: _Optional[_Iterable[float]] = ..., weight: _Optional[float] = ..., gain: _Optional[float] = ...) -> None: ...
 
 class SolveResponse(_message.Message):
-    __slots__ = ("qdot", "status", "message", "task_scale", "ee_residual", "cost", "solve_time_us", "cross_check_max_diff", "active_bounds", "seq", "active_constraints", "acceleration_relaxation", "world", "world_stamp", "references", "server_id")
+    __slots__ = ("qdot", "status", "message", "task_scale", "ee_residual", "cost", "solve_time_us", "cross_check_max_diff", "active_bounds", "seq", "active_constraints", "acceleration_relaxation", "world", "world_stamp", "world_seq", "world_age", "references", "server_id")
     QDOT_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     MESSAGE_FIELD_NUMBER: _ClassVar[int]
@@ -146,6 +146,8 @@ class SolveResponse(_message.Message):
     ACCELERATION_RELAXATION_FIELD_NUMBER: _ClassVar[int]
     WORLD_FIELD_NUMBER: _ClassVar[int]
     WORLD_STAMP_FIELD_NUMBER: _ClassVar[int]
+    WORLD_SEQ_FIELD_NUMBER: _ClassVar[int]
+    WORLD_AGE_FIELD_NUMBER: _ClassVar[int]
     REFERENCES_FIELD_NUMBER: _ClassVar[int]
     SERVER_ID_FIELD_NUMBER: _ClassVar[int]
     qdot: _containers.RepeatedScalarFieldContainer[float]
@@ -162,9 +164,11 @@ class SolveResponse(_message.Message):
     acceleration_relaxation: float
     world: str
     world_stamp: float
+    world_seq: int
+    world_age: float
     references: _containers.RepeatedCompositeFieldContainer[Term]
     server_id: str
-    def __init__(self, qdot: _Optional[_Iterable[float]] = ..., status: _Optional[_Union[Status, str]] = ..., message: _Optional[str] = ..., task_scale: _Optional[float] = ..., ee_residual: _Optional[float] = ..., cost: _Optional[float] = ..., solve_time_us: _Optional[float] = ..., cross_check_max_diff: _Optional[float] = ..., active_bounds: _Optional[_Iterable[int]] = ..., seq: _Optional[int] = ..., active_constraints: _Optional[_Iterable[str]] = ..., acceleration_relaxation: _Optional[float] = ..., world: _Optional[str] = ..., world_stamp: _Optional[float] = ..., references: _Optional[_Iterable[_Union[Term, _Mapping]]] = ..., server_id: _Optional[str] = ...) -> None: ...
+    def __init__(self, qdot: _Optional[_Iterable[float]] = ..., status: _Optional[_Union[Status, str]] = ..., message: _Optional[str] = ..., task_scale: _Optional[float] = ..., ee_residual: _Optional[float] = ..., cost: _Optional[float] = ..., solve_time_us: _Optional[float] = ..., cross_check_max_diff: _Optional[float] = ..., active_bounds: _Optional[_Iterable[int]] = ..., seq: _Optional[int] = ..., active_constraints: _Optional[_Iterable[str]] = ..., acceleration_relaxation: _Optional[float] = ..., world: _Optional[str] = ..., world_stamp: _Optional[float] = ..., world_seq: _Optional[int] = ..., world_age: _Optional[float] = ..., references: _Optional[_Iterable[_Union[Term, _Mapping]]] = ..., server_id: _Optional[str] = ...) -> None: ...
 
 class Sphere(_message.Message):
     __slots__ = ("center", "radius")
@@ -273,6 +277,58 @@ class World(_message.Message):
     obstacles: _containers.RepeatedCompositeFieldContainer[Obstacle]
     seq: int
     def __init__(self, name: _Optional[str] = ..., stamp: _Optional[float] = ..., frame: _Optional[str] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., seq: _Optional[int] = ...) -> None: ...
+
+class WorldsInfo(_message.Message):
+    __slots__ = ("server_id", "stamp", "max_age", "skew", "worlds", "received", "accepted", "dropped", "refused")
+    SERVER_ID_FIELD_NUMBER: _ClassVar[int]
+    STAMP_FIELD_NUMBER: _ClassVar[int]
+    MAX_AGE_FIELD_NUMBER: _ClassVar[int]
+    SKEW_FIELD_NUMBER: _ClassVar[int]
+    WORLDS_FIELD_NUMBER: _ClassVar[int]
+    RECEIVED_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_FIELD_NUMBER: _ClassVar[int]
+    DROPPED_FIELD_NUMBER: _ClassVar[int]
+    REFUSED_FIELD_NUMBER: _ClassVar[int]
+    server_id: str
+    stamp: float
+    max_age: float
+    skew: float
+    worlds: _containers.RepeatedCompositeFieldContainer[WorldStatus]
+    received: int
+    accepted: int
+    dropped: int
+    refused: int
+    def __init__(self, server_id: _Optional[str] = ..., stamp: _Optional[float] = ..., max_age: _Optional[float] = ..., skew: _Optional[float] = ..., worlds: _Optional[_Iterable[_Union[WorldStatus, _Mapping]]] = ..., received: _Optional[int] = ..., accepted: _Optional[int] = ..., dropped: _Optional[int] = ..., refused: _Optional[int] = ...) -> None: ...
+
+class WorldStatus(_message.Message):
+    __slots__ = ("name", "usable", "error", "stamp", "seq", "age", "lag", "obstacles", "frame", "received", "accepted", "dropped", "refused")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    USABLE_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    STAMP_FIELD_NUMBER: _ClassVar[int]
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    AGE_FIELD_NUMBER: _ClassVar[int]
+    LAG_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLES_FIELD_NUMBER: _ClassVar[int]
+    FRAME_FIELD_NUMBER: _ClassVar[int]
+    RECEIVED_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_FIELD_NUMBER: _ClassVar[int]
+    DROPPED_FIELD_NUMBER: _ClassVar[int]
+    REFUSED_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    usable: bool
+    error: str
+    stamp: float
+    seq: int
+    age: float
+    lag: float
+    obstacles: int
+    frame: str
+    received: int
+    accepted: int
+    dropped: int
+    refused: int
+    def __init__(self, name: _Optional[str] = ..., usable: _Optional[bool] = ..., error: _Optional[str] = ..., stamp: _Optional[float] = ..., seq: _Optional[int] = ..., age: _Optional[float] = ..., lag: _Optional[float] = ..., obstacles: _Optional[int] = ..., frame: _Optional[str] = ..., received: _Optional[int] = ..., accepted: _Optional[int] = ..., dropped: _Optional[int] = ..., refused: _Optional[int] = ...) -> None: ...
 
 class Constraints(_message.Message):
     __slots__ = ("collision", "influence_distance", "safety_distance", "damper_gain", "link_radius", "position_limits", "position_gain", "recovery_fraction", "dt", "qddot_max", "qdot_previous", "link_radii", "self_collision", "blocked_ratio", "blocked_zone")
@@ -397,7 +453,7 @@ class FkResponse(_message.Message):
     def __init__(self, seq: _Optional[int] = ..., points: _Optional[_Iterable[_Union[NamedPoint, _Mapping]]] = ..., segments: _Optional[_Iterable[_Union[Segment, _Mapping]]] = ..., ee_pose: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class StepState(_message.Message):
-    __slots__ = ("robot", "client_id", "seq", "stamp", "q", "qdot", "status", "task_scale", "active_constraints", "active_bounds", "references", "obstacles", "ee_velocity", "world", "world_stamp", "skipped", "solve_time_us")
+    __slots__ = ("robot", "client_id", "seq", "stamp", "q", "qdot", "status", "task_scale", "active_constraints", "active_bounds", "references", "obstacles", "ee_velocity", "world", "world_stamp", "world_seq", "world_age", "skipped", "solve_time_us")
     ROBOT_FIELD_NUMBER: _ClassVar[int]
     CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     SEQ_FIELD_NUMBER: _ClassVar[int]
@@ -413,6 +469,8 @@ class StepState(_message.Message):
     EE_VELOCITY_FIELD_NUMBER: _ClassVar[int]
     WORLD_FIELD_NUMBER: _ClassVar[int]
     WORLD_STAMP_FIELD_NUMBER: _ClassVar[int]
+    WORLD_SEQ_FIELD_NUMBER: _ClassVar[int]
+    WORLD_AGE_FIELD_NUMBER: _ClassVar[int]
     SKIPPED_FIELD_NUMBER: _ClassVar[int]
     SOLVE_TIME_US_FIELD_NUMBER: _ClassVar[int]
     robot: str
@@ -430,6 +488,8 @@ class StepState(_message.Message):
     ee_velocity: _containers.RepeatedScalarFieldContainer[float]
     world: str
     world_stamp: float
+    world_seq: int
+    world_age: float
     skipped: int
     solve_time_us: float
-    def __init__(self, robot: _Optional[str] = ..., client_id: _Optional[str] = ..., seq: _Optional[int] = ..., stamp: _Optional[float] = ..., q: _Optional[_Iterable[float]] = ..., qdot: _Optional[_Iterable[float]] = ..., status: _Optional[_Union[Status, str]] = ..., task_scale: _Optional[float] = ..., active_constraints: _Optional[_Iterable[str]] = ..., active_bounds: _Optional[_Iterable[int]] = ..., references: _Optional[_Iterable[_Union[Term, _Mapping]]] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., ee_velocity: _Optional[_Iterable[float]] = ..., world: _Optional[str] = ..., world_stamp: _Optional[float] = ..., skipped: _Optional[int] = ..., solve_time_us: _Optional[float] = ...) -> None: ...
+    def __init__(self, robot: _Optional[str] = ..., client_id: _Optional[str] = ..., seq: _Optional[int] = ..., stamp: _Optional[float] = ..., q: _Optional[_Iterable[float]] = ..., qdot: _Optional[_Iterable[float]] = ..., status: _Optional[_Union[Status, str]] = ..., task_scale: _Optional[float] = ..., active_constraints: _Optional[_Iterable[str]] = ..., active_bounds: _Optional[_Iterable[int]] = ..., references: _Optional[_Iterable[_Union[Term, _Mapping]]] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., ee_velocity: _Optional[_Iterable[float]] = ..., world: _Optional[str] = ..., world_stamp: _Optional[float] = ..., world_seq: _Optional[int] = ..., world_age: _Optional[float] = ..., skipped: _Optional[int] = ..., solve_time_us: _Optional[float] = ...) -> None: ...
