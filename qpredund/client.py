@@ -400,6 +400,31 @@ class Client:
         return world_servers(self._session, name, self.prefix,
                              self.timeout if timeout is None else timeout)
 
+    def worlds(self, server: str = "*", timeout: float | None = None) -> list[pb.WorldsInfo]:
+        """What each server holds of the worlds (``WorldsInfo``, one per server that answered
+        within ``timeout`` s, by server id): every world name with its stamp, seq, age since the
+        server received it (its clock), obstacle count and the counts of messages accepted,
+        dropped (not newer) and refused; ``server`` an id (default: every server)."""
+        import zenoh
+
+        from .service.world import worlds_info_key
+
+        if server != "*" and not valid_chunk(server):
+            raise InvalidRequest(f"server: {server!r} is not a server id (letters, digits, '_', "
+                                 "'-', '.')")
+        key = worlds_info_key(server, self.prefix)
+        found: list[pb.WorldsInfo] = []
+        for reply in self._session.get(key, timeout=self.timeout if timeout is None else timeout,
+                                       target=zenoh.QueryTarget.ALL,
+                                       consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None:
+                continue
+            try:
+                found.append(pb.WorldsInfo.FromString(reply.ok.payload.to_bytes()))
+            except Exception as exc:  # noqa: BLE001
+                raise ProtocolError(f"{key}: a reply is not a WorldsInfo ({exc})") from None
+        return sorted(found, key=lambda info: info.server_id)
+
     def close(self) -> None:
         if self._closed:
             return

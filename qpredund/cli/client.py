@@ -8,7 +8,9 @@ DESCRIPTION = """\
 Send one SolveRequest (proto3 JSON, as `qpredund solve` reads) to a server and print the reply as
 JSON. With --robot the request goes to the model-mode key <prefix>/robots/<name>/solve (and its
 `robot` field is set); otherwise to the raw-mode key <prefix>/solve. --info prints the robot's
-RobotInfo instead; --servers lists the servers' liveliness tokens.
+RobotInfo instead; --servers lists the servers' liveliness tokens; --worlds lists, per server,
+each world it holds (stamp, seq, age since it received it on its own clock, obstacle count,
+messages accepted, dropped as not newer, and refused) and its totals.
 Exit codes: 0 a normal reply (whatever its status), 1 an error reply (printed as JSON),
 2 no reply (timeout, no server) or a bad request file."""
 
@@ -31,6 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     what.add_argument("--request", metavar="JSON|-", help="the SolveRequest as JSON, or - for stdin")
     what.add_argument("--info", action="store_true", help="print the RobotInfo of --robot")
     what.add_argument("--servers", action="store_true", help="list the servers that are up")
+    what.add_argument("--worlds", action="store_true",
+                      help="list the worlds each server holds, with their counters")
     parser.set_defaults(func=run)
 
 
@@ -65,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
                     zenoh_config_file=args.zenoh_config) as client:
             if args.servers:
                 print(json.dumps(client.servers()))
+            elif args.worlds:
+                print(worlds_table(client.worlds()))
             elif args.info:
                 show(client.info(args.robot))
             else:
@@ -77,3 +83,27 @@ def run(args: argparse.Namespace) -> int:
         print(f"qpredund client: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def worlds_table(infos) -> str:
+    """``WorldsInfo`` replies as text: per server its totals, then one line per world name."""
+    if not infos:
+        return "no server answered"
+    lines = []
+    for info in infos:
+        lines.append(f"server {info.server_id}: {info.received} received, {info.accepted} accepted,"
+                     f" {info.dropped} dropped, {info.refused} refused (max_age {info.max_age:g} s,"
+                     f" skew {info.skew:g} s)")
+        if not info.worlds:
+            lines.append("  no world received")
+            continue
+        lines.append(f"  {'world':<16} {'stamp (s)':>17} {'age (s)':>9} {'seq':>8} "
+                     f"{'obstacles':>9} {'accepted':>8} {'dropped':>8} {'refused':>8}  state")
+        for world in info.worlds:
+            held = world.accepted > 0  # else stamp, age and seq describe no world
+            stamp, age = (f"{world.stamp:.6f}", f"{world.age:.3f}") if held else ("-", "-")
+            lines.append(
+                f"  {world.name:<16} {stamp:>17} {age:>9} {world.seq if held else '-':>8} "
+                f"{world.obstacles:>9} {world.accepted:>8} {world.dropped:>8} "
+                f"{world.refused:>8}  {'usable' if world.usable else world.error}")
+    return "\n".join(lines)

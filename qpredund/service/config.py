@@ -35,9 +35,11 @@ The TOML file (every key optional; unknown keys are errors, so typos are caught)
     dt = 0.01                  # previous command, which only a request carries)
 
     [worlds]                   # obstacles published on <prefix>/worlds/<name>/obstacles
-    max_age = 0.5              # s: an older world is stale
+    max_age = 0.5              # s: a world received longer ago (server clock) is stale
     stale = "invalid"          # invalid (error reply) | rest (qd = 0, status scaled, task_scale 0)
     frame = "base"             # required frame of every world (default: any non-empty frame)
+    skew = 0.25                # s: publisher clock error tolerated (default max_age / 2): a stamp
+                               # beyond now + skew, or before now - max_age - skew, is refused
 
     [[robots]]                 # one table per served robot; default: planar3 and panda
     name = "planar3"

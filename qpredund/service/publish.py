@@ -58,7 +58,8 @@ def step_state(robot: str, request: pb.SolveRequest, response: pb.SolveResponse,
                          active_bounds=response.active_bounds, ee_velocity=request.ee_velocity,
                          obstacles=request.obstacles, skipped=skipped,
                          solve_time_us=response.solve_time_us, world=response.world,
-                         world_stamp=response.world_stamp)
+                         world_stamp=response.world_stamp, world_seq=response.world_seq,
+                         world_age=response.world_age)
     # the request's terms, or the references the server computed from the obstacles
     for term in request.terms or response.references:
         state.references.add(point=term.point, velocity=term.velocity, weight=term.weight)

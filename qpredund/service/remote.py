@@ -189,6 +189,8 @@ def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scena
         lines += ["[worlds]", f"max_age = {worlds.max_age!r}", f"stale = {json.dumps(worlds.stale)}"]
         if worlds.frame is not None:
             lines.append(f"frame = {json.dumps(worlds.frame)}")
+        if worlds.skew is not None:
+            lines.append(f"skew = {worlds.skew!r}")
     for table in tables:
         lines.append("\n[[robots]]")
         lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items())

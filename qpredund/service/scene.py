@@ -45,6 +45,7 @@ class Scene:
 
     obstacles: tuple[Obstacle, ...] = ()
     world: HeldWorld | None = None
+    world_age: float = 0.0            # s since the server received the world, when it was taken
 
 
 def request_scene(request: pb.SolveRequest, worlds: WorldStore | None, *,
@@ -57,17 +58,17 @@ def request_scene(request: pb.SolveRequest, worlds: WorldStore | None, *,
     Raises:
         InvalidRequest: bad obstacles, an unknown or rejected world, duplicate ids, obstacles
             that nothing would use.
-        StaleWorld: the named world is older than the server's ``max_age``.
+        StaleWorld: the named world was received longer than the server's ``max_age`` ago.
     """
     from ..wire import obstacles_from_proto
 
     own = obstacles_from_proto(request.obstacles) if request.obstacles else ()
-    world = None
+    world, world_age = None, 0.0
     obstacles = own
     if request.world:
         if worlds is None:
             raise InvalidRequest(f"world: {request.world!r} named, but this server keeps no worlds")
-        world = worlds.get(request.world)
+        world, world_age = worlds.fresh(request.world)
         ids = {o.id for o in own if o.id}
         for index, obstacle in enumerate(world.obstacles):
             if obstacle.id and obstacle.id in ids:
@@ -81,7 +82,7 @@ def request_scene(request: pb.SolveRequest, worlds: WorldStore | None, *,
         raise InvalidRequest(f"{field_name}: given without constraints or references (set "
                              "constraints.collision = true to keep the links from the obstacles, "
                              "or references.from_obstacles to steer the links away from them)")
-    return Scene(obstacles, world)
+    return Scene(obstacles, world, world_age)
 
 
 def reject_in_raw_mode(request: pb.SolveRequest) -> None:
@@ -161,6 +162,8 @@ def describe_scene(response: pb.SolveResponse, scene: Scene | None, problem: Pro
     if scene is not None and scene.world is not None:
         response.world = scene.world.name
         response.world_stamp = scene.world.stamp
+        response.world_seq = scene.world.seq
+        response.world_age = scene.world_age
     if server_side and problem is not None:
         for term in problem.terms:
             response.references.add(point=term.point, velocity=term.velocity.tolist(),

@@ -23,9 +23,10 @@ Queryables (``complete=True``, so that with several replicas on a key one of the
 
 * ``<prefix>/solve`` (raw mode) and ``<prefix>/robots/<name>/solve`` (model mode) per robot;
 * ``<prefix>/robots/<name>/info`` per robot;
-* a subscriber on ``<prefix>/worlds/*/obstacles``: the latest ``World`` per name
+* a subscriber on ``<prefix>/worlds/*/obstacles``: the newest ``World`` per name
   (:mod:`qpredund.service.world`), with a liveliness token ``<prefix>/worlds/<name>/servers/<id>``
-  while it is held;
+  while it is held, and ``<prefix>/servers/<id>/worlds`` (not complete: one per server, a query on
+  ``servers/*/worlds`` hears each): a ``WorldsInfo`` of what this server holds and its counters;
 * ``<prefix>/robots/**`` (not complete): answers a key of a robot this server does not serve with
   an error reply naming the served robots. Zenoh routes a query to a complete queryable when one
   matches, so on a network where another replica serves the robot, that replica answers; a client
@@ -91,7 +92,14 @@ from .keys import (
 from .publish import PublishOptions, StatePublisher
 from .routing import SWITCH_INTERVAL_S, CostModel
 from .trace import StageTrace
-from .world import WorldStore, world_name_of_key, world_token_key, worlds_selector
+from .world import (
+    WORLDS_INFO_ENCODING,
+    WorldStore,
+    world_name_of_key,
+    world_token_key,
+    worlds_info_key,
+    worlds_selector,
+)
 
 if TYPE_CHECKING:
     import zenoh
@@ -204,6 +212,8 @@ class Server:
             f"{robots_root(prefix)}/**", self._unknown_robot, complete=False))
         self._declared.append(session.declare_subscriber(worlds_selector(prefix),
                                                          self._on_world))
+        self._declared.append(session.declare_queryable(
+            worlds_info_key(self.server_id, prefix), self._worlds_replier(), complete=False))
         self._token = session.liveliness().declare_token(server_token_key(self.server_id, prefix))
         log.info("ready: %s, %s/robots/{%s}/{solve,info,fk}, token %s", solve_key(prefix),
                  prefix, ",".join(self.robots), server_token_key(self.server_id, prefix))
@@ -257,10 +267,12 @@ class Server:
             _quietly(self._session.close)
         if self._switch_interval is not None:
             sys.setswitchinterval(self._switch_interval)
-        stats = self.stats
-        log.info("stopped (%s): %d solved, %d invalid, %d refused, %d internal errors, up %.1f s",
-                 reason, stats.solved, stats.invalid, stats.refused, stats.internal_errors,
-                 time.monotonic() - stats.started_at)
+        stats, worlds = self.stats, self.worlds
+        log.info("stopped (%s): %d solved, %d invalid, %d refused, %d internal errors, up %.1f s; "
+                 "worlds: %d received, %d accepted, %d dropped, %d refused", reason, stats.solved,
+                 stats.invalid, stats.refused, stats.internal_errors,
+                 time.monotonic() - stats.started_at, worlds.received, worlds.accepted,
+                 worlds.dropped, worlds.refused)
 
     def _hand_over(self) -> None:
         """Step 2 of the module docstring: every node reroutes this replica's keys."""
@@ -408,12 +420,31 @@ class Server:
         """A ``World`` published on ``<prefix>/worlds/<name>/obstacles``: keep it (parsed here,
         once, not per request)."""
         try:
-            name = world_name_of_key(str(sample.key_expr), self.config.prefix)
-            if name is not None:
+            key = str(sample.key_expr)
+            name = world_name_of_key(key, self.config.prefix)
+            if name is None:  # e.g. a put on worlds/*/obstacles: no request can name it
+                self.worlds.refuse_key(key)
+            else:
                 payload = sample.payload
                 self.worlds.receive(name, b"" if payload is None else payload.to_bytes())
         except Exception as exc:  # noqa: BLE001 - a bad sample must not hurt the subscriber
             log.warning("world sample on %s failed: %s", sample.key_expr, exc)
+
+    def _worlds_replier(self) -> Callable:
+        """``<prefix>/servers/<id>/worlds``: this server's ``WorldsInfo``, built per query."""
+        import zenoh
+
+        encoding = zenoh.Encoding(WORLDS_INFO_ENCODING)
+        key = worlds_info_key(self.server_id or "", self.config.prefix)
+
+        def reply(query) -> None:
+            try:
+                with query:
+                    query.reply(key, self.worlds.status(self.server_id or "").SerializeToString(),
+                                encoding=encoding)
+            except Exception as exc:  # noqa: BLE001
+                log.debug("worlds reply failed: %s", exc)
+        return reply
 
     def _world_held(self, name: str, held: bool) -> None:
         """Declare (``held``) or undeclare the world's liveliness token."""
