@@ -226,10 +226,16 @@ def test_live_view_draws_a_published_world_and_the_server_side_references(tmp_pa
                     time.sleep(0.1)
             assert response is not None and response.world_stamp == sent.stamp
             deadline = time.monotonic() + 20
-            while time.monotonic() < deadline and not (live.drawn and live.view.obstacle_nodes):
+            while time.monotonic() < deadline and not (
+                    live.drawn and live.view.obstacle_nodes
+                    and "at the reply" in live.caption.content):  # drawn, then captioned
                 time.sleep(0.05)
         state = live.latest
         assert state.world == "canopy" and state.world_stamp == sent.stamp
+        assert state.world_seq == sent.seq and state.world_age == response.world_age
+        assert 0.0 <= state.world_age < 30.0  # s since the server received it, its own clock
+        assert (f"world canopy seq {sent.seq} (stamp {sent.stamp:.3f} s, age "
+                f"{state.world_age:.3f} s at the reply)") in live.caption.content
         assert [t.point for t in state.references] == [t.point for t in response.references]
         np.testing.assert_array_equal(state.references[0].velocity,
                                       response.references[0].velocity)

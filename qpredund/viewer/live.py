@@ -2,12 +2,14 @@
 
 A Zenoh subscriber (client mode, scouting off, like :class:`qpredund.client.Client`) receives the
 ``StepState`` messages of ``qpredund serve --publish-state`` on ``<prefix>/state/**``, and the
-``World`` messages on ``<prefix>/worlds/*/obstacles`` (the latest per name, as the servers keep
-them). The callbacks only keep the latest; a drawing thread draws at most 30 times per second: the
-arm at the state's ``q``, the reference arrows of its terms (or of the server's references), the
-witnesses of its binding collision rows, and the obstacles: those the request carried plus those
-of the world the reply used (its latest message here), or the ``--scenario``'s when the state has
-neither.
+``World`` messages on ``<prefix>/worlds/*/obstacles`` (the newest per name by ``(stamp, seq)``,
+as the servers keep them: a delayed or replayed one does not replace it). The callbacks only keep
+the latest; a drawing thread draws at most 30 times per second: the arm at the state's ``q``, the
+reference arrows of its terms (or of the server's references), the witnesses of its binding
+collision rows, and the obstacles: those the request carried plus those of the world the reply
+used (its newest message here), or the ``--scenario``'s when the state has neither. The caption
+names that world with its seq, stamp and age (s since the server received it, on the server's
+clock, when it answered).
 
 The robot to draw: the ``--scenario``'s (robot, link radius, obstacles, path) for every state
 with its number of joints (``--robot NAME`` keeps one served robot's states: the scenario's robot
@@ -143,7 +145,9 @@ class LiveView:
             return
         if name is not None:
             with self._lock:
-                self._worlds[name] = world
+                held = self._worlds.get(name)
+                if held is None or (world.stamp, world.seq) > (held.stamp, held.seq):
+                    self._worlds[name] = world
             self._fresh.set()
 
     # -- drawing -------------------------------------------------------------------------------
@@ -199,7 +203,8 @@ class LiveView:
                  f"{status_name(state.status)}, task scale {state.task_scale:.3g}, "
                  f"active rows: {', '.join(kinds) or 'none'}",
                  f"{self.received} states received, {state.skipped} skipped before this one"
-                 + (f", world {state.world} @ {state.world_stamp:.3f} s" if state.world else "")]
+                 + (f", world {state.world} seq {state.world_seq} (stamp {state.world_stamp:.3f}"
+                    f" s, age {state.world_age:.3f} s at the reply)" if state.world else "")]
         lines += [f"- {w.label}" for w in frame.witnesses]
         self.caption.content = "  \n".join(lines)
 
