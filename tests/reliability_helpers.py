@@ -8,9 +8,11 @@
 * :func:`launch_server`: ``qpredund serve`` on any endpoint (``tls/...``), reusing
   :class:`qpredund.service.process.ServerProcess`; :func:`server_zid`, :func:`server_id`,
   :func:`probe_session`, :func:`replies`, :func:`wait_until`.
-* :func:`make_certificates`: a test CA, a server certificate for ``localhost`` and a client
-  certificate, made with ``openssl`` (as tests/test_rust_client.py does) or, without it, with the
-  ``cryptography`` package; ``None`` when neither is there. Keys live in the test's tmp dir only.
+* :func:`make_certificates`: a test CA, a server certificate for ``localhost`` and client
+  certificates of the CA with the common names ``robot``, ``perception`` and ``intruder`` (the
+  subjects of configs/zenoh-acl-tls.json5, and one it does not name), made with ``openssl`` (as
+  tests/test_rust_client.py does) or, without it, with the ``cryptography`` package; ``None`` when
+  neither is there. Keys live in the test's tmp dir only.
 * :func:`config_from_example`: a real Zenoh file from one of ``configs/zenoh-*.json5``, with its
   placeholder paths and passwords replaced, so that the committed examples are what is tested.
 
@@ -410,6 +412,10 @@ def bounded_call(function: Callable[[], object], limit: float) -> tuple[str, obj
 
 # -- certificates and configs ----------------------------------------------------------------------
 
+#: Common names of the CA's client certificates (``robot`` is ``Certificates.client_cert``).
+CLIENT_NAMES = ("robot", "perception", "intruder")
+
+
 @dataclass(frozen=True)
 class Certificates:
     ca: Path
@@ -421,6 +427,15 @@ class Certificates:
     stranger_key: Path
     tool: str
 
+    def client(self, common_name: str) -> tuple[Path, Path]:
+        """``(certificate, key)`` of the CA's client certificate with ``common_name`` (one of
+        ``CLIENT_NAMES``)."""
+        if common_name not in CLIENT_NAMES:
+            raise KeyError(f"no test certificate for the common name {common_name!r}")
+        if common_name == "robot":
+            return self.client_cert, self.client_key
+        return self.ca.parent / f"{common_name}.pem", self.ca.parent / f"{common_name}.key"
+
 
 def _openssl(directory: Path, *args: str) -> None:
     subprocess.run(["openssl", *args], cwd=directory, check=True, capture_output=True, timeout=60)
@@ -429,9 +444,9 @@ def _openssl(directory: Path, *args: str) -> None:
 def _with_openssl(d: Path) -> Certificates:
     _openssl(d, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out",
              "ca.pem", "-days", "2", "-subj", "/CN=qpredund-test-ca")
-    for name, cn, ext in (("server", "localhost", "subjectAltName=DNS:localhost\n"),
-                          ("client", "robot", "subjectAltName=DNS:robot\n"
-                                              "extendedKeyUsage=clientAuth\n")):
+    clients = [("client" if cn == "robot" else cn, cn,
+                f"subjectAltName=DNS:{cn}\nextendedKeyUsage=clientAuth\n") for cn in CLIENT_NAMES]
+    for name, cn, ext in [("server", "localhost", "subjectAltName=DNS:localhost\n"), *clients]:
         _openssl(d, "req", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{name}.key", "-out",
                  f"{name}.csr", "-subj", f"/CN={cn}")
         (d / f"{name}.ext").write_text(ext)
@@ -482,8 +497,9 @@ def _with_cryptography(d: Path) -> Certificates:
     ca = certificate("ca", "qpredund-test-ca", ca_key, ca_key, None, True)
     certificate("server", "localhost", key_pair("server"), ca_key, ca.subject, False,
                 san="localhost")
-    certificate("client", "robot", key_pair("client"), ca_key, ca.subject, False, san="robot",
-                client=True)
+    for cn in CLIENT_NAMES:
+        name = "client" if cn == "robot" else cn
+        certificate(name, cn, key_pair(name), ca_key, ca.subject, False, san=cn, client=True)
     stranger_key = key_pair("stranger")
     certificate("stranger", "robot", stranger_key, stranger_key, None, False, san="robot",
                 client=True)
