@@ -30,7 +30,7 @@ import numpy as np
 
 from qpredund.client import Client, ClientError
 from qpredund.geometry import Capsule, PointCloud
-from qpredund.geometry.pointcloud import surface_points
+from qpredund.geometry.obstacles import surface_points
 from qpredund.scenario import load_scenario
 from qpredund.service.remote import compare_table, serve_config_text, simulate_remote
 from qpredund.service.world import WorldOptions

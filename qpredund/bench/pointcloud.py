@@ -39,7 +39,7 @@ def _median_us(function: Callable[[], Any], rounds: int) -> float:
 
 def canopy_points(count: int, seed: int = 0) -> np.ndarray:
     """``count`` points on the surfaces of harvest_panda's obstacles, (count, 3) m."""
-    from ..geometry.pointcloud import surface_points
+    from ..geometry.obstacles import surface_points
     from ..scenario import load_scenario
 
     return surface_points(load_scenario("harvest_panda").obstacles, count,

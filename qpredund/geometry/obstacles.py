@@ -11,60 +11,40 @@ a rigid one (``flexible=False``, the default: a trunk, a main branch) must never
 and the simulation's contact checks enforce them.
 
 Construction validates and raises :class:`~qpredund.errors.InvalidScenario` naming the obstacle's
-``id``, the field and the value.
+``id``, the field and the value (the fields every kind has: :mod:`.common`).
+
+:data:`Obstacle` is any of them, a :class:`~qpredund.geometry.pointcloud.PointCloud` too;
+:func:`surface_points` samples the surfaces of spheres and capsules into the points of a cloud.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..arrays import FloatArray
 from ..errors import InvalidScenario
+from .common import check_common, obstacle_label
+from .pointcloud import PointCloud
 
 
-def _label(kind: str, obstacle_id: str) -> str:
-    return f"{kind} {obstacle_id!r}" if obstacle_id else kind
-
-
-def _point(value: ArrayLike, label: str, field_name: str, dims: tuple[int, ...]) -> FloatArray:
+def _point(value: ArrayLike, name: str, field_name: str, dims: tuple[int, ...]) -> FloatArray:
     try:
         point = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidScenario(f"{label}.{field_name}: not a numeric point ({exc})") from None
+        raise InvalidScenario(f"{name}.{field_name}: not a numeric point ({exc})") from None
     if point.ndim != 1 or point.size not in dims:
         raise InvalidScenario(
-            f"{label}.{field_name}: expected {' or '.join(map(str, dims))} coordinates, "
+            f"{name}.{field_name}: expected {' or '.join(map(str, dims))} coordinates, "
             f"got {value!r}")
     if not np.isfinite(point).all():
-        raise InvalidScenario(f"{label}.{field_name}: non-finite coordinate in {value!r}")
+        raise InvalidScenario(f"{name}.{field_name}: non-finite coordinate in {value!r}")
     point.setflags(write=False)
     return point
-
-
-def _check_common(obstacle: _Ball | Capsule | PointCloud, kind: str) -> None:
-    label = _label(kind, obstacle.id)
-    if not isinstance(obstacle.id, str):
-        raise InvalidScenario(f"{kind}.id: expected a string, got {obstacle.id!r}")
-    for field_name in ("radius", "max_impact_speed"):
-        value = getattr(obstacle, field_name)
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            raise InvalidScenario(f"{label}.{field_name}: not a number: {value!r}") from None
-        if not np.isfinite(number) or number < 0.0:
-            raise InvalidScenario(f"{label}.{field_name}: must be finite and >= 0, got {value!r}")
-        object.__setattr__(obstacle, field_name, number)
-    if not isinstance(obstacle.flexible, (bool, np.bool_)):
-        raise InvalidScenario(f"{label}.flexible: expected true or false, got {obstacle.flexible!r}")
-    object.__setattr__(obstacle, "flexible", bool(obstacle.flexible))
-    if not obstacle.flexible and obstacle.max_impact_speed > 0.0:
-        raise InvalidScenario(
-            f"{label}.max_impact_speed: {obstacle.max_impact_speed!r} m/s on a rigid obstacle, "
-            f"which must never be touched (set flexible = true to allow brushing it)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,8 +66,9 @@ class _Ball:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center",
-                           _point(self.center, _label(self._KIND, self.id), "center", (self._DIM,)))
-        _check_common(self, self._KIND)
+                           _point(self.center, obstacle_label(self._KIND, self.id), "center",
+                                  (self._DIM,)))
+        check_common(self, self._KIND)
 
     @property
     def dim(self) -> int:
@@ -128,15 +109,15 @@ class Capsule:
                      flexible: bool = False, max_impact_speed: float = 0.0) -> None: ...
 
     def __post_init__(self) -> None:
-        label = _label("capsule", self.id)
-        a = _point(self.a, label, "a", (2, 3))
-        b = _point(self.b, label, "b", (2, 3))
+        name = obstacle_label("capsule", self.id)
+        a = _point(self.a, name, "a", (2, 3))
+        b = _point(self.b, name, "b", (2, 3))
         if a.size != b.size:
             raise InvalidScenario(
-                f"{label}: a has {a.size} coordinates but b has {b.size} (both 2 or both 3)")
+                f"{name}: a has {a.size} coordinates but b has {b.size} (both 2 or both 3)")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
-        _check_common(self, "capsule")
+        check_common(self, "capsule")
 
     @property
     def dim(self) -> int:
@@ -146,8 +127,6 @@ class Capsule:
         """The core segment ``(a, b)``."""
         return self.a, self.b
 
-
-from .pointcloud import PointCloud  # noqa: E402 - it uses _check_common above
 
 #: Any obstacle.
 Obstacle = Circle | Sphere | Capsule | PointCloud
@@ -159,3 +138,29 @@ def core_points(obstacle: Obstacle) -> tuple[FloatArray, ...]:
     if isinstance(obstacle, PointCloud):
         return tuple(obstacle.points)
     return obstacle.core()
+
+
+def surface_points(obstacles: Sequence[Any], count: int, rng: np.random.Generator) -> FloatArray:
+    """``count`` points on the surfaces of 3-D ``obstacles`` (spheres, capsules), spread by area,
+    (count, 3) m: a stand-in for what a depth camera sees of a scene (for tests and examples)."""
+    areas = []
+    for obstacle in obstacles:
+        if not isinstance(obstacle, (Sphere, Capsule)) or obstacle.dim != 3:
+            raise InvalidScenario(f"surface_points: {type(obstacle).__name__} {obstacle.id!r} is "
+                                  "not a 3-D sphere or capsule")
+        area = 4.0 * np.pi * obstacle.radius ** 2
+        if isinstance(obstacle, Capsule):
+            area += 2.0 * np.pi * obstacle.radius * float(np.linalg.norm(obstacle.b - obstacle.a))
+        areas.append(area)
+    which = rng.choice(len(areas), size=count, p=np.asarray(areas) / np.sum(areas))
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    points = np.empty((count, 3))
+    for k, obstacle in enumerate(obstacles):
+        mask = which == k
+        if isinstance(obstacle, Capsule):
+            core = obstacle.a + rng.uniform(size=(int(mask.sum()), 1)) * (obstacle.b - obstacle.a)
+        else:
+            core = obstacle.center
+        points[mask] = core + obstacle.radius * directions[mask]
+    return points

@@ -28,7 +28,6 @@ most :data:`MAX_CLOUD_POINTS`, every coordinate finite, ``radius`` finite and ``
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,14 +36,11 @@ from numpy.typing import ArrayLike
 
 from ..arrays import FloatArray
 from ..errors import InvalidScenario
+from .common import check_common, obstacle_label
 
 #: Most points in one cloud: a depth image downsampled to a 1 cm voxel grid over a canopy holds
 #: 1e3-1e4; more is an unfiltered image (~3e5 points) that should be downsampled before sending.
 MAX_CLOUD_POINTS = 100_000
-
-
-def _label(obstacle_id: str) -> str:
-    return f"point_cloud {obstacle_id!r}" if obstacle_id else "point_cloud"
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,46 +58,44 @@ class PointCloud:
     def __post_init__(self) -> None:
         from scipy.spatial import cKDTree
 
-        from .obstacles import _check_common
-
-        label = _label(self.id)
+        name = obstacle_label("point_cloud", self.id)
         try:
             points = np.array(self.points, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise InvalidScenario(f"{label}.points: not numeric points ({exc})") from None
+            raise InvalidScenario(f"{name}.points: not numeric points ({exc})") from None
         if points.ndim != 2 or points.shape[1] not in (2, 3):
-            raise InvalidScenario(f"{label}.points: expected an (N, 2) or (N, 3) array, got shape "
+            raise InvalidScenario(f"{name}.points: expected an (N, 2) or (N, 3) array, got shape "
                                   f"{points.shape}")
         if points.shape[0] == 0:
-            raise InvalidScenario(f"{label}.points: empty (a cloud needs at least one point; "
+            raise InvalidScenario(f"{name}.points: empty (a cloud needs at least one point; "
                                   "send no obstacle instead)")
         if points.shape[0] > MAX_CLOUD_POINTS:
-            raise InvalidScenario(f"{label}.points: {points.shape[0]} points exceed the limit of "
+            raise InvalidScenario(f"{name}.points: {points.shape[0]} points exceed the limit of "
                                   f"{MAX_CLOUD_POINTS} (downsample the cloud, e.g. to a voxel grid)")
         finite = np.isfinite(points).all(axis=1)
         if not finite.all():
             index = int(np.flatnonzero(~finite)[0])
-            raise InvalidScenario(f"{label}.points: non-finite coordinate in point {index} "
+            raise InvalidScenario(f"{name}.points: non-finite coordinate in point {index} "
                                   f"({points[index].tolist()!r})")
         points.setflags(write=False)
         object.__setattr__(self, "points", points)
         if not isinstance(self.label, str):
-            raise InvalidScenario(f"{label}.label: expected a string, got {self.label!r}")
-        _check_common(self, "point_cloud")
+            raise InvalidScenario(f"{name}.label: expected a string, got {self.label!r}")
+        check_common(self, "point_cloud")
         object.__setattr__(self, "_tree", cKDTree(points))
 
     @classmethod
     def from_flat(cls, values: ArrayLike, dim: int, radius: float, **common: Any) -> PointCloud:
         """From ``x0 y0 [z0] x1 ...`` (``dim`` values per point), as on the wire."""
-        label = _label(common.get("id", ""))
+        name = obstacle_label("point_cloud", common.get("id", ""))
         if dim not in (2, 3):
-            raise InvalidScenario(f"{label}.dim: {dim} (2 or 3; 0 means 3)")
+            raise InvalidScenario(f"{name}.dim: {dim} (2 or 3; 0 means 3)")
         flat = np.asarray(values, dtype=np.float64)
         if flat.size % dim:
-            raise InvalidScenario(f"{label}.points: {flat.size} values are not a whole number of "
+            raise InvalidScenario(f"{name}.points: {flat.size} values are not a whole number of "
                                   f"{dim}-D points")
         if flat.size // dim > MAX_CLOUD_POINTS:
-            raise InvalidScenario(f"{label}.points: {flat.size // dim} points exceed the limit of "
+            raise InvalidScenario(f"{name}.points: {flat.size // dim} points exceed the limit of "
                                   f"{MAX_CLOUD_POINTS} (downsample the cloud, e.g. to a voxel grid)")
         return cls(flat.reshape(-1, dim), radius, **common)
 
@@ -139,31 +133,3 @@ class PointCloud:
     def nearest_core(self, start: FloatArray, end: FloatArray) -> FloatArray:
         """The point ``c_k*`` nearest the segment: the core of the ball that is nearest."""
         return self.points[self.nearest_index(start, end)]
-
-
-def surface_points(obstacles: Sequence[Any], count: int, rng: np.random.Generator) -> FloatArray:
-    """``count`` points on the surfaces of 3-D ``obstacles`` (spheres, capsules), spread by area,
-    (count, 3) m: a stand-in for what a depth camera sees of a scene (for tests and examples)."""
-    from .obstacles import Capsule, Sphere
-
-    areas = []
-    for obstacle in obstacles:
-        if not isinstance(obstacle, (Sphere, Capsule)) or obstacle.dim != 3:
-            raise InvalidScenario(f"surface_points: {type(obstacle).__name__} {obstacle.id!r} is "
-                                  "not a 3-D sphere or capsule")
-        area = 4.0 * np.pi * obstacle.radius ** 2
-        if isinstance(obstacle, Capsule):
-            area += 2.0 * np.pi * obstacle.radius * float(np.linalg.norm(obstacle.b - obstacle.a))
-        areas.append(area)
-    which = rng.choice(len(areas), size=count, p=np.asarray(areas) / np.sum(areas))
-    directions = rng.normal(size=(count, 3))
-    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    points = np.empty((count, 3))
-    for k, obstacle in enumerate(obstacles):
-        mask = which == k
-        if isinstance(obstacle, Capsule):
-            core = obstacle.a + rng.uniform(size=(int(mask.sum()), 1)) * (obstacle.b - obstacle.a)
-        else:
-            core = obstacle.center
-        points[mask] = core + obstacle.radius * directions[mask]
-    return points
