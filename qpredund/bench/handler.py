@@ -12,7 +12,7 @@ The payloads are the raw-mode ``SolveRequest`` bytes of the 7-DoF sequence of be
   solver, answer checks, ``Result`` with its derived fields, which the reply reads),
   ``response`` (``Result`` to reply bytes);
 * model mode, the same steps as a robot client sends them (the bundled Panda with the pose task,
-  :data:`~qpredund.bench.roundtrip.MODEL_CONFIG`: ``q``, five references, bounds):
+  :data:`~qpredund.bench.served.MODEL_CONFIG`: ``q``, five references, bounds):
   ``model handler`` (bytes in, reply bytes out) and ``model problem``
   (:func:`~qpredund.service.handlers.model_problem`: kinematics at ``q``, the terms, the bounds,
   the rows);
@@ -29,6 +29,7 @@ from typing import Any
 
 from .common import Progress, Stats, ratio, time_call
 from .sequences import ControlSequence
+from .served import CLIENT_ID, MODEL_CONFIG, MODEL_ROBOT
 
 #: Target of the issue: the in-process handler for a 7-DoF raw request, p50, microseconds.
 LIMIT_US = 80.0
@@ -54,7 +55,6 @@ def run(sequence: ControlSequence, payloads: list[bytes], *, count: int, warmup:
     from ..service.handlers import PoolCache, RequestHandler, ServedRobot, model_problem
     from ..wire import parse_request, problem_from_request, response_from_result
     from .baselines import qpsolvers_settings, qpsolvers_step
-    from .roundtrip import CLIENT_ID, MODEL_CONFIG, MODEL_ROBOT
 
     config = ServeConfig()
     handler = RequestHandler({e.name: ServedRobot.load(e) for e in config.robots},

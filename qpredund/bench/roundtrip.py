@@ -69,31 +69,13 @@ from .cargo import cargo_env
 from .common import Progress, Stats, ratio, say, target, time_call
 from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
+from .served import CLIENT_ID, CONTROL_ROBOT, MODEL_CONFIG, MODEL_ROBOT
 
 LIMIT = 1.5
 P99_LIMIT = 2.0
 THROUGHPUT_LIMIT = 3.0
 #: Publishing the step states may cost the round trip at most this factor (p50).
 PUBLISH_LIMIT = 1.1
-#: The model-mode robot of ``python-client/serve-model``: the bundled Panda with the pose task of
-#: :func:`~qpredund.bench.sequences.panda_sequence`, unbounded by default (the requests send bounds).
-MODEL_ROBOT = "panda-pose"
-#: The Rust model-mode control loop's robot (``--robot panda``): the bundled Panda as
-#: ``qpredund serve`` serves it without a config (its velocity limits on).
-CONTROL_ROBOT = "panda"
-#: The served robots of ``serve``: a config replaces the default list, so it names both.
-MODEL_CONFIG = f"""
-[[robots]]
-name = "{CONTROL_ROBOT}"
-kind = "panda"
-
-[[robots]]
-name = "{MODEL_ROBOT}"
-kind = "panda"
-ee_task = "pose"
-use_velocity_limits = false
-"""
-CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
 ROOT = Path(__file__).resolve().parents[2]
 
