@@ -3,10 +3,10 @@
 Every key, its units and an example per robot kind: ``docs/scenarios.md``.
 
 A control point that coincides with the end-effector (same position and Jacobian at two generic
-configurations, e.g. :class:`~qpredund.robots.PlanarArm`'s ``linkN``, :func:`ee_aliases`) is treated
-as the end-effector: it cannot carry a reference, and the obstacle law's output for it is dropped
-(under ``J_n qd = Xd_n`` its term would be constant, but it would enter the Moore-Penrose
-variant's ``Sigma2``).
+configurations, e.g. :class:`~qpredund.robots.PlanarArm`'s ``linkN``,
+:func:`~qpredund.robots.names.ee_aliases`) is treated as the end-effector: it cannot carry a
+reference, and the obstacle law's output for it is dropped (under ``J_n qd = Xd_n`` its term would
+be constant, but it would enter the Moore-Penrose variant's ``Sigma2``).
 
 A scenario file (built-in ones live in ``qpredund/scenarios/``; ``paper`` is the seed paper's case)::
 
@@ -109,7 +109,7 @@ from .problem import Problem, Term
 from .references import ReferenceLaw, explicit_references, link_references
 from .robots import Robot, build_problem, load_robot
 from .robots.base import is_ee_name, segment_names
-from .robots.observability import generic_configurations
+from .robots.names import referencable_points
 from .trajectory import TIME_LAWS, Trajectory
 
 #: Reference sources of ``[references].source``.
@@ -632,8 +632,7 @@ def _references(table: Mapping[str, Any], robot: Robot):
     if source not in REFERENCE_SOURCES:
         raise InvalidScenario(
             f"references.source: unknown source {source!r} (known: {', '.join(REFERENCE_SOURCES)})")
-    aliases = ee_aliases(robot)
-    referencable = [p for p in robot.control_points if p != robot.ee_point and p not in aliases]
+    referencable = referencable_points(robot)
     if source == "none":
         _check_keys(table, "references", {"source"})
         return source, {}, None, ()
@@ -670,24 +669,6 @@ def _references(table: Mapping[str, Any], robot: Robot):
     else:
         law_points = tuple(referencable)
     return source, {}, law, law_points
-
-
-def ee_aliases(robot: Robot) -> tuple[str, ...]:
-    """Control points other than ``ee`` that are the end-effector point (e.g. ``PlanarArm``'s ``linkN``).
-
-    Decided by position and Jacobian at two generic configurations (mid-range and offset).
-    """
-    samples = generic_configurations(robot)
-    candidates = [p for p in robot.control_points if p != robot.ee_point]
-    same = {p: True for p in candidates}
-    for q in samples:
-        positions = robot.point_positions(q)
-        jacobians = robot.point_jacobians(q)
-        for p in candidates:
-            same[p] = same[p] and bool(
-                np.allclose(positions[p], positions[robot.ee_point], atol=1e-12)
-                and np.allclose(jacobians[p], jacobians[robot.ee_point], atol=1e-12))
-    return tuple(p for p in candidates if same[p])
 
 
 def _check_point(point: str, key: str, robot: Robot, referencable: Sequence[str]) -> None:

@@ -38,6 +38,7 @@ from ..problem import Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
 from ..robots.base import Robot, build_problem, continuous_joints, is_ee_name, locked_joints, segment_names
+from ..robots.names import referencable_points
 from ..robots.observability import describe_unseen, problem_unseen_joints, unseen_joints
 from ..wire import (
     _check_counts,
@@ -52,7 +53,6 @@ from .config import Defaults, RobotEntry
 from .scene import (
     Scene,
     describe_scene,
-    referencable_points,
     reject_in_raw_mode,
     request_scene,
     server_references,

@@ -166,13 +166,3 @@ def describe_scene(response: pb.SolveResponse, scene: Scene | None, problem: Pro
         for term in problem.terms:
             response.references.add(point=term.point, velocity=term.velocity.tolist(),
                                     weight=term.weight)
-
-
-def referencable_points(robot: Robot) -> tuple[str, ...]:
-    """Points that may carry a reference: all but the end-effector and its aliases (as a scenario's
-    default :attr:`~qpredund.scenario.Scenario.law_points`)."""
-    from ..scenario import ee_aliases
-
-    aliases = set(ee_aliases(robot))
-    return tuple(p for p in robot.control_points if p != robot.ee_point and p not in aliases)
-
