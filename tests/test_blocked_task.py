@@ -24,7 +24,7 @@ from qpredund.limits.blocked_task import blocked_direction
 from qpredund.reachability import best_clearance_at
 from qpredund.result import DEFAULT_SOLVER
 from qpredund.scenario import load_scenario
-from qpredund.scenes import done_when_misses, run_scene, scene_row, scene_runs
+from qpredund.experiments.scenes import done_when_misses, run_scene, scene_row, scene_runs
 from qpredund.state import StepState
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"

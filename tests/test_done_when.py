@@ -18,7 +18,7 @@ import pytest
 from qpredund import Method, Solver
 from qpredund.result import DEFAULT_SOLVER
 from qpredund.scenario import load_scenario
-from qpredund.scenes import (FINAL_TARGET_TOLERANCE, PATH_DISTANCE_TOLERANCE, bundled_scenes,
+from qpredund.experiments.scenes import (FINAL_TARGET_TOLERANCE, PATH_DISTANCE_TOLERANCE, bundled_scenes,
                              default_constraints, done_when_misses, run_scene, scene_row,
                              scene_runs, velocity_limit_reversals)
 

@@ -54,7 +54,7 @@ def test_cli_figures_errors(tmp_path):
 
 
 def test_trace_figures_with_contacts_capsules_and_flexible_obstacles(tmp_path):
-    from qpredund.figures import trace_figures
+    from qpredund.experiments.figures import trace_figures
     from qpredund.simulation import simulate
 
     scenario = parse_scenario({

@@ -95,8 +95,8 @@ def test_served_robot_names_unseen_joints_in_info_message_and_log(caplog):
 
 
 def test_a_run_with_unanswered_steps_is_trouble_in_every_table_and_the_json():
-    from qpredund.compare import compare, format_rows
-    from qpredund.scenes import compare_scene, format_scene_rows
+    from qpredund.experiments.compare import compare, format_rows
+    from qpredund.experiments.scenes import compare_scene, format_scene_rows
 
     scenario = stock_scene(duration=0.3, path__times=[0.0, 0.3])
     rows = compare(scenario)
@@ -338,7 +338,7 @@ def test_model_mode_names_the_ee_frame_as_the_end_effector():
 
 
 def test_scene_runs_are_named_after_their_methods_with_the_old_names_as_aliases():
-    from qpredund.scenes import scene_runs
+    from qpredund.experiments.scenes import scene_runs
     runs = scene_runs(load_scenario(CONFIGS / "ur5_branch.toml"))
     assert [r.name for r in runs] == ["closed-form", "qp+limits", "qp+collision", "qp+collision"]
     assert [r.alias for r in runs] == ["eq21", "qp-limits", "qp-constrained", "qp-constrained"]

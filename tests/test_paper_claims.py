@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import pytest
 
-from qpredund.compare import RUNS, run_all
+from qpredund.experiments.compare import RUNS, run_all
 from qpredund.result import Method, Solver
 from qpredund.scenario import load_scenario
 from qpredund.simulation import AGREEMENT_TOLERANCE, TRACKING_TOLERANCE, simulate

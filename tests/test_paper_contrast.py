@@ -26,7 +26,8 @@ import json
 import pytest
 
 from qpredund.cli import main
-from qpredund.compare import ROW_KEYS, compare_sweep, sweep_runs
+from qpredund.experiments.compare import compare_sweep, sweep_runs
+from qpredund.experiments.rows import ROW_KEYS
 from qpredund.result import Method, Solver
 from qpredund.scenario import load_scenario
 from qpredund.simulation import AGREEMENT_TOLERANCE, TRACKING_TOLERANCE

@@ -13,8 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from qpredund.compare import format_rows, row
 from qpredund.errors import InvalidScenario
+from qpredund.experiments.compare import format_rows
+from qpredund.experiments.rows import row
 from qpredund.result import Method, Solver, Status
 from qpredund.scenario import parse_scenario
 from qpredund.simulation import MAX_DURATION_FACTOR, simulate

@@ -132,7 +132,7 @@ def test_core_points_of_every_obstacle_kind_bound_its_volume():
     point cloud gives its points (it has no core segment), the others their core's ends."""
     from dataclasses import replace
 
-    from qpredund.figures import _bounds
+    from qpredund.experiments.figures import _bounds
     from qpredund.geometry import Capsule
     from qpredund.geometry.obstacles import core_points
 

@@ -20,7 +20,7 @@ from qpredund.result import DEFAULT_SOLVER
 from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import clearances, point_proximity
 from qpredund.scenario import load_scenario, parse_scenario
-from qpredund.scenes import (constraint_violations, default_constraints,
+from qpredund.experiments.scenes import (constraint_violations, default_constraints,
                              format_scene_rows, run_scene, scene_row, scene_runs)
 from qpredund.simulation import TRACKING_TOLERANCE
 
@@ -301,7 +301,7 @@ def test_compare_cli_on_a_constraint_scene(args):
 
 
 def test_scene_figures(short_results, harvest, tmp_path):
-    from qpredund.scene_figures import margins_figure, sweep_figure
+    from qpredund.experiments.scene_figures import margins_figure, sweep_figure
 
     for path in (sweep_figure(short_results, harvest, tmp_path / "scene_sweep.png"),
                  margins_figure(short_results, harvest, tmp_path / "scene_margins.png")):

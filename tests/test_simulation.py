@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from qpredund.cli import main
-from qpredund.compare import ROW_KEYS, RUNS, format_rows, row
+from qpredund.experiments.compare import RUNS, format_rows
+from qpredund.experiments.rows import ROW_KEYS, row
 from qpredund.result import Method, Status
 from qpredund.scenario import parse_scenario
 from qpredund.simulation import progress_enabled, simulate

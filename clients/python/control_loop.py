@@ -35,7 +35,7 @@ import numpy as np
 
 from qpredund import messages as pb
 from qpredund.client import Client, ClientError, model_request
-from qpredund.compare import RUNS
+from qpredund.experiments.compare import RUNS
 from qpredund.scenario import load_scenario
 from qpredund.service.remote import (check_robot, compare_table, reference_request,
                                      simulate_remote)

@@ -14,14 +14,14 @@ OSQP and with ProxSuite. Print one row per run.
 non-QP methods), collided, min_clearance_m, max_ee_error_m, max_abs_qdot,
 max_qdot_diff_vs_closed_form (QP rows: the largest per-step |qd - qd21| in rad/s, with Eq. (21)
 on the same state; 0 for closed-form itself; null for the other closed forms), mean_step_us, plus
-extras (see qpredund.compare).
+extras (see qpredund.experiments.rows).
 --constraints adds the default constraint rows (qpredund.constraints) to a scenario without a
 [constraints] table; a scenario with constraints is compared as a constraint scene: Eq. (21),
 the QP with joint limits only, the QP with collision constraints (OSQP and ProxSuite), with rigid
-contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.scenes).
+contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.experiments.scenes).
 --sweep runs every magnitude of the scenario's [sweep] (Figs. 6-7: a < b < c < d) with the six
 runs and the QP with the default collision constraints (OSQP, ProxSuite); rows add variant and
-constraints (qpredund.compare.compare_sweep).
+constraints (qpredund.experiments.compare.compare_sweep).
 Every row reports the path metrics: time-lag error against the nominal-time target, distance
 from the path, the run's duration (a scaled step slows the path's clock) and the largest
 |qd_k - qd_k-1|.
@@ -46,7 +46,7 @@ def resolve_scenario(args: argparse.Namespace):
     """The scenario of ``--scenario`` with ``--magnitude`` / ``--variant`` (and ``--constraints``)."""
     scenario = _resolve_variant(args)
     if getattr(args, "constraints", False) and scenario.constraints is None:
-        from ..scenes import default_constraints
+        from ..experiments.scenes import default_constraints
         scenario = scenario.with_constraints(default_constraints(scenario))
     return scenario
 
@@ -75,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from ..compare import compare, compare_sweep, format_rows
     from ..errors import InvalidScenario
+    from ..experiments.compare import compare, compare_sweep, format_rows
 
     try:
         scenario = resolve_scenario(args)

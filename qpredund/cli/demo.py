@@ -66,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..client import Client
-    from ..compare import RUNS
     from ..errors import InvalidScenario
+    from ..experiments.compare import RUNS
     from ..scenario import load_scenario
     from ..service import load_config
     from ..service.config import default_robots

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..errors import InvalidScenario
-    from ..figures import paper_figures
+    from ..experiments.figures import paper_figures
     from ..scenario import load_scenario
 
     try:
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         if scenario.constraints is not None:
-            from ..scene_figures import scene_figures
+            from ..experiments.scene_figures import scene_figures
             written = scene_figures(scenario, out)
         else:
             written = paper_figures(scenario, out)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 
 DESCRIPTION = """\
-Run the QP runs of every bundled constraint scene (qpredund.scenes.bundled_scenes: the built-in
+Run the QP runs of every bundled constraint scene (qpredund.experiments.scenes.bundled_scenes: the built-in
 scenarios, each [sweep] magnitude, and the scenario files of a checkout's configs/, each with its
 [constraints] or the defaults) and check each row against issue 11's "Done when"
-(qpredund.scenes.done_when_misses): every step answered by the QP, no rigid contact, no impact
+(qpredund.experiments.scenes.done_when_misses): every step answered by the QP, no rigid contact, no impact
 above its limit, no limit violated (accelerations up to the reported relaxation), no joint
 jumping between opposite velocity limits, the end within 2 mm of the path's last point and the
 hand within 5 mm of the path. Runs: the QP with limits only (default solver) and with the
@@ -31,8 +31,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from ..result import Method
-    from ..scenes import (
+    from ..experiments.scenes import (
         bundled_scenes,
         done_when_misses,
         format_done_when_rows,
@@ -40,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
         scene_rows,
         scene_runs,
     )
+    from ..result import Method
 
     scenes = bundled_scenes()
     if args.only:

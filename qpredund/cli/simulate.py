@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     trace = simulate(scenario, args.method, args.solver if args.method == "qp" else None)
     written = [trace.write_csv(out / "trace.csv"), trace.write_json(out / "trace.json")]
     if not args.no_plots:
-        from ..figures import trace_figures
+        from ..experiments.figures import trace_figures
         written += trace_figures(trace, scenario, out)
     print(json.dumps(trace.summary(), indent=2, allow_nan=False))
     for path in written:

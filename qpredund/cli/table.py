@@ -1,26 +1,9 @@
-"""Plain-text tables for the command line (no register(): not a subcommand)."""
+"""The rows of ``qpredund solve --pretty``: one tab-separated line per reply (no register(): not a
+subcommand). The experiments' tables are :mod:`qpredund.experiments.table`."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 from .._generated.qpredund.v1 import controller_pb2 as pb
-
-
-def format_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    """Left-aligned text columns (no trailing blanks), floats with 4 significant digits."""
-    def cell(value: object) -> str:
-        if isinstance(value, float):
-            return f"{value:.4g}"
-        return "" if value is None else str(value)
-    text = [[cell(v) for v in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in text)) if text else len(h)
-              for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip(),
-             "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in text]
-    return "\n".join(lines)
-
 
 _RESPONSE_HEADERS = ("line", "seq", "status", "task_scale", "ee_residual", "cost", "solve_us",
                      "active", "qdot")

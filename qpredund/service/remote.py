@@ -206,7 +206,8 @@ def toml_value(value: Any) -> str:
 
 
 def compare_table(traces: list[Trace]) -> str:
-    """The table of ``qpredund compare`` for these runs (:func:`qpredund.compare.format_rows`)."""
-    from ..compare import format_rows, row
+    """The table of ``qpredund compare`` for these runs (:func:`qpredund.experiments.compare.format_rows`)."""
+    from ..experiments.compare import format_rows
+    from ..experiments.rows import row
 
     return format_rows([row(trace) for trace in traces])

@@ -12,7 +12,7 @@
   - ``fig7_reference_magnitudes.png`` (Eq. (21)) and ``fig7b_reference_magnitudes_qp.png``:
     configurations for the four magnitudes (paper Fig. 7); ``fig7c_reference_magnitudes_qp_constrained.png``:
     the same with the QP and the default collision constraints
-    (:func:`qpredund.scenes.default_constraints`; beyond the paper).
+    (:func:`qpredund.experiments.scenes.default_constraints`; beyond the paper).
 
 * :func:`trace_figures`: ``arm.png`` and ``timeseries.png`` of one :class:`Trace`
   (``qpredund simulate``).
@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InvalidScenario
-from .geometry import Capsule, Circle, Sphere, clearances
-from .geometry.obstacles import core_points
-from .result import Method, Solver
-from .scenario import Scenario
-from .simulation import Trace, progress_enabled, simulate
+from ..errors import InvalidScenario
+from ..geometry import Capsule, Circle, Sphere, clearances
+from ..geometry.obstacles import core_points
+from ..result import Method, Solver
+from ..scenario import Scenario
+from ..simulation import Trace, progress_enabled, simulate
 
 #: Paper figure number, file stem and caption formula of each closed form of Figs. 2-5.
 METHOD_FIGURES: tuple[tuple[Method, str, str, str], ...] = (

@@ -19,7 +19,7 @@ name it had before (``eq21``, ``qp-limits``, ``qp-constrained``) for scripts tha
 
 Every run uses the same references, weights, path and tracking law (:mod:`qpredund.simulation`).
 
-Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
+Row metrics (:func:`scene_row`, on top of :func:`qpredund.experiments.rows.row`'s keys):
 
 * ``rigid_contacts``, ``min_rigid_clearance_m``: states with a link touching a rigid obstacle and
   the smallest clearance to one (m);
@@ -32,7 +32,7 @@ Row metrics (:func:`scene_row`, on top of :func:`qpredund.compare.row`'s keys):
   against the path clock's target; ``max_time_lag_error_m`` against the nominal-time target,
   ``max_path_distance_m`` from the path's geometry, ``duration_s`` / ``nominal_duration_s`` /
   ``path_done`` and ``max_qdot_jump`` (largest ``|qd_k - qd_{k-1}|``, rad/s): the keys of
-  :func:`qpredund.compare.row`;
+  :func:`qpredund.experiments.rows.row`;
 * ``final_target_error_m``: ``|x_N - x_path(end)|``, the end against the path's last point (the
   fruit) whether or not the clock got there; ``velocity_limit_reversals``: chattering, the
   (step, joint) pairs where a command went from one velocity limit to the opposite one
@@ -55,7 +55,6 @@ acceleration limit exceeded.
 from __future__ import annotations
 
 import functools
-import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -64,12 +63,13 @@ from typing import Any
 
 import numpy as np
 
-from .cli.table import format_table
-from .constraints import ConstraintOptions, acceleration_velocity_interval, position_velocity_interval
-from .reachability import TargetClearance, best_clearance_at
-from .result import DEFAULT_SOLVER, Method, Solver, Status
-from .scenario import Scenario
-from .simulation import Trace, progress_enabled, simulate
+from ..constraints import ConstraintOptions, acceleration_velocity_interval, position_velocity_interval
+from ..reachability import TargetClearance, best_clearance_at
+from ..result import DEFAULT_SOLVER, Method, Solver, Status
+from ..scenario import Scenario, builtin_names, load_scenario
+from ..simulation import Trace, progress_enabled, simulate
+from .rows import row
+from .table import format_table, number_cell, path_cells
 
 #: An instantaneous impact speed this much above the limit (m/s) counts as over it (solver noise).
 IMPACT_TOLERANCE = 1e-6
@@ -297,8 +297,6 @@ def scene_row(run: SceneRun, trace: Trace, *,
     ``blocked``: :func:`target_blocked` (a posture search, ~1 s), or a memo of it shared by the
     runs of one scene (:func:`scene_rows`), which share their scenario.
     """
-    from .compare import row
-
     summary = trace.summary()
     limits = _impact_limits(run.scenario)
     over = 0
@@ -392,7 +390,7 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
 
 def checkout_configs() -> Path | None:
     """The ``configs/`` folder of a source checkout (next to the package), or ``None``."""
-    folder = Path(__file__).resolve().parents[1] / "configs"
+    folder = Path(__file__).resolve().parents[2] / "configs"
     return folder if folder.is_dir() else None
 
 
@@ -402,8 +400,6 @@ def bundled_scenes(configs: Path | None = None) -> list[tuple[str, Scenario]]:
     :func:`checkout_configs`; files with a ``[path]`` table), with its ``[constraints]`` or
     :func:`default_constraints` (what ``compare --constraints`` runs)."""
     import tomllib
-
-    from .scenario import builtin_names, load_scenario
 
     scenes: list[tuple[str, Scenario]] = []
     for name in builtin_names():
@@ -434,14 +430,8 @@ def compare_scene(scenario: Scenario, *, progress: bool | None = None) -> list[d
     return scene_rows(run_scene(scenario, progress=progress))
 
 
-def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:
-    return "-" if value is None or not math.isfinite(value) else pattern.format(value * scale)
-
-
 def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     """The human table of a constraint scene (``qpredund compare`` on a ``[constraints]`` scene)."""
-    from .compare import path_cells
-
     headers = ("run", "solver", "rigid contacts", "min rigid clear. mm", "max impact m/s",
                "(over step)", "max ee err mm", "final ee err mm", "lag mm", "off path mm",
                "time s", "to target mm", "|qd| > limit", "q beyond limit rad", "max acc/limit",
@@ -451,14 +441,14 @@ def format_scene_rows(rows: Sequence[dict[str, Any]]) -> str:
     for r in rows:
         solver = r["solver"].removeprefix("SOLVER_").lower() or "-"
         body.append((r["run"], solver, str(r["rigid_contacts"]),
-                     _fmt(r["min_rigid_clearance_m"], "{:.1f}", 1e3),
-                     _fmt(r["max_impact_speed_mps"], "{:.3f}"),
-                     _fmt(r["max_impact_speed_step_mps"], "{:.3f}"),
+                     number_cell(r["min_rigid_clearance_m"], "{:.1f}", 1e3),
+                     number_cell(r["max_impact_speed_mps"], "{:.3f}"),
+                     number_cell(r["max_impact_speed_step_mps"], "{:.3f}"),
                      f"{r['max_ee_error_m'] * 1e3:.2f}", f"{r['final_ee_error_m'] * 1e3:.3f}",
                      *path_cells(r), f"{r['final_target_error_m'] * 1e3:.3f}",
                      "YES" if r["exceeds_velocity_limit"] else "no",
                      f"{r['max_position_excess_rad']:.3g}",
-                     _fmt(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
+                     number_cell(r["max_acceleration_ratio"], "{:.2f}"), f"{r['max_qdot_jump']:.3f}",
                      str(r["velocity_limit_reversals"]),
                      f"{r['scaled_steps']}/{r['unanswered_steps']}",
                      "-" if r["constraint_violations"] is None else str(r["constraint_violations"]),
@@ -484,7 +474,7 @@ def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
                      str(sum(r["statuses"].values())),
                      str(r["unanswered_steps"]), str(r["rigid_contacts"]),
                      str(r["impacts_over_limit"]), str(r["constraint_violations"]),
-                     _fmt(r["max_acceleration_ratio"], "{:.2f}"),
+                     number_cell(r["max_acceleration_ratio"], "{:.2f}"),
                      "-" if r["acceleration_relaxed_steps"] is None
                      else str(r["acceleration_relaxed_steps"]),
                      f"{r['max_qdot_jump']:.3f}", str(r["velocity_limit_reversals"]),

@@ -1,4 +1,4 @@
-"""Figures of a constraint scene (:mod:`qpredund.scenes`): the arm's sweep and the safety margins.
+"""Figures of a constraint scene (:mod:`qpredund.experiments.scenes`): the arm's sweep and the safety margins.
 
 * ``scene_sweep.png``: one panel per run (Eq. (21), QP with limits, QP with collision constraints):
   the arm's link chain every ``every_s`` seconds (colour = time), the obstacles (rigid capsules and
@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import Capsule, Circle, Sphere
-from .geometry.obstacles import core_points
-from .result import Solver
-from .scenario import Scenario
+from ..geometry import Capsule, Circle, Sphere
+from ..geometry.obstacles import core_points
+from ..result import Solver
+from ..scenario import Scenario
+from ..simulation import Trace
 from .scenes import SceneRun, run_scene
-from .simulation import Trace
 
 _DPI = 130
 _RIGID = "#8c564b"
@@ -226,7 +226,7 @@ def margins_figure(results: Sequence[tuple[SceneRun, Trace]], scenario: Scenario
 
 def scene_figures(scenario: Scenario, out_dir: str | Path, *,
                   progress: bool | None = None) -> list[Path]:
-    """Run the scene (:func:`qpredund.scenes.run_scene`) and write both figures to ``out_dir``."""
+    """Run the scene (:func:`qpredund.experiments.scenes.run_scene`) and write both figures to ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = run_scene(scenario, progress=progress)
