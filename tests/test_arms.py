@@ -349,8 +349,8 @@ def test_served_arms_send_continuous_and_locked_joints_and_solve_like_local(tmp_
 
 def test_a_served_scenario_config_keeps_its_robot_frames() -> None:
     """serve_config_text writes the scenario's [[robot.frames]] as inline tables that parse back."""
+    from qpredund.remote import serve_config_text
     from qpredund.scenario import load_scenario
-    from qpredund.service.remote import serve_config_text
 
     harvest = load_scenario("harvest_panda")
     table = tomllib.loads(serve_config_text({"panda": harvest}))["robots"][0]

@@ -413,7 +413,7 @@ def test_references_along_links_keep_the_forearm_off_where_control_points_collid
 
 
 def test_remote_runs_refuse_link_references():
-    from qpredund.service.remote import simulate_remote
+    from qpredund.remote import simulate_remote
     with pytest.raises(InvalidScenario, match="along_links"):
         simulate_remote(None, "ur5", load_scenario(CONFIGS / "ur5_forearm_branch.toml"))
 

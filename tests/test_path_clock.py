@@ -127,7 +127,7 @@ def test_remote_loop_slows_the_path_like_the_local_one(scaled_run):
     from service_fixtures import start_server
 
     from qpredund.client import Client
-    from qpredund.service.remote import simulate_remote
+    from qpredund.remote import simulate_remote
 
     with start_server() as server:
         with Client(connect=[server.endpoint], timeout=5.0) as client:

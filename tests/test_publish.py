@@ -142,7 +142,7 @@ def test_publish_options_are_validated():
 
 def test_live_view_draws_the_states_of_a_running_server():
     pytest.importorskip("viser")
-    from qpredund.service.remote import simulate_remote
+    from qpredund.remote import simulate_remote
     from qpredund.viewer import start_server as start_viewer
     from qpredund.viewer.live import LiveOptions, LiveView
 

@@ -21,12 +21,12 @@ from qpredund._generated.qpredund.v1 import controller_pb2 as pb
 from qpredund.client import Client, model_request
 from qpredund.geometry import Circle
 from qpredund.references import ReferenceLaw
+from qpredund.remote import (reference_request, serve_config_text, served_robot_table,
+                             simulate_remote)
 from qpredund.robots import load_robot
 from qpredund.scenario import load_scenario
 from qpredund.service.config import Defaults, RobotEntry, default_robots
 from qpredund.service.handlers import PoolCache, RequestHandler, ServedRobot
-from qpredund.service.remote import (reference_request, serve_config_text, served_robot_table,
-                                     simulate_remote)
 from qpredund.service.world import WorldOptions
 from qpredund.simulation import simulate
 from qpredund.wire import obstacle_to_proto, request_from_problem

@@ -22,7 +22,7 @@ At every control step (10 ms in the paper scenario) the loop
 It runs the scenario with every method of ``qpredund compare`` (Eq. (21), its particular part,
 both Moore-Penrose variants, the QP with OSQP and with ProxSuite) and prints the same table, with
 the whole step (round trip included) as the mean step time.
-The loop itself is :func:`qpredund.service.remote.simulate_remote`; :func:`one_step` below shows a
+The loop itself is :func:`qpredund.remote.simulate_remote`; :func:`one_step` below shows a
 single step written out.
 """
 
@@ -35,10 +35,9 @@ import numpy as np
 
 from qpredund import messages as pb
 from qpredund.client import Client, ClientError, model_request
-from qpredund.experiments.compare import RUNS
+from qpredund.experiments.compare import RUNS, compare_table
+from qpredund.remote import check_robot, reference_request, simulate_remote
 from qpredund.scenario import load_scenario
-from qpredund.service.remote import (check_robot, compare_table, reference_request,
-                                     simulate_remote)
 from qpredund.wire import obstacle_to_proto
 
 

@@ -8,7 +8,7 @@ A perception thread publishes ``harvest_panda``'s canopy as the world ``canopy``
 (a fresh stamp each time): as its obstacles, or with ``--cloud N`` as N points sampled on their
 surfaces, one cloud per kind (branches rigid, leaves flexible at 0.05 m/s, the twig at 0.02 m/s),
 as a depth camera with a segmenter would send them. The control loop runs the scene through the
-server (:func:`qpredund.service.remote.simulate_remote` with ``world="canopy"``): each request
+server (:func:`qpredund.remote.simulate_remote` with ``world="canopy"``): each request
 carries ``q``, the end-effector velocity, ``references.from_obstacles`` and the constraints, and
 names the world instead of carrying obstacles. It prints the run's table and the gap to the same
 run simulated locally on the same obstacles.
@@ -29,10 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from qpredund.client import Client, ClientError
+from qpredund.experiments.compare import compare_table
 from qpredund.geometry import Capsule, PointCloud
 from qpredund.geometry.obstacles import surface_points
+from qpredund.remote import serve_config_text, simulate_remote
 from qpredund.scenario import load_scenario
-from qpredund.service.remote import compare_table, serve_config_text, simulate_remote
 from qpredund.service.world import WorldOptions
 from qpredund.simulation import simulate
 

@@ -4,7 +4,7 @@
    ``--config FILE`` when given (to serve your own robot: ``--robot`` names one of its
    ``[[robots]]``, ``--scenario`` a scenario on that robot; ``--scene`` then runs only when the file
    serves a robot under the scene's name);
-2. runs the paper scenario through it in model mode (:func:`qpredund.service.remote.simulate_remote`):
+2. runs the paper scenario through it in model mode (:func:`qpredund.remote.simulate_remote`):
    every method of ``qpredund compare`` at the nominal reference magnitude, and Eq. (21) (the
    closed form) against the bounded QP (OSQP, ProxSuite) at the sweep's largest magnitude
    (Fig. 7d), where the velocity limits bind; with the default scenario also every method on
@@ -67,12 +67,12 @@ def run(args: argparse.Namespace) -> int:
 
     from ..client import Client
     from ..errors import InvalidScenario
-    from ..experiments.compare import RUNS
+    from ..experiments.compare import RUNS, compare_table
+    from ..remote import check_robot, serve_config_text, simulate_remote
     from ..scenario import load_scenario
     from ..service import load_config
     from ..service.config import default_robots
     from ..service.process import start_server
-    from ..service.remote import check_robot, compare_table, serve_config_text, simulate_remote
     from ..simulation import simulate
 
     scenario = load_scenario(args.scenario)

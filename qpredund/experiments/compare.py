@@ -156,3 +156,9 @@ def format_rows(rows: Sequence[dict[str, Any]]) -> str:
                      "-" if diff is None else f"{diff:.1e}", f"{r['mean_step_us']:.0f}",
                      "; ".join(r["trouble"]) or "-"))
     return format_table(headers, body)
+
+
+def compare_table(traces: Sequence[Trace]) -> str:
+    """The table of ``qpredund compare`` for runs made elsewhere (through the server,
+    :func:`qpredund.remote.simulate_remote`): :func:`format_rows` of their rows."""
+    return format_rows([row(trace) for trace in traces])

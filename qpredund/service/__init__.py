@@ -1,11 +1,11 @@
-"""The controller served over Zenoh (``qpredund serve``); the client is :mod:`qpredund.client`.
+"""The controller served over Zenoh (``qpredund serve``); the client is :mod:`qpredund.client`, a
+scenario's closed loop through the server :mod:`qpredund.remote`.
 
 * :mod:`.keys`: key expressions and encodings, shared with the clients.
 * :mod:`.config`: the TOML configuration, the command-line overrides, the Zenoh configuration.
 * :mod:`.handlers`: payload in, reply out, without Zenoh (model mode, sessions, warm starts).
 * :mod:`.server`: queryables, worker threads, liveliness token, shutdown.
 * :mod:`.process`: ``qpredund serve`` as a child process (demo, tests, benchmarks).
-* :mod:`.remote`: a scenario's closed loop through the server (demo, example client).
 
 The server-side names are imported lazily, so that ``import qpredund.client`` does not load the
 robot models.

@@ -42,15 +42,15 @@ from typing import Any
 
 import numpy as np
 
-from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..client import Client, model_request
-from ..errors import InvalidScenario, QpredundError
-from ..problem import Problem
-from ..result import DEFAULT_SOLVER, Method, Solver, Status
-from ..scenario import Scenario
-from ..simulation import StepOutcome, Trace, run_closed_loop
-from ..wire import constraints_to_proto, obstacle_to_proto
-from .world import WorldOptions
+from ._generated.qpredund.v1 import controller_pb2 as pb
+from .client import Client, model_request
+from .errors import InvalidScenario, QpredundError
+from .problem import Problem
+from .result import DEFAULT_SOLVER, Method, Solver, Status
+from .scenario import Scenario
+from .service.world import WorldOptions
+from .simulation import StepOutcome, Trace, run_closed_loop
+from .wire import constraints_to_proto, obstacle_to_proto
 
 STATUS_FROM_PROTO = {
     pb.STATUS_OK: Status.OK, pb.STATUS_SCALED: Status.SCALED,
@@ -184,7 +184,7 @@ def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scena
     pairs = list(robots.items()) if isinstance(robots, Mapping) else list(robots)
     tables = [served_robot_table(scenario, name) for name, scenario in pairs] + \
         [dict(table) for table in extra_robots]
-    lines = ["# written by qpredund.service.remote.serve_config_text"]
+    lines = ["# written by qpredund.remote.serve_config_text"]
     if worlds is not None:
         lines += ["[worlds]", f"max_age = {worlds.max_age!r}", f"stale = {json.dumps(worlds.stale)}"]
         if worlds.frame is not None:
@@ -203,11 +203,3 @@ def toml_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     return json.dumps(value)
-
-
-def compare_table(traces: list[Trace]) -> str:
-    """The table of ``qpredund compare`` for these runs (:func:`qpredund.experiments.compare.format_rows`)."""
-    from ..experiments.compare import format_rows
-    from ..experiments.rows import row
-
-    return format_rows([row(trace) for trace in traces])
