@@ -27,7 +27,7 @@ from .result import Method, Result, Solver
 from .wire import (
     METHOD_FROM_PROTO,
     SOLVER_FROM_PROTO,
-    invalid_response,
+    error_response,
     problem_from_request,
     response_from_result,
 )
@@ -90,7 +90,7 @@ def answer_request(request: pb.SolveRequest, run: Run | ControllerPool,
         problem = build_problem(request)
         chosen = choose(request, method, solver)
     except InvalidProblem as exc:
-        return invalid_response(str(exc), request.seq), False
+        return error_response(exc, request.seq), False
     result = (run.run if isinstance(run, ControllerPool) else run)(request, problem, *chosen)
     response = response_from_result(result, request.seq)
     if finish is not None:

@@ -1,7 +1,22 @@
-"""Exception types, one per kind of failure.
+"""Exception types, one per kind of failure, all under :class:`QpredundError`.
 
 Every exception raised at the edge names the offending field and its value, so that the service can
-turn it into a ``STATUS_INVALID_REQUEST`` reply that tells the client exactly what to fix.
+turn it into an error reply that tells the client exactly what to fix. Which wire status each kind
+of error gets is one table, :data:`qpredund.wire.ERROR_TO_PROTO`, looked up by the exception's
+type; the types a request can meet are defined here, below the wire. The whole tree:
+
+* :class:`InvalidProblem` (and :class:`InvalidRequest`), :class:`InvalidScenario`,
+  :class:`StaleWorld`: errors of a request, ``STATUS_INVALID_REQUEST``;
+* ``qpredund.service.config.ConfigError``: a bad server configuration (at start-up, no reply);
+* ``qpredund.service.handlers.SessionBusy``: a session in use on another thread (the request is
+  queued, not answered with an error);
+* ``qpredund.client.ClientError`` (``ServiceError``, ``ServiceTimeout``, ``ServiceUnavailable``,
+  ``ProtocolError``) and ``qpredund.remote.RobotMismatch``: the client's side;
+* ``qpredund.service.process.ServerStartError``, ``qpredund.viewer.ViewerUnavailable``: a server
+  or viewer that cannot start.
+
+Any other exception that reaches the service is its own fault: an internal error
+(``STATUS_SOLVER_FAILED``).
 """
 
 from __future__ import annotations
@@ -26,3 +41,20 @@ class InvalidRequest(InvalidProblem):
 
 class InvalidScenario(QpredundError, ValueError):
     """A scenario file or robot description is malformed; the message names the key."""
+
+
+class StaleWorld(QpredundError):
+    """A request named a world that the server holds, but older than its ``max_age``.
+
+    ``name`` and ``stamp`` (s) are the held world's, ``age`` and ``max_age`` in s; the message says
+    where a fresh one is published (``key``). What the reply is depends on the server's ``stale``
+    policy (:mod:`qpredund.service.world`).
+    """
+
+    def __init__(self, name: str, stamp: float, age: float, max_age: float, key: str) -> None:
+        self.name = name
+        self.stamp = stamp
+        self.age = age
+        self.max_age = max_age
+        super().__init__(f"world: {name!r} is stale: age {age:.3f} s > max_age {max_age:g} s "
+                         f"(stamp {stamp:.6f}); publish a fresh World on {key}")

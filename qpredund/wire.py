@@ -25,7 +25,7 @@ from google.protobuf.message import DecodeError
 
 from ._generated.qpredund.v1 import controller_pb2 as pb
 from .arrays import MAX_DOF, MAX_INEQUALITIES, MAX_TASK_ROWS, MAX_TERMS
-from .errors import InvalidRequest, InvalidScenario
+from .errors import InvalidProblem, InvalidRequest, InvalidScenario, QpredundError, StaleWorld
 from .geometry.obstacles import Capsule, Circle, Obstacle, PointCloud, Sphere
 from .problem import Problem, Term
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
@@ -65,6 +65,14 @@ STATUS_TO_PROTO: dict[Status, pb.Status] = {
     Status.SINGULAR: pb.STATUS_SINGULAR,
     Status.SOLVER_FAILED: pb.STATUS_SOLVER_FAILED,
     Status.INVALID_REQUEST: pb.STATUS_INVALID_REQUEST,
+}
+#: The status of the error reply to a request that raised one of these, looked up along the
+#: exception's type's MRO (an :class:`InvalidRequest` is an :class:`InvalidProblem`). Any other
+#: exception is the server's own fault: ``STATUS_SOLVER_FAILED`` (:func:`error_response`).
+ERROR_TO_PROTO: dict[type[QpredundError], pb.Status] = {
+    InvalidProblem: pb.STATUS_INVALID_REQUEST,
+    InvalidScenario: pb.STATUS_INVALID_REQUEST,
+    StaleWorld: pb.STATUS_INVALID_REQUEST,
 }
 
 
@@ -562,9 +570,24 @@ def response_from_result(result: Result, seq: int = 0) -> pb.SolveResponse:
     return pb.SolveResponse(**fields)
 
 
-def invalid_response(message: str, seq: int = 0) -> pb.SolveResponse:
-    """The reply to a request that could not be solved as sent."""
-    return pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=message, seq=seq)
+def error_status(exc: BaseException) -> pb.Status | None:
+    """The :data:`ERROR_TO_PROTO` status of ``exc``'s type (the first of its MRO listed), or
+    ``None`` for an exception that is no error of the request."""
+    for kind in type(exc).__mro__:
+        status = ERROR_TO_PROTO.get(kind)
+        if status is not None:
+            return status
+    return None
+
+
+def error_response(exc: BaseException, seq: int = 0) -> pb.SolveResponse:
+    """The error reply to a request that raised ``exc``: its :func:`error_status` and message, or,
+    for any other exception, ``STATUS_SOLVER_FAILED`` with ``internal error: <type>: <message>``."""
+    status = error_status(exc)
+    if status is None:
+        return pb.SolveResponse(status=pb.STATUS_SOLVER_FAILED,
+                                message=f"internal error: {type(exc).__name__}: {exc}", seq=seq)
+    return pb.SolveResponse(status=status, message=str(exc), seq=seq)
 
 
 def response_to_json(response: pb.SolveResponse) -> str:

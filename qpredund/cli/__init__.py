@@ -45,19 +45,18 @@ def error_line(command: str, exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand. A user error (a bad scenario, config, request or file, an unknown robot,
-    a server that does not answer or start: :class:`~qpredund.errors.QpredundError`, ``OSError``,
-    ``ServerStartError``) is printed as one line on stderr with exit code 2, never a traceback;
+    a server that does not answer or start: :class:`~qpredund.errors.QpredundError`, ``OSError``)
+    is printed as one line on stderr with exit code 2, never a traceback;
     argparse's own usage errors exit with 2 as well."""
     args = build_parser().parse_args(argv)
     from ..errors import QpredundError
-    from ..service.process import ServerStartError
 
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # `qpredund solve ... | head` is normal use
         sys.stderr.close()
         return 0
-    except (QpredundError, ServerStartError, OSError) as exc:
+    except (QpredundError, OSError) as exc:
         print(error_line(args.command, exc), file=sys.stderr)
         return 2
     except KeyboardInterrupt:

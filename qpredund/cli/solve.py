@@ -40,7 +40,7 @@ def _lines(stream: IO[str]) -> Iterator[tuple[int, str]]:
 def run(args: argparse.Namespace) -> int:
     from ..dispatch import ControllerPool, solve_request
     from ..errors import InvalidRequest
-    from ..wire import invalid_response, parse_json_request, response_to_json
+    from ..wire import error_response, parse_json_request, response_to_json
     from .table import format_response_row, response_header
 
     # both closed in the `finally` below (unless they are stdin/stdout)
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 request = parse_json_request(line)
             except InvalidRequest as exc:
-                response = invalid_response(f"line {number}: {exc}")
+                response = error_response(InvalidRequest(f"line {number}: {exc}"))
             else:
                 response = solve_request(request, pool)
             if args.pretty:

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..arrays import FloatArray
 from ..dispatch import ControllerPool, answer_request
-from ..errors import InvalidProblem, InvalidRequest
+from ..errors import InvalidProblem, InvalidRequest, QpredundError, StaleWorld
 from ..problem import Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
@@ -45,7 +45,7 @@ from ..wire import (
     apply_request_constraints,
     bounds_from_request,
     ee_weight_from_request,
-    invalid_response,
+    error_response,
     parse_request,
     problem_from_request,
 )
@@ -57,7 +57,7 @@ from .scene import (
     request_scene,
     server_references,
 )
-from .world import StaleWorld, WorldStore, stale_reply
+from .world import WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
@@ -131,7 +131,7 @@ def forward_kinematics(payload: bytes, served: ServedRobot) -> tuple[bool, bytes
             response.segments.add(name=name, start=np.asarray(start).tolist(),
                                   end=np.asarray(end).tolist())
     except InvalidProblem as exc:
-        return False, invalid_response(str(exc), request.seq).SerializeToString()
+        return False, error_response(exc, request.seq).SerializeToString()
     return True, response.SerializeToString()
 
 
@@ -227,7 +227,7 @@ def _with_posture(problem: Problem, request: pb.SolveRequest) -> Problem:
         raise InvalidRequest(str(exc)) from None
 
 
-class SessionBusy(Exception):
+class SessionBusy(QpredundError):
     """A non-blocking solve found its client's session in use by another thread."""
 
 
@@ -343,11 +343,11 @@ class RequestHandler:
         try:
             request = parse_request(payload)
         except InvalidProblem as exc:
-            return invalid_response(str(exc)), False
+            return error_response(exc), False
         seq = request.seq
         if len(request.client_id) > MAX_CLIENT_ID:
-            return invalid_response(f"client_id: {len(request.client_id)} characters exceed the "
-                                    f"limit of {MAX_CLIENT_ID}", seq), False
+            return error_response(InvalidRequest(f"client_id: {len(request.client_id)} characters "
+                                                 f"exceed the limit of {MAX_CLIENT_ID}"), seq), False
         robot = served.name if served is not None else ""
 
         def run(request: pb.SolveRequest, problem: Problem, method: Method,
@@ -376,7 +376,7 @@ class RequestHandler:
             scene = request_scene(request, self.worlds,
                                   server_constraints=served.defaults.uses_obstacles)
         except InvalidProblem as exc:
-            return invalid_response(str(exc), seq), False
+            return error_response(exc, seq), False
         except StaleWorld as exc:
             assert self.worlds is not None
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)

@@ -30,6 +30,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import QpredundError
+
 #: Longest wait for a server's "ready" line, s (imports and robot loading take ~1-2 s).
 READY_TIMEOUT_S = 60.0
 #: Longest wait for a server to exit after a signal, s.
@@ -37,7 +39,7 @@ STOP_TIMEOUT_S = 20.0
 READY_MARK = " ready: "
 
 
-class ServerStartError(RuntimeError):
+class ServerStartError(QpredundError, RuntimeError):
     """``qpredund serve`` exited or stayed silent instead of printing its "ready" line."""
 
 

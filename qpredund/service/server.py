@@ -74,7 +74,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
+from ..errors import InvalidRequest
 from ..robots.observability import describe_unseen
+from ..wire import error_response
 from .config import ServeConfig, default_server_id, server_zenoh_config
 from .handlers import PoolCache, RequestHandler, ServedRobot, SessionBusy, forward_kinematics
 from .keys import (
@@ -341,6 +343,8 @@ class Server:
 
     def _refuse(self, query, message: str) -> None:
         self.stats.refused += 1
+        # not through error_response: no exception and no fault of the request (busy, stopping),
+        # the same request may be sent again
         response = pb.SolveResponse(status=pb.STATUS_SOLVER_FAILED, message=message,
                                     server_id=self.server_id)
         try:
@@ -398,9 +402,9 @@ class Server:
                 else:
                     message = (f"robot: unknown robot {rest[0]!r} (this server serves "
                                f"{', '.join(self.robots)})")
-                query.reply_err(pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=message,
-                                                 server_id=self.server_id).SerializeToString(),
-                                encoding=self._response_encoding)
+                response = error_response(InvalidRequest(message))
+                response.server_id = self.server_id or ""
+                query.reply_err(response.SerializeToString(), encoding=self._response_encoding)
         except Exception as exc:  # noqa: BLE001
             log.debug("unknown-robot reply failed: %s", exc)
 
@@ -454,9 +458,7 @@ class Server:
             stats.internal_errors += 1
             log.error("internal error on %s: %s: %s", key, type(exc).__name__, exc,
                       exc_info=log.isEnabledFor(logging.DEBUG))
-            response, ok = pb.SolveResponse(
-                status=pb.STATUS_SOLVER_FAILED,
-                message=f"internal error: {type(exc).__name__}: {exc}"), False
+            response, ok = error_response(exc), False
         cpu_ns = time.thread_time_ns() - started
         handler_end = time.perf_counter_ns() if trace is not None else 0
         self.costs.record(key, len(data), cpu_ns * 1e-9)

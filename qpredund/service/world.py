@@ -44,7 +44,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..errors import InvalidProblem, InvalidRequest, QpredundError
+from ..errors import InvalidProblem, InvalidRequest, StaleWorld
 from ..geometry.obstacles import Obstacle
 from .keys import DEFAULT_PREFIX, valid_chunk
 
@@ -84,18 +84,6 @@ def world_name_of_key(key: str, prefix: str = DEFAULT_PREFIX) -> str | None:
         name = key[len(head):-len(tail)]
         return name if valid_chunk(name) else None
     return None
-
-
-class StaleWorld(QpredundError):
-    """A request named a world older than ``max_age``; ``world`` is the held one, ``age`` in s."""
-
-    def __init__(self, world: HeldWorld, age: float, max_age: float) -> None:
-        self.world = world
-        self.age = age
-        self.max_age = max_age
-        super().__init__(f"world: {world.name!r} is stale: age {age:.3f} s > max_age {max_age:g} s "
-                         f"(stamp {world.stamp:.6f}); publish a fresh World on "
-                         f"{world_key(world.name, '<prefix>')}")
 
 
 @dataclass(frozen=True)
@@ -253,7 +241,8 @@ class WorldStore:
             raise InvalidRequest(world)
         age = world.age(self._wall(), self._monotonic())
         if age > self.options.max_age:
-            raise StaleWorld(world, age, self.options.max_age)
+            raise StaleWorld(world.name, world.stamp, age, self.options.max_age,
+                             world_key(world.name, "<prefix>"))
         return world
 
     def names(self) -> list[str]:
@@ -264,13 +253,16 @@ class WorldStore:
 
 def stale_reply(exc: StaleWorld, policy: str, dof: int, seq: int) -> tuple[pb.SolveResponse, bool]:
     """``(reply, ok)`` to a request naming a stale world, by ``policy`` (module docstring)."""
+    from ..wire import error_response
+
     if policy == "rest":
         response = pb.SolveResponse(status=pb.STATUS_SCALED, task_scale=0.0, seq=seq,
                                     message=f"{exc}; commanding rest", qdot=[0.0] * dof,
-                                    world=exc.world.name, world_stamp=exc.world.stamp)
+                                    world=exc.name, world_stamp=exc.stamp)
         return response, True
-    return pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=str(exc), seq=seq,
-                            world=exc.world.name, world_stamp=exc.world.stamp), False
+    response = error_response(exc, seq)
+    response.world, response.world_stamp = exc.name, exc.stamp
+    return response, False
 
 
 # -- the publisher side ---------------------------------------------------------------------------

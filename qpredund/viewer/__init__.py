@@ -17,13 +17,15 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from ..errors import QpredundError
+
 #: Default address of the viewer's web page (loopback: the page controls nothing, but it shows
 #: the scene; pass ``--host 0.0.0.0`` to show it to other machines).
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
 
 
-class ViewerUnavailable(RuntimeError):
+class ViewerUnavailable(QpredundError, RuntimeError):
     """viser is not installed (the ``viewer`` extra)."""
 
 
