@@ -13,8 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from qpredund.compare import format_rows, row
 from qpredund.errors import InvalidScenario
+from qpredund.experiments.compare import format_rows
+from qpredund.experiments.rows import row
 from qpredund.result import Method, Solver, Status
 from qpredund.scenario import parse_scenario
 from qpredund.simulation import MAX_DURATION_FACTOR, simulate
@@ -126,7 +127,7 @@ def test_remote_loop_slows_the_path_like_the_local_one(scaled_run):
     from service_fixtures import start_server
 
     from qpredund.client import Client
-    from qpredund.service.remote import simulate_remote
+    from qpredund.remote import simulate_remote
 
     with start_server() as server:
         with Client(connect=[server.endpoint], timeout=5.0) as client:

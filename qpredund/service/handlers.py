@@ -32,13 +32,14 @@ import numpy as np
 from .._generated.qpredund.v1 import controller_pb2 as pb
 from ..arrays import FloatArray
 from ..dispatch import ControllerPool, Source, answer_request
-from ..errors import InvalidProblem, InvalidRequest, InvalidScenario
+from ..errors import InvalidProblem, InvalidRequest, InvalidScenario, QpredundError, StaleWorld
 from ..limits import Limit
 from ..limits.given import GivenRows
 from ..problem import Problem
 from ..result import Method, Result, Solver
 from ..robots import load_robot
 from ..robots.base import Robot, continuous_joints, is_ee_name, locked_joints, segment_names
+from ..robots.names import referencable_points
 from ..robots.observability import describe_unseen, unseen_joints, unseen_terms_joints
 from ..step import DEFAULT_DT, Step, build_step, velocity_limit
 from ..terms import CostTerm, ReferenceTerm
@@ -47,8 +48,8 @@ from ..wire import (
     _check_counts,
     bounds_from_request,
     ee_weight_from_request,
+    error_response,
     inequalities_from_request,
-    invalid_response,
     parse_request,
     problem_from_request,
     request_constraint_options,
@@ -57,12 +58,11 @@ from .config import Defaults, RobotEntry
 from .scene import (
     Scene,
     describe_scene,
-    referencable_points,
     reject_in_raw_mode,
     request_scene,
     server_reference_term,
 )
-from .world import StaleWorld, WorldStore, stale_reply
+from .world import WorldStore, stale_reply
 
 #: Longest accepted ``client_id`` (characters).
 MAX_CLIENT_ID = 256
@@ -136,7 +136,7 @@ def forward_kinematics(payload: bytes, served: ServedRobot) -> tuple[bool, bytes
             response.segments.add(name=name, start=np.asarray(start).tolist(),
                                   end=np.asarray(end).tolist())
     except InvalidProblem as exc:
-        return False, invalid_response(str(exc), request.seq).SerializeToString()
+        return False, error_response(exc, request.seq).SerializeToString()
     return True, response.SerializeToString()
 
 
@@ -240,7 +240,7 @@ def _posture_term(request: pb.SolveRequest, dof: int) -> PostureTerm:
         raise InvalidRequest(str(exc)) from None
 
 
-class SessionBusy(Exception):
+class SessionBusy(QpredundError):
     """A non-blocking solve found its client's session in use by another thread."""
 
 
@@ -358,11 +358,11 @@ class RequestHandler:
         try:
             request = parse_request(payload)
         except InvalidProblem as exc:
-            return invalid_response(str(exc)), False
+            return error_response(exc), False
         seq = request.seq
         if len(request.client_id) > MAX_CLIENT_ID:
-            return invalid_response(f"client_id: {len(request.client_id)} characters exceed the "
-                                    f"limit of {MAX_CLIENT_ID}", seq), False
+            return error_response(InvalidRequest(f"client_id: {len(request.client_id)} characters "
+                                                 f"exceed the limit of {MAX_CLIENT_ID}"), seq), False
         robot = served.name if served is not None else ""
 
         def run(request: pb.SolveRequest, source: Source, method: Method,
@@ -391,7 +391,7 @@ class RequestHandler:
             scene = request_scene(request, self.worlds,
                                   server_constraints=served.defaults.uses_obstacles)
         except InvalidProblem as exc:
-            return invalid_response(str(exc), seq), False
+            return error_response(exc, seq), False
         except StaleWorld as exc:
             assert self.worlds is not None
             return stale_reply(exc, self.worlds.options.stale, served.robot.dof, seq)

@@ -64,7 +64,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..errors import InvalidProblem, InvalidRequest, QpredundError
+from ..errors import InvalidProblem, InvalidRequest, StaleWorld
 from ..geometry.obstacles import Obstacle
 from .keys import DEFAULT_PREFIX, valid_chunk
 
@@ -117,19 +117,6 @@ def world_name_of_key(key: str, prefix: str = DEFAULT_PREFIX) -> str | None:
         name = key[len(head):-len(tail)]
         return name if valid_chunk(name) else None
     return None
-
-
-class StaleWorld(QpredundError):
-    """A request named a world older than ``max_age``; ``world`` is the held one, ``age`` in s
-    since this server received it."""
-
-    def __init__(self, world: HeldWorld, age: float, max_age: float) -> None:
-        self.world = world
-        self.age = age
-        self.max_age = max_age
-        super().__init__(f"world: {world.name!r} is stale: received {age:.3f} s ago > max_age "
-                         f"{max_age:g} s (stamp {world.stamp:.6f}, seq {world.seq}); publish a "
-                         f"fresh World on {world_key(world.name, '<prefix>')}")
 
 
 @dataclass(frozen=True)
@@ -425,7 +412,8 @@ class WorldStore:
                                  f"<prefix>/worlds/{name}/obstacles)")
         age = world.age(self._monotonic())
         if age > self.options.max_age:
-            raise StaleWorld(world, age, self.options.max_age)
+            raise StaleWorld(world.name, world.stamp, world.seq, age, self.options.max_age,
+                             world_key(world.name, "<prefix>"))
         return world, age
 
     def names(self) -> list[str]:
@@ -465,16 +453,17 @@ class WorldStore:
 
 def stale_reply(exc: StaleWorld, policy: str, dof: int, seq: int) -> tuple[pb.SolveResponse, bool]:
     """``(reply, ok)`` to a request naming a stale world, by ``policy`` (module docstring)."""
-    world = exc.world
+    from ..wire import error_response
+
     if policy == "rest":
         response = pb.SolveResponse(status=pb.STATUS_SCALED, task_scale=0.0, seq=seq,
                                     message=f"{exc}; commanding rest", qdot=[0.0] * dof)
         ok = True
     else:
-        response = pb.SolveResponse(status=pb.STATUS_INVALID_REQUEST, message=str(exc), seq=seq)
+        response = error_response(exc, seq)
         ok = False
-    response.world, response.world_stamp = world.name, world.stamp
-    response.world_seq, response.world_age = world.seq, exc.age
+    response.world, response.world_stamp = exc.name, exc.stamp
+    response.world_seq, response.world_age = exc.seq, exc.age
     return response, ok
 
 

@@ -43,17 +43,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._generated.qpredund.v1 import controller_pb2 as pb
-from ..arrays import FloatArray
-from ..client import Client, model_request
-from ..errors import InvalidScenario, QpredundError
-from ..limits import ConstraintOptions
-from ..result import DEFAULT_SOLVER, Method, Solver, Status
-from ..scenario import Scenario
-from ..servo import Answer, Servo
-from ..simulation import Trace, run_closed_loop
-from ..wire import constraints_to_proto, obstacle_to_proto
-from .world import WorldOptions
+from ._generated.qpredund.v1 import controller_pb2 as pb
+from .arrays import FloatArray
+from .client import Client, model_request
+from .errors import InvalidScenario, QpredundError
+from .limits import ConstraintOptions
+from .result import DEFAULT_SOLVER, Method, Solver, Status
+from .scenario import Scenario
+from .service.world import WorldOptions
+from .servo import Answer, Servo
+from .simulation import Trace, run_closed_loop
+from .wire import constraints_to_proto, obstacle_to_proto
 
 STATUS_FROM_PROTO = {
     pb.STATUS_OK: Status.OK, pb.STATUS_SCALED: Status.SCALED,
@@ -209,7 +209,7 @@ def serve_config_text(robots: Mapping[str, Scenario] | Sequence[tuple[str, Scena
     pairs = list(robots.items()) if isinstance(robots, Mapping) else list(robots)
     tables = [served_robot_table(scenario, name) for name, scenario in pairs] + \
         [dict(table) for table in extra_robots]
-    lines = ["# written by qpredund.service.remote.serve_config_text"]
+    lines = ["# written by qpredund.remote.serve_config_text"]
     if worlds is not None:
         lines += ["[worlds]", f"max_age = {worlds.max_age!r}", f"stale = {json.dumps(worlds.stale)}"]
         if worlds.frame is not None:
@@ -230,10 +230,3 @@ def toml_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     return json.dumps(value)
-
-
-def compare_table(traces: list[Trace]) -> str:
-    """The table of ``qpredund compare`` for these runs (:func:`qpredund.compare.format_rows`)."""
-    from ..compare import format_rows, row
-
-    return format_rows([row(trace) for trace in traces])
