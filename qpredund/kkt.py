@@ -18,6 +18,7 @@ from scipy.linalg import LinAlgError
 from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
 
 from .arrays import FloatArray
+from .errors import QpredundError
 
 #: Eigenvalues of ``Sigma1^`` below this fraction of the largest are lifted to it.
 EIGENVALUE_FLOOR = 1e-6
@@ -46,8 +47,9 @@ def floored_hessian(P: FloatArray, fraction: float = EIGENVALUE_FLOOR) -> FloatA
 PIVOT_RATIO_TOLERANCE = 1e-13
 
 
-class NotPositiveDefinite(LinAlgError):
-    """A matrix that must be positive definite is not (numerically); the message names it."""
+class NotPositiveDefinite(QpredundError, LinAlgError):
+    """A matrix that must be positive definite is not (numerically); the message names it (the
+    controller's status ``singular``, never raised to a caller of ``Controller.solve``)."""
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import operator
 from collections.abc import Iterable, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from functools import partial
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,8 +45,36 @@ from .arrays import (
 from .errors import InvalidProblem
 from .lazy import derived, materialised
 
-if TYPE_CHECKING:
-    from .step import Step
+
+class _Rows(Protocol):
+    """Labelled rows as :meth:`Problem.from_step` reads them (:class:`~qpredund.limits.InequalityRows`)."""
+
+    @property
+    def matrix(self) -> FloatArray: ...
+    @property
+    def bound(self) -> FloatArray: ...
+    @property
+    def labels(self) -> tuple[str, ...]: ...
+    @property
+    def relaxation(self) -> FloatArray | None: ...
+    @property
+    def count(self) -> int: ...
+
+
+class _StepParts(Protocol):
+    """What :meth:`Problem.from_step` reads of a :class:`~qpredund.step.Step` (the step layer
+    stands above this module)."""
+
+    @property
+    def reference_terms(self) -> tuple[Term, ...]: ...
+    @property
+    def equality(self) -> tuple[FloatArray, FloatArray]: ...
+    @property
+    def ee_weight(self) -> float: ...
+    @property
+    def bounded(self) -> bool: ...
+    @property
+    def limit_rows(self) -> tuple[FloatArray, FloatArray, _Rows]: ...
 
 
 @dataclass(frozen=True)
@@ -323,7 +351,7 @@ class Problem:
         return problem
 
     @classmethod
-    def from_step(cls, step: Step) -> Problem:
+    def from_step(cls, step: _StepParts) -> Problem:
         """The raw-mode problem of a model-path :class:`~qpredund.step.Step`: its terms' rows,
         its task, its velocity box (none when it has none) and its limits' rows; ``formulate``
         gives the same QP for both, bit for bit."""

@@ -16,12 +16,8 @@ from qpredund.wire import ERROR_TO_PROTO, error_response, error_status
 
 PACKAGE = Path(__file__).resolve().parents[1] / "qpredund"
 
-#: Exception classes outside the tree, with the reason. Emptied by the one-model-path work.
-KNOWN_OUTSIDE = {
-    # the Cholesky kernel's signal, caught by the controller (status "singular"), never raised out
-    # of the package; removed by the one-model-path work (the kernel moves to kkt.py)
-    "NotPositiveDefinite": "qpredund/closed_form.py",
-}
+#: Exception classes outside the tree, with the reason (none: an entry needs its reason).
+KNOWN_OUTSIDE: dict[str, str] = {}
 
 
 def _base_names(node: ast.ClassDef) -> list[str]:
@@ -103,7 +99,7 @@ class _NarrowRequestError(InvalidRequest):
     InvalidProblem("q: has 2 values, expected 3"),
     InvalidRequest("payload: empty"),
     InvalidScenario("robot.kind: unknown"),
-    StaleWorld("canopy", 1000.25, 0.7, 0.5, "<prefix>/worlds/canopy/obstacles"),
+    StaleWorld("canopy", 1000.25, 3, 0.7, 0.5, "<prefix>/worlds/canopy/obstacles"),
     _NarrowRequestError("robot: unknown robot 'x'"),
 ])
 def test_a_request_error_is_an_invalid_request_reply_with_its_message(exc: QpredundError) -> None:

@@ -31,16 +31,18 @@ LAYERS: tuple[dict[str, tuple[str, ...]], ...] = (
     {"base": ("errors.py", "lazy.py", "arrays.py", "messages.py", "_generated/")},
     # the kinematic models and the obstacles they are measured against
     {"kinematics": ("geometry/", "robots/", "trajectory.py")},
-    # what one solve is asked and answers (the one-model-path work adds qp.py and kkt.py here)
-    {"problem": ("problem.py", "result.py", "posture.py", "examples.py")},
-    # one step's state, the cost terms and the limits built on it
-    {"step": ("state.py", "terms/", "limits/", "references.py", "reachability.py")},
-    {"formulation": ("formulation.py", "solvers/", "constraints/")},
-    # "__init__.py": the package's face (Controller, formulate, Problem, ...)
-    {"controller": ("controller.py", "closed_form.py", "__init__.py")},
-    # the request path and the closed loop, side by side (the one-model-path work's step.py and
-    # servo.py stand between the controller and these)
-    {"request": ("wire.py", "dispatch.py"), "simulation": ("scenario.py", "simulation.py")},
+    # what one solve is asked and answers; the numeric kernel (kkt.py) and the dense QP (qp.py)
+    # under both Eq. (21) and the solvers
+    {"problem": ("problem.py", "result.py", "posture.py", "examples.py", "kkt.py", "qp.py")},
+    # one step's state, the cost terms and the limits built on it, and the one builder of a step
+    {"step": ("state.py", "terms/", "limits/", "references.py", "reachability.py", "step.py")},
+    {"formulation": ("formulation.py", "solvers/")},
+    {"controller": ("controller.py", "closed_form.py")},
+    # the request path and the loop side, side by side: the step API over the controller (built
+    # from a scenario), the kinematic closed loop; "__init__.py": the package's face (Controller,
+    # formulate, Problem, and the Servo loaded when first named)
+    {"request": ("wire.py", "dispatch.py"),
+     "loop": ("scenario.py", "servo.py", "simulation.py", "__init__.py")},
     {"experiments": ("experiments/",), "service": ("service/",)},
     # the client speaks the service's keys, Zenoh configuration and world messages (service/keys.py,
     # config.py, world.py), so it stands above the service, which never imports it
@@ -49,23 +51,12 @@ LAYERS: tuple[dict[str, tuple[str, ...]], ...] = (
     {"cli": ("cli/", "__main__.py")},
 )
 
-#: Imports that run upward (importer, imported) today, with the reason.
-KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    # removed by the one-model-path work: the Cholesky kernel and task_optimum move to kkt.py
-    ("formulation.py", "closed_form.py"): "formulation uses closed_form's task_optimum",
-    # removed by the one-model-path work: build_problem leaves robots/base.py
-    ("robots/base.py", "problem.py"): "build_problem builds a Problem from a robot",
-    # removed by the one-model-path work: problem_unseen_joints (the 'singular' message's
-    # diagnosis) reads a Problem, so it belongs above problem.py, as build_problem does
-    ("robots/observability.py", "problem.py"): "problem_unseen_joints reads a Problem",
-}
+#: Imports that run upward (importer, imported) today, with the reason (none since the one model
+#: path: an entry added here needs its reason).
+KNOWN_UPWARD: dict[tuple[str, str], str] = {}
 
-#: Circles of files today, with the reason.
-KNOWN_CIRCLES: dict[frozenset[str], str] = {
-    # removed by the one-model-path work: the KKT kernel moves to kkt.py, below both
-    frozenset({"closed_form.py", "formulation.py"}):
-        "closed_form takes QuadraticProgram from formulation, formulation task_optimum from it",
-}
+#: Circles of files today, with the reason (none).
+KNOWN_CIRCLES: dict[frozenset[str], str] = {}
 
 
 def _module_files(package: Path) -> dict[str, str]:
