@@ -121,7 +121,8 @@ def test_the_table_lists_error_types_only() -> None:
 
 
 def test_a_stale_world_names_the_world_its_age_and_where_to_publish() -> None:
-    exc = StaleWorld("canopy", 1000.25, 0.7, 0.5, "<prefix>/worlds/canopy/obstacles")
-    assert (exc.name, exc.stamp, exc.age, exc.max_age) == ("canopy", 1000.25, 0.7, 0.5)
-    assert str(exc) == ("world: 'canopy' is stale: age 0.700 s > max_age 0.5 s (stamp "
-                        "1000.250000); publish a fresh World on <prefix>/worlds/canopy/obstacles")
+    exc = StaleWorld("canopy", 1000.25, 3, 0.7, 0.5, "<prefix>/worlds/canopy/obstacles")
+    assert (exc.name, exc.stamp, exc.seq, exc.age, exc.max_age) == ("canopy", 1000.25, 3, 0.7, 0.5)
+    assert str(exc) == ("world: 'canopy' is stale: received 0.700 s ago > max_age 0.5 s (stamp "
+                        "1000.250000, seq 3); publish a fresh World on "
+                        "<prefix>/worlds/canopy/obstacles")
