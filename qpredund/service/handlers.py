@@ -201,10 +201,11 @@ def model_step(request: pb.SolveRequest, served: ServedRobot,
         terms.append(_posture_term(request, robot.dof))
     lower, upper = bounds_from_request(request)
     limits: list[Limit] = []
-    box = velocity_limit(robot, -served.qdot_limit if lower is None else lower,
-                         served.qdot_limit if upper is None else upper) \
-        if served.defaults.use_velocity_limits \
-        else velocity_limit(robot, lower, upper, use_velocity_limits=False)
+    # a side the request leaves empty: the robot's limit times velocity_scale (the box of
+    # Defaults.limits()), or unbounded without use_velocity_limits
+    box = velocity_limit(robot, lower, upper,
+                         use_velocity_limits=served.defaults.use_velocity_limits,
+                         scale=served.defaults.velocity_scale)
     if box is not None:
         limits.append(box)
     matrix, bound, labels = inequalities_from_request(request, robot.dof)
