@@ -12,7 +12,7 @@ venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,viewer,robots]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,viewer,robots,mujoco]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -29,7 +29,7 @@ lint: $(STAMP)
 test: lint
 	@test -x $(CHROMIUM) || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "make test: could not install chromium; the viewer's browser tests will be skipped"
-	$(PY) -m pytest -q
+	QPREDUND_REQUIRE_MUJOCO=1 $(PY) -m pytest -q
 
 # Regenerate the Python wire code after editing proto/ (tests/test_proto_fresh.py fails while it is stale).
 proto: $(STAMP)

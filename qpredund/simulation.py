@@ -61,6 +61,13 @@ Per step: ``references``, the reference velocity ``Xd_i`` (m/s) of every referen
 Per run: ``scene`` (:func:`~qpredund.scenario.scene_table`: robot, link radius, obstacles, path
 waypoints), so that ``qpredund view --trace`` redraws the run without its scenario file.
 
+Engines (``engine``): ``"kinematic"`` is step 5 above, exact. ``"mujoco"`` replaces step 5 by a
+physics simulation (:mod:`qpredund.sim.mujoco_engine`, the optional extra ``qpredund[mujoco]``):
+the command ``qd_k`` goes to joint velocity servos and ``q_{k+1}`` is what MuJoCo's arm reached
+after ``dt``; everything else, the :class:`~qpredund.servo.Servo` step included, is the same loop,
+and the :class:`Trace` carries MuJoCo's own figures in ``physics``
+(:class:`~qpredund.sim.record.PhysicsRecord`). A :class:`Plant` is what the loop drives.
+
 A progress bar (tqdm) is shown only when ``progress`` is true, or ``None`` and stderr is a terminal.
 """
 
@@ -73,7 +80,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -86,6 +93,12 @@ from .result import Method, Solver, Status
 from .scenario import Scenario, scene_table
 from .servo import Servo
 from .state import StepState
+
+if TYPE_CHECKING:
+    from .sim.record import PhysicsRecord
+
+#: The engines of :func:`simulate` (``--engine``): exact integration, or MuJoCo's physics.
+ENGINES = ("kinematic", "mujoco")
 
 #: Largest end-effector error (m) of a run that "tracks the path" (the paper claims' threshold).
 TRACKING_TOLERANCE = 1e-3
@@ -104,6 +117,41 @@ def progress_enabled(progress: bool | None) -> bool:
         except (AttributeError, ValueError):
             return False
     return bool(progress)
+
+
+class Plant(Protocol):
+    """What the closed loop commands: it starts at ``q0`` and, given a joint velocity command held
+    for one period, returns the joint positions at the period's end (rad)."""
+
+    engine: str
+
+    def start(self, q0: FloatArray) -> None:
+        """At rest at ``q0`` (rad)."""
+
+    def advance(self, qdot: FloatArray, dt: float) -> FloatArray:
+        """``qdot`` (rad/s) commanded for ``dt`` (s): the joint positions at the end, rad."""
+
+    def record(self, trace: Trace) -> PhysicsRecord | None:
+        """What the plant measured over the run (``None``: nothing beyond the trace)."""
+
+
+class ExactIntegration:
+    """The kinematic plant: ``q_{k+1} = q_k + qd_k dt``, exact for a velocity held over the step."""
+
+    engine = "kinematic"
+
+    def __init__(self) -> None:
+        self.q = np.zeros(0)
+
+    def start(self, q0: FloatArray) -> None:
+        self.q = np.array(q0, dtype=np.float64)
+
+    def advance(self, qdot: FloatArray, dt: float) -> FloatArray:
+        self.q = self.q + qdot * dt
+        return self.q
+
+    def record(self, trace: Trace) -> PhysicsRecord | None:
+        return None
 
 
 @dataclass(frozen=True)
@@ -164,6 +212,8 @@ class Trace:
     references: list[dict[str, FloatArray]] = field(default_factory=list)  # (N,) point -> Xd_i, m/s
     scene: dict[str, Any] = field(default_factory=dict)  # scenario.scene_table: robot, obstacles
     acceleration_relaxation: FloatArray = field(default_factory=lambda: np.zeros(0))  # (N,) sigma
+    engine: str = "kinematic"          # the plant: "kinematic" (q += qd dt) or "mujoco"
+    physics: PhysicsRecord | None = None  # what MuJoCo measured (engine "mujoco")
 
     # -- summaries ------------------------------------------------------------------------------
 
@@ -309,6 +359,8 @@ class Trace:
         if unanswered:
             reasons.append(f"no qd on {unanswered} of {len(self.status)} steps: the arm was held "
                            f"still there, so its clearances say nothing about the method")
+        if self.physics is not None:
+            reasons += self.physics.trouble()
         return reasons
 
     def summary(self) -> dict[str, Any]:
@@ -348,6 +400,8 @@ class Trace:
             "nominal_duration_s": self.nominal_duration,
             "path_done": self.path_done,
             "max_qdot_jump": self.max_qdot_jump,
+            "engine": self.engine,
+            "physics": None if self.physics is None else self.physics.summary(),
         }
 
     # -- output ---------------------------------------------------------------------------------
@@ -385,6 +439,8 @@ class Trace:
             "references": [{point: np.asarray(v).tolist() for point, v in step.items()}
                            for step in self.references],
             "scene": self.scene,
+            "engine": self.engine,
+            "physics": None if self.physics is None else self.physics.to_dict(),
         }
 
     def write_json(self, path: str | Path) -> Path:
@@ -440,25 +496,50 @@ def _finite(value: float) -> float | None:
 
 def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
              solver: Solver | str | None = None, *, progress: bool | None = None,
-             cross_check: bool | None = None) -> Trace:
+             cross_check: bool | None = None, engine: str = "kinematic",
+             physics: Any = None) -> Trace:
     """Run ``scenario`` with one method (and solver for the QP); see the module docstring.
 
     Args:
         cross_check: evaluate Eq. (21) on every state too (default: for QP runs only).
+        engine: one of :data:`ENGINES`; ``"mujoco"`` needs the extra ``qpredund[mujoco]``.
+        physics: the MuJoCo engine's :class:`~qpredund.sim.mujoco_engine.MujocoOptions`
+            (``None``: its defaults); only with ``engine = "mujoco"``.
+
+    Raises:
+        InvalidScenario: an unknown engine, or a scene the engine cannot run (naming it).
     """
     return run_closed_loop(scenario, Servo.from_scenario(scenario, method, solver),
-                           progress=progress, cross_check=cross_check)
+                           progress=progress, cross_check=cross_check,
+                           plant=make_plant(scenario, engine, physics))
+
+
+def make_plant(scenario: Scenario, engine: str = "kinematic", physics: Any = None) -> Plant:
+    """The plant of ``engine`` for ``scenario`` (MuJoCo's model is built here, and refused with a
+    message naming the scene when it cannot be)."""
+    from .errors import InvalidScenario
+
+    if engine == "kinematic":
+        if physics is not None:
+            raise InvalidScenario("physics: options of the mujoco engine given to the kinematic one")
+        return ExactIntegration()
+    if engine == "mujoco":
+        from .sim.mujoco_engine import mujoco_plant
+        return mujoco_plant(scenario, physics)
+    raise InvalidScenario(f"engine: unknown engine {engine!r} (known: {', '.join(ENGINES)})")
 
 
 def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None = None,
-                    cross_check: bool | None = None) -> Trace:
+                    cross_check: bool | None = None, plant: Plant | None = None) -> Trace:
     """The closed loop of the module docstring around ``servo`` (local, or a remote one).
 
     At each step ``servo.step(q)`` (the path's ``Xd_n`` at the clock, the step, the answer, the
-    clock advanced by ``s dt``); ``q`` integrated with the returned ``qd`` at ``dt`` (zero velocity
-    when the step got none), until the clock reaches the duration or the run reaches
+    clock advanced by ``s dt``); the returned ``qd`` (zero velocity when the step got none) held
+    for ``dt`` by the ``plant`` (default :class:`ExactIntegration`, ``q += qd dt``), whose ``q``
+    the next step measures, until the clock reaches the duration or the run reaches
     :data:`MAX_DURATION_FACTOR` times its nominal steps; ``step_time_s`` is the whole step.
     """
+    plant = ExactIntegration() if plant is None else plant
     method, solver = servo.method, servo.solver
     check = method is Method.QP if cross_check is None else cross_check
     reference = Controller(Method.CLOSED_FORM) if check else None
@@ -507,6 +588,7 @@ def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None =
             clearance[k] = np.asarray([c.distance for c in found]).reshape(n_seg, n_obs)
 
     q = np.array(scenario.q0, dtype=np.float64)
+    plant.start(q)
     bar = None
     if progress_enabled(progress):
         from tqdm import tqdm
@@ -540,7 +622,7 @@ def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None =
             reference_log.append({term.point: term.velocity for term in step.reference_terms}
                                  if step is not None else scenario.references(q))
             qdot_log[k] = command.qdot
-            q = q + command.qdot * dt
+            q = plant.advance(command.qdot, dt)
             steps += 1
             if bar is not None:
                 bar.update(command.task_scale if command.answered else 0.0)
@@ -564,21 +646,23 @@ def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None =
     contacts = detect_contacts(t, clearance, approach, segment_names, obstacles)
     impact = contact_impact_speeds(scenario, q_log, qdot_log, clearance)
     excess = np.maximum(np.maximum(q_log - robot.q_max, robot.q_min - q_log), 0.0).max(axis=1)
-    return Trace(scenario=scenario.name, method=method, solver=solver,
-                 reference_magnitude=scenario.nominal_magnitude(), dt=dt, t=t, q=q_log,
-                 qdot=qdot_log, x=x_log, x_desired=xd_log, ee_error=ee_error,
-                 segment_names=segment_names, obstacle_ids=tuple(o.id for o in obstacles),
-                 obstacle_flexible=tuple(bool(o.flexible) for o in obstacles),
-                 clearance=clearance, approach_speed=approach, status=status,
-                 solve_time_s=solve_time, step_time_s=step_time, bound_active=bound_active,
-                 task_scale=task_scale, qdot_diff_vs_closed_form=diff,
-                 qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
-                 constraints=scenario.constraints if method is Method.QP else None,
-                 active_constraints=active_log, impact_speed=impact, position_excess=excess,
-                 path_time=clock, time_lag_error=time_lag, path_distance=path_distance,
-                 nominal_steps=nominal, path_done=bool(path_done),
-                 references=reference_log, scene=scene_table(scenario),
-                 acceleration_relaxation=relaxation)
+    trace = Trace(scenario=scenario.name, method=method, solver=solver,
+                  reference_magnitude=scenario.nominal_magnitude(), dt=dt, t=t, q=q_log,
+                  qdot=qdot_log, x=x_log, x_desired=xd_log, ee_error=ee_error,
+                  segment_names=segment_names, obstacle_ids=tuple(o.id for o in obstacles),
+                  obstacle_flexible=tuple(bool(o.flexible) for o in obstacles),
+                  clearance=clearance, approach_speed=approach, status=status,
+                  solve_time_s=solve_time, step_time_s=step_time, bound_active=bound_active,
+                  task_scale=task_scale, qdot_diff_vs_closed_form=diff,
+                  qdot_limit=np.array(scenario.velocity_limit, dtype=np.float64), contacts=contacts,
+                  constraints=scenario.constraints if method is Method.QP else None,
+                  active_constraints=active_log, impact_speed=impact, position_excess=excess,
+                  path_time=clock, time_lag_error=time_lag, path_distance=path_distance,
+                  nominal_steps=nominal, path_done=bool(path_done),
+                  references=reference_log, scene=scene_table(scenario),
+                  acceleration_relaxation=relaxation, engine=plant.engine)
+    trace.physics = plant.record(trace)
+    return trace
 
 
 def contact_impact_speeds(scenario: Scenario, q: FloatArray, qdot: FloatArray,
