@@ -99,8 +99,10 @@ def solver_name(solver: Solver | None) -> str:
 
 
 def run_all(scenario: Scenario, runs: Sequence[tuple[Method, Solver | None]] = RUNS, *,
-            progress: bool | None = None) -> list[Trace]:
-    """Simulate ``scenario`` once per run (bar over the runs on a terminal only)."""
+            progress: bool | None = None, engine: str = "kinematic",
+            physics: Any = None) -> list[Trace]:
+    """Simulate ``scenario`` once per run (bar over the runs on a terminal only) with ``engine``
+    (:func:`qpredund.simulation.simulate`)."""
     show = progress_enabled(progress)
     iterator: Any = runs
     bar = None
@@ -109,7 +111,8 @@ def run_all(scenario: Scenario, runs: Sequence[tuple[Method, Solver | None]] = R
         bar = tqdm(runs, desc=f"compare {scenario.name}", unit="run", leave=False, file=sys.stderr)
         iterator = bar
     try:
-        return [simulate(scenario, method, solver, progress=False) for method, solver in iterator]
+        return [simulate(scenario, method, solver, progress=False, engine=engine, physics=physics)
+                for method, solver in iterator]
     finally:
         if bar is not None:
             bar.close()
@@ -152,15 +155,20 @@ def row(trace: Trace) -> dict[str, Any]:
         "statuses": trace.status_counts(),
         "reference_magnitude_mps": trace.reference_magnitude,
         "scenario": trace.scenario,
+        "engine": trace.engine,
+        "physics": summary["physics"],
     }
 
 
-def compare(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
-    """The rows of every run of :data:`RUNS` on ``scenario`` (of a constraint scene's runs)."""
+def compare(scenario: Scenario, *, progress: bool | None = None, engine: str = "kinematic",
+            physics: Any = None) -> list[dict[str, Any]]:
+    """The rows of every run of :data:`RUNS` on ``scenario`` (of a constraint scene's runs), with
+    ``engine``."""
     if scenario.constraints is not None:
         from .scenes import compare_scene
-        return compare_scene(scenario, progress=progress)
-    return [row(trace) for trace in run_all(scenario, progress=progress)]
+        return compare_scene(scenario, progress=progress, engine=engine, physics=physics)
+    return [row(trace) for trace in run_all(scenario, progress=progress, engine=engine,
+                                            physics=physics)]
 
 
 def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Solver | None]]:
@@ -180,7 +188,8 @@ def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Sol
     return runs
 
 
-def compare_sweep(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
+def compare_sweep(scenario: Scenario, *, progress: bool | None = None, engine: str = "kinematic",
+                  physics: Any = None) -> list[dict[str, Any]]:
     """The rows of :func:`sweep_runs` (:func:`row` plus ``variant`` and ``constraints``)."""
     from .errors import InvalidScenario
 
@@ -196,7 +205,8 @@ def compare_sweep(scenario: Scenario, *, progress: bool | None = None) -> list[d
     rows = []
     try:
         for label, constraints, variant, method, solver in iterator:
-            result = row(simulate(variant, method, solver, progress=False))
+            result = row(simulate(variant, method, solver, progress=False, engine=engine,
+                                  physics=physics))
             result.update(variant=label, constraints=constraints)
             rows.append(result)
     finally:
@@ -244,6 +254,46 @@ def format_rows(rows: Sequence[dict[str, Any]]) -> str:
                      "-" if diff is None else f"{diff:.1e}", f"{r['mean_step_us']:.0f}",
                      "; ".join(r["trouble"]) or "-"))
     return format_table(headers, body)
+
+
+def format_physics_rows(rows: Sequence[dict[str, Any]]) -> str:
+    """The physics engine's table of the rows that have one (``physics``): which model it ran,
+    then per run MuJoCo's contacts with rigid obstacles (physics steps, and where the first one
+    was while the link model believed it clear), its smallest distance to a rigid obstacle against
+    the link model's clearance, the fastest approach to a flexible one (against its limit), the
+    joint velocity tracking (max and RMS of achieved minus commanded at each period's end) and the
+    control steps with a joint at its torque limit. Empty when no row has physics."""
+    measured = [r for r in rows if r.get("physics")]
+    if not measured:
+        return ""
+    headers = ("scene", "run", "solver", "rigid contact steps", "first rigid contact",
+               "min rigid dist mm", "(link model)", "max impact m/s", "impacts over",
+               "track max rad/s", "track RMS rad/s", "saturated steps", "physics trouble")
+    body = []
+    for r in measured:
+        p = r["physics"]
+        first = p["first_rigid_contact"]
+        where = "-" if first is None else (
+            f"{first['body']}/{first['obstacle']} t={first['t']:.2f} s"
+            + ("" if first["model_clearance_m"] is None
+               else f" (model {first['model_clearance_m'] * 1e3:.1f} mm)"))
+        run = r.get("run") or r["method"].removeprefix("METHOD_").lower().replace("_", "-")
+        body.append((r.get("scene", r["scenario"]), run,
+                     r["solver"].removeprefix("SOLVER_").lower() or "-",
+                     str(p["rigid_contact_steps"]), where,
+                     _fmt(p["min_rigid_distance_m"], "{:.1f}", 1e3),
+                     _fmt(r.get("min_rigid_clearance_m"), "{:.1f}", 1e3),
+                     _fmt(p["max_flexible_impact_speed_mps"], "{:.3f}"),
+                     str(p["impacts_over_limit"]), f"{p['max_tracking_error_rad_s']:.3f}",
+                     f"{p['rms_tracking_error_rad_s']:.4f}", str(p["saturated_steps"]),
+                     "; ".join(t.removeprefix("mujoco: ") for t in p["trouble"]) or "-"))
+    models = sorted({r["physics"]["model"] for r in measured})
+    servo = measured[0]["physics"]
+    intro = [f"physics engine {servo['engine']}: {servo['substeps']} steps of "
+             f"{servo['physics_dt_s'] * 1e3:g} ms per control period, flexible obstacles as "
+             f"{servo['flexible_contacts']}, tracking bound {servo['tracking_bound_rad_s']:g} rad/s"]
+    intro += [f"  model: {m}" for m in models]
+    return "\n".join(intro) + "\n" + format_table(headers, body)
 
 
 def path_cells(r: dict[str, Any]) -> tuple[str, str, str]:

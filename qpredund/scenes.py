@@ -123,8 +123,10 @@ def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
 
 
 def run_scene(scenario: Scenario, runs: Sequence[SceneRun] | None = None, *,
-              progress: bool | None = None) -> list[tuple[SceneRun, Trace]]:
-    """Simulate every run (a bar over the runs on a terminal only)."""
+              progress: bool | None = None, engine: str = "kinematic",
+              physics: Any = None) -> list[tuple[SceneRun, Trace]]:
+    """Simulate every run (a bar over the runs on a terminal only) with ``engine``
+    (:func:`qpredund.simulation.simulate`)."""
     runs = scene_runs(scenario) if runs is None else tuple(runs)
     iterator: Any = runs
     bar = None
@@ -133,7 +135,8 @@ def run_scene(scenario: Scenario, runs: Sequence[SceneRun] | None = None, *,
         bar = tqdm(runs, desc=f"scene {scenario.name}", unit="run", leave=False, file=sys.stderr)
         iterator = bar
     try:
-        return [(run, simulate(run.scenario, run.method, run.solver, progress=False))
+        return [(run, simulate(run.scenario, run.method, run.solver, progress=False, engine=engine,
+                               physics=physics))
                 for run in iterator]
     finally:
         if bar is not None:
@@ -356,6 +359,11 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
     :data:`PATH_DISTANCE_TOLERANCE` from the path. Runs with collision rows also: no rigid contact
     and no impact above its limit. The closed forms are not held to them (``[]``).
 
+    A physics run (``physics``, e.g. ``--engine mujoco``) is also held to what the physics engine
+    saw: with collision rows no contact with a rigid obstacle and no flexible one hit faster than
+    its limit (MuJoCo's contacts, the arm's collision shapes), and in every run the joint velocity
+    tracking within the engine's stated bound.
+
     A target that no posture near the start reaches with the safety distance
     (``target_best_clearance_m`` set: :func:`target_blocked`) cannot be reached without breaking
     ``d_s``; such a run must instead stop safely: the links at least ``d_s`` minus
@@ -389,6 +397,18 @@ def done_when_misses(row: dict[str, Any]) -> list[str]:
         misses.append(f"final error {row['final_target_error_m'] * 1e3:.2f} mm at the target")
     if row["max_path_distance_m"] > PATH_DISTANCE_TOLERANCE:
         misses.append(f"{row['max_path_distance_m'] * 1e3:.2f} mm off the path")
+    physics = row.get("physics")
+    if physics:
+        engine = physics["engine"]
+        if row["constraints"] == "collision+limits" and physics["rigid_contact_steps"]:
+            misses.append(f"{engine}: {physics['rigid_contact_steps']} physics steps of rigid "
+                          f"contact")
+        if row["constraints"] == "collision+limits" and physics["impacts_over_limit"]:
+            misses.append(f"{engine}: {physics['impacts_over_limit']} impacts over the limit (up "
+                          f"to {physics['max_flexible_impact_speed_mps']:.3f} m/s)")
+        if physics["max_tracking_error_rad_s"] > physics["tracking_bound_rad_s"]:
+            misses.append(f"{engine}: tracking error {physics['max_tracking_error_rad_s']:.3g} "
+                          f"rad/s > {physics['tracking_bound_rad_s']:g} rad/s")
     return misses
 
 
@@ -431,9 +451,10 @@ def scene_rows(results: Sequence[tuple[SceneRun, Trace]]) -> list[dict[str, Any]
     return [scene_row(run, trace, blocked=blocked) for run, trace in results]
 
 
-def compare_scene(scenario: Scenario, *, progress: bool | None = None) -> list[dict[str, Any]]:
-    """The rows of every run of :func:`scene_runs` on ``scenario``."""
-    return scene_rows(run_scene(scenario, progress=progress))
+def compare_scene(scenario: Scenario, *, progress: bool | None = None, engine: str = "kinematic",
+                  physics: Any = None) -> list[dict[str, Any]]:
+    """The rows of every run of :func:`scene_runs` on ``scenario`` with ``engine``."""
+    return scene_rows(run_scene(scenario, progress=progress, engine=engine, physics=physics))
 
 
 def _fmt(value: float | None, pattern: str, scale: float = 1.0) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_scenario_arguments, warn_unseen_joints
+from .options import add_engine_arguments, add_scenario_arguments, physics_options, warn_unseen_joints
 
 DESCRIPTION = """\
 Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
@@ -25,6 +25,10 @@ constraints (qpredund.compare.compare_sweep).
 Every row reports the path metrics: time-lag error against the nominal-time target, distance
 from the path, the run's duration (a scaled step slows the path's clock) and the largest
 |qd_k - qd_k-1|.
+--engine mujoco runs every run in MuJoCo (the extra qpredund[mujoco]; a planar scene is refused)
+and adds the physics table: MuJoCo's rigid contacts, smallest distance to a rigid obstacle
+against the link model's clearance, impact speeds, joint velocity tracking and torque
+saturation (rows: "engine" and "physics").
 Exit codes: 0 done, 2 invalid scenario or arguments."""
 
 
@@ -39,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--sweep", action="store_true",
                         help="every [sweep] magnitude, with the constrained QP too")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    add_engine_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -75,16 +80,20 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from ..compare import compare, compare_sweep, format_rows
+    from ..compare import compare, compare_sweep, format_physics_rows, format_rows
     from ..errors import InvalidScenario
+    from ..simulation import make_plant
 
     try:
         scenario = resolve_scenario(args)
         if args.sweep and (args.constraints or args.magnitude is not None or args.variant):
             raise InvalidScenario("--sweep: runs every magnitude; give no --magnitude, --variant "
                                   "or --constraints with it")
+        physics = physics_options(args)
+        make_plant(scenario, args.engine, physics)   # a scene the engine refuses, before any run
         warn_unseen_joints(scenario, "compare")
-        rows = compare_sweep(scenario) if args.sweep else compare(scenario)
+        rows = (compare_sweep(scenario, engine=args.engine, physics=physics) if args.sweep
+                else compare(scenario, engine=args.engine, physics=physics))
     except InvalidScenario as exc:
         print(f"qpredund compare: {exc}", file=sys.stderr)
         return 2
@@ -99,4 +108,8 @@ def run(args: argparse.Namespace) -> int:
                                                                scenario.sweep_magnitudes)) + " m/s"
         print(f"scenario {scenario.name}: {scenario.steps} steps of {scenario.dt:g} s{extra}")
         print(format_rows(rows))
+        physics_table = format_physics_rows(rows)
+        if physics_table:
+            print()
+            print(physics_table)
     return 0

@@ -18,6 +18,36 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, variants: bool = 
                             help="a [sweep] label of the scenario (paper: a, b, c, d)")
 
 
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--engine kinematic|mujoco`` and the MuJoCo engine's ``--flexible`` and ``--physics-dt``."""
+    parser.add_argument("--engine", default="kinematic", choices=["kinematic", "mujoco"],
+                        help="the plant: exact integration q += qd dt (default), or MuJoCo's "
+                             "physics with the arm's collision shapes and torque limits (the "
+                             "extra qpredund[mujoco])")
+    parser.add_argument("--flexible", default=None, choices=["sensor", "soft"],
+                        help="--engine mujoco: flexible obstacles as sensed contacts without "
+                             "force (default sensor) or as soft contacts")
+    parser.add_argument("--physics-dt", type=float, default=None, metavar="S",
+                        help="--engine mujoco: the physics step, s (default 0.001; it must divide "
+                             "the scene's dt)")
+
+
+def physics_options(args: argparse.Namespace):
+    """The MuJoCo options of ``--flexible`` / ``--physics-dt`` (``None``: the kinematic engine);
+    raises InvalidScenario when they are given without ``--engine mujoco``."""
+    from ..errors import InvalidScenario
+
+    given = {key: value for key, value in (("flexible", args.flexible),
+                                           ("physics_dt", args.physics_dt)) if value is not None}
+    if args.engine != "mujoco":
+        if given:
+            raise InvalidScenario(f"--{next(iter(given)).replace('_', '-')}: only with "
+                                  f"--engine mujoco")
+        return None
+    from ..sim.mujoco_engine import MujocoOptions
+    return MujocoOptions(**given)
+
+
 def output_directory(path: str, command: str) -> Path | None:
     """``path`` created (with parents), or ``None`` after telling stderr why it cannot be."""
     out = Path(path)

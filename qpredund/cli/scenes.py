@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .options import add_engine_arguments, physics_options
+
 DESCRIPTION = """\
 Run the QP runs of every bundled constraint scene (qpredund.scenes.bundled_scenes: the built-in
 scenarios, each [sweep] magnitude, and the scenario files of a checkout's configs/, each with its
@@ -13,6 +15,10 @@ above its limit, no limit violated (accelerations up to the reported relaxation)
 jumping between opposite velocity limits, the end within 2 mm of the path's last point and the
 hand within 5 mm of the path. Runs: the QP with limits only (default solver) and with the
 collision rows (default solver and ProxSuite).
+--engine mujoco runs them in MuJoCo (the extra qpredund[mujoco]) and holds each run also to what
+MuJoCo saw (no rigid contact and no impact over its limit with the collision rows, the joint
+velocity tracking within its bound), with the physics table after the main one; a scene MuJoCo
+cannot run (a planar arm) gets a line saying why (JSON: "skipped").
 Exit codes: 0 done (1 with --check when a criterion is missed), 2 invalid arguments."""
 
 
@@ -24,6 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="scene labels to run (e.g. harvest_panda paper_contrast:a)")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     parser.add_argument("--check", action="store_true", help="exit 1 when a criterion is missed")
+    add_engine_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -31,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
+    from ..compare import format_physics_rows
+    from ..errors import InvalidScenario
     from ..result import Method
     from ..scenes import (
         bundled_scenes,
@@ -50,16 +59,33 @@ def run(args: argparse.Namespace) -> int:
                   f"(known: {', '.join(sorted(known))})", file=sys.stderr)
             return 2
         scenes = [(label, s) for label, s in scenes if label in args.only]
+    from ..simulation import make_plant
+
+    physics = physics_options(args)
     rows = []
+    skipped = []
     for label, scenario in scenes:
+        try:
+            make_plant(scenario, args.engine, physics)
+        except InvalidScenario as exc:   # a scene this engine cannot run: say why, go on
+            skipped.append({"scene": label, "engine": args.engine, "skipped": str(exc)})
+            continue
         runs = [r for r in scene_runs(scenario) if r.method is Method.QP]
-        for row in scene_rows(run_scene(scenario, runs)):
+        for row in scene_rows(run_scene(scenario, runs, engine=args.engine, physics=physics)):
             row.update(scene=label, misses=done_when_misses(row))
             rows.append(row)
     missed = sum(bool(r["misses"]) for r in rows)
     if args.json:
-        print(json.dumps(rows, indent=2, allow_nan=False))
+        print(json.dumps(rows + skipped, indent=2, allow_nan=False))
     else:
-        print(format_done_when_rows(rows))
-        print(f"{len(rows) - missed} of {len(rows)} runs meet every criterion")
+        if rows:
+            print(format_done_when_rows(rows))
+        physics_table = format_physics_rows(rows)
+        if physics_table:
+            print()
+            print(physics_table)
+        for entry in skipped:
+            print(f"{entry['scene']}: not run with --engine {args.engine}: {entry['skipped']}")
+        print(f"{len(rows) - missed} of {len(rows)} runs meet every criterion"
+              + (f"; {len(skipped)} scenes not run" if skipped else ""))
     return 1 if args.check and missed else 0
