@@ -319,9 +319,10 @@ def _lock(joint: ET.Element, value: float) -> None:
             joint.remove(child)
 
 
-def prepared_urdf(source: PhysicsSource, scenario: Scenario) -> tuple[str, dict[str, float]]:
-    """The URDF text MuJoCo reads (module docstring) and each controlled joint's effort limit
-    (N m or N).
+def prepared_urdf(source: PhysicsSource, scenario: Scenario
+                  ) -> tuple[str, dict[str, float], dict[str, str]]:
+    """The URDF text MuJoCo reads (module docstring), each controlled joint's effort limit
+    (N m or N) and the link of each collision mesh file (absolute path -> link name).
 
     Raises:
         InvalidScenario: a collision mesh that is missing or in a format MuJoCo cannot read
@@ -330,6 +331,7 @@ def prepared_urdf(source: PhysicsSource, scenario: Scenario) -> tuple[str, dict[
     """
     root = _parse(source.urdf, scenario)
     where = f"{_scene(scenario)}: {source.urdf.name}"
+    meshes: dict[str, str] = {}
     for link in root.iter("link"):
         for visual in link.findall("visual"):
             link.remove(visual)
@@ -346,6 +348,7 @@ def prepared_urdf(source: PhysicsSource, scenario: Scenario) -> tuple[str, dict[
                         f"{found.suffix} file, which MuJoCo cannot read (it reads "
                         f"{', '.join(f[1:].upper() for f in MESH_FORMATS)}): convert it")
                 mesh.set("filename", str(found))
+                meshes[str(found)] = str(link.get("name"))
     controlled = set(scenario.robot.joint_names)
     efforts: dict[str, float] = {}
     present = set()
@@ -376,7 +379,7 @@ def prepared_urdf(source: PhysicsSource, scenario: Scenario) -> tuple[str, dict[
     extension = ET.SubElement(root, "mujoco")
     ET.SubElement(extension, "compiler", discardvisual="true", strippath="false",
                   fusestatic="false", angle="radian")
-    return ET.tostring(root, encoding="unicode"), efforts
+    return ET.tostring(root, encoding="unicode"), efforts, meshes
 
 
 # -- the model ---------------------------------------------------------------------------------------
@@ -422,12 +425,22 @@ def add_obstacles(spec: mujoco.MjSpec, obstacles: Sequence[Obstacle], flexible: 
     return names
 
 
-def _compile(spec: mujoco.MjSpec, scenario: Scenario, source: PhysicsSource) -> mujoco.MjModel:
+def _refusal(exc: ValueError, scenario: Scenario, source: PhysicsSource, stage: str,
+             meshes: Mapping[str, str]) -> InvalidScenario:
+    """MuJoCo's error as an InvalidScenario naming the scene (and the link of a mesh it names)."""
+    message = " ".join(str(exc).split())
+    links = sorted({link for path, link in meshes.items() if path in message})
+    where = "" if not links else f" (link {', '.join(repr(link) for link in links)})"
+    return InvalidScenario(f"{_scene(scenario)}: MuJoCo cannot {stage} {source.urdf.name}{where} "
+                           f"({message})")
+
+
+def _compile(spec: mujoco.MjSpec, scenario: Scenario, source: PhysicsSource,
+             meshes: Mapping[str, str]) -> mujoco.MjModel:
     try:
         return spec.compile()
     except ValueError as exc:
-        raise InvalidScenario(f"{_scene(scenario)}: MuJoCo cannot compile {source.urdf.name} "
-                              f"({' '.join(str(exc).split())})") from None
+        raise _refusal(exc, scenario, source, "compile", meshes) from None
 
 
 def _postures(model: mujoco.MjModel, q0: FloatArray, qpos_index: np.ndarray, count: int
@@ -455,12 +468,11 @@ def build_model(scenario: Scenario, *, flexible: str = "sensor", physics_dt: flo
                               f"{', '.join(FLEXIBLE_MODES)})")
     source = physics_source(scenario)
     servo = servo or SERVOS.get(source.arm, DEFAULT_SERVO)
-    text, efforts = prepared_urdf(source, scenario)
+    text, efforts, meshes = prepared_urdf(source, scenario)
     try:
         spec = mujoco.MjSpec.from_string(text)
     except ValueError as exc:
-        raise InvalidScenario(f"{_scene(scenario)}: MuJoCo cannot import {source.urdf.name} "
-                              f"({' '.join(str(exc).split())})") from None
+        raise _refusal(exc, scenario, source, "import", meshes) from None
     spec.option.timestep = physics_dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     names = tuple(scenario.robot.joint_names)
@@ -477,7 +489,7 @@ def build_model(scenario: Scenario, *, flexible: str = "sensor", physics_dt: flo
         geom.contype, geom.conaffinity = 1, 0
     obstacle_names = add_obstacles(spec, scenario.obstacles, flexible)
 
-    bare = _compile(spec, scenario, source)
+    bare = _compile(spec, scenario, source, meshes)
     qpos_index = np.array([bare.jnt_qposadr[bare.joint(n).id] for n in names], dtype=int)
     dof_index = np.array([bare.jnt_dofadr[bare.joint(n).id] for n in names], dtype=int)
     data = mujoco.MjData(bare)
@@ -495,7 +507,7 @@ def build_model(scenario: Scenario, *, flexible: str = "sensor", physics_dt: flo
         actuator.target = name
         actuator.trntype = mujoco.mjtTrn.mjTRN_JOINT
         actuator.set_to_velocity(kv=float(gain))
-    model = _compile(spec, scenario, source)
+    model = _compile(spec, scenario, source, meshes)
     _check_kinematics(model, scenario, qpos_index, source)
 
     geom_obstacle = np.full(model.ngeom, -1, dtype=int)
