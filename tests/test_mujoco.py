@@ -253,15 +253,6 @@ def test_own_urdf_runs_with_its_collision_shapes(tmp_path):
     assert trace.physics.min_distance() > 0.0
 
 
-def test_mesh_format_mujoco_cannot_read_names_the_link(tmp_path):
-    (tmp_path / "link2.dae").write_text("<COLLADA/>")
-    mesh = '<collision><geometry><mesh filename="link2.dae"/></geometry></collision>'
-    scenario = small_scene(tmp_path, collision2=mesh)
-    with pytest.raises(InvalidScenario, match=r"scene 'arm2_scene': arm2.urdf: link 'link2': "
-                                              r"collision mesh 'link2.dae' is a .dae file"):
-        simulate(scenario, "qp", engine="mujoco")
-
-
 def test_missing_mesh_names_the_link(tmp_path):
     mesh = '<collision><geometry><mesh filename="package://nowhere/link1.stl"/></geometry></collision>'
     with pytest.raises(InvalidScenario, match=r"link 'link1': collision mesh .* not found"):
@@ -274,15 +265,19 @@ def test_arm_without_torque_limits_names_the_joint(tmp_path):
         simulate(small_scene(tmp_path, effort="0"), "qp", engine="mujoco")
 
 
-def test_urdf_mujoco_cannot_import_names_the_scene(tmp_path):
-    """A collision mesh MuJoCo cannot decode (an STL file without a valid header): the message
-    names the scene and the link, with MuJoCo's reason, not a MuJoCo traceback."""
-    (tmp_path / "link1.stl").write_text("solid broken\nendsolid\n")
-    mesh = '<collision><geometry><mesh filename="link1.stl"/></geometry></collision>'
-    scenario = small_scene(tmp_path, collision1=mesh)
-    with pytest.raises(InvalidScenario, match=r"scene 'arm2_scene': MuJoCo cannot compile "
-                                              r"arm2.urdf \(link 'link1'\) \(.*STL"):
-        simulate(scenario, "qp", engine="mujoco")
+@pytest.mark.parametrize("name, content, message", [
+    # a format MuJoCo does not read (the Panda's visual meshes are .dae): refused before MuJoCo
+    ("link1.dae", "<COLLADA/>", r"scene 'arm2_scene': arm2.urdf: link 'link1': collision mesh "
+                                r"'link1.dae' is a .dae file, which MuJoCo cannot read"),
+    # an STL without a valid header: MuJoCo's own refusal, naming the scene and the link
+    ("link1.stl", "solid broken\nendsolid\n", r"scene 'arm2_scene': MuJoCo cannot compile "
+                                               r"arm2.urdf \(link 'link1'\) \(.*STL"),
+])
+def test_mesh_mujoco_cannot_read_names_the_scene_and_link(tmp_path, name, content, message):
+    (tmp_path / name).write_text(content)
+    mesh = f'<collision><geometry><mesh filename="{name}"/></geometry></collision>'
+    with pytest.raises(InvalidScenario, match=message):
+        simulate(small_scene(tmp_path, collision1=mesh), "qp", engine="mujoco")
 
 
 def test_kinematics_only_urdf_without_a_twin_is_refused(tmp_path):

@@ -16,6 +16,11 @@
    whole: obstacles, server-side references and constraints travel in every request
    (Eq. (21) and the constrained QP with OSQP; ProxSuite's scaled steps are ~4x slower there, so it
    is left to ``qpredund compare``), and checks it against the local run the same way;
+3c. runs the scene's constrained QP (DAQP) once more with MuJoCo as the arm
+   (``--engine mujoco``: the arm's collision shapes and torque limits, the same controller step)
+   and prints MuJoCo's contacts, distances, impact speeds and joint velocity tracking, with the
+   line that replays its trace in the viewer; without the extra ``qpredund[mujoco]`` it says how
+   to add it (``--no-mujoco`` skips this);
 4. writes the paper's figures with ``qpredund figures --out <out>/figures`` (when that command is
    installed);
 5. stops the server through its PID and checks that it exited cleanly.
@@ -50,6 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="a scene run whole through the server after the scenario (obstacles, "
                              "server-side references, constraints); 'none' skips it")
     parser.add_argument("--no-figures", action="store_true", help="skip `qpredund figures`")
+    parser.add_argument("--no-mujoco", action="store_true",
+                        help="skip the scene's run in MuJoCo (the extra qpredund[mujoco])")
     parser.add_argument("--no-viewer", action="store_true", help="do not start the live viewer")
     parser.add_argument("--viewer-port", type=int, default=8080,
                         help="the live viewer's port (default 8080; a free one if busy)")
@@ -170,6 +177,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"demo: replay one in the browser: qpredund view --trace {stem}.json --play")
 
     status = 0 if code == 0 else 1
+    if not args.no_mujoco:
+        for scene in scenes.values():
+            physics_demo(scene, out)
     if args.no_figures:
         pass
     elif importlib.util.find_spec("qpredund.cli.figures") is None:
@@ -187,6 +197,34 @@ def run(args: argparse.Namespace) -> int:
             print(f"demo: {len(names)} figures: {', '.join(names)}")
     print(f"demo: done in {time.monotonic() - started:.1f} s")
     return status
+
+
+def physics_demo(scene: Scenario, out) -> None:
+    """The scene's constrained QP (DAQP) with MuJoCo as the arm: its physics table, its trace
+    written under ``out``; or how to install the extra, or why the scene cannot run there."""
+    import importlib.util
+
+    from ..compare import format_physics_rows, row
+    from ..errors import InvalidScenario
+    from ..sim.mujoco_engine import EXTRA
+    from ..simulation import simulate
+
+    if importlib.util.find_spec("mujoco") is None:
+        print(f"\ndemo: the scene in MuJoCo (physics, the arm's collision shapes and torque "
+              f"limits) needs the extra: {EXTRA}, then `qpredund simulate --engine mujoco "
+              f"--scenario {scene.name} --method qp --out DIR`")
+        return
+    print(f"\ndemo: {scene.name} in MuJoCo: the constrained QP (DAQP), the same controller step, "
+          f"the arm in physics ...", flush=True)
+    try:
+        trace = simulate(scene, "qp", "daqp", progress=False, engine="mujoco")
+    except InvalidScenario as exc:
+        print(f"demo: not run in MuJoCo: {exc}")
+        return
+    path = trace.write_json(out / f"{scene.name}_mujoco_{trace.label}.json")
+    print(format_physics_rows([row(trace)]))
+    verdict = "; ".join(trace.trouble()) or "no trouble"
+    print(f"demo: MuJoCo run: {verdict}\ndemo: replay it: qpredund view --trace {path} --play")
 
 
 def start_live_viewer(endpoint: str, scenario: str, robot: str, port: int):
