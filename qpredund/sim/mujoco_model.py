@@ -46,8 +46,9 @@ default (stiff) contact. Flexible ones are, as ``flexible``:
 
 * ``"sensor"`` (default): MuJoCo detects their contacts (``margin = -1 m``, ``gap = 1 m``: contacts
   at distance <= 0 are listed but inactive, no force) -- a leaf that gives way;
-* ``"soft"``: an active contact whose force is a small fraction of the push
-  (:data:`SOFT_SOLREF`, :data:`SOFT_SOLIMP`: impedance 0.01, time constant 0.1 s).
+* ``"soft"``: an active contact, softened (:data:`SOFT_SOLREF`, :data:`SOFT_SOLIMP`: impedance
+  0.01, time constant 0.1 s); a fixed sphere still pushes back on a hand inside it (up to 41 N on
+  harvest_panda's leaf, docs/mujoco.md), so it is the option, not the default.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ KINEMATIC_TOLERANCE = 1e-6
 #: Postures sampled (besides ``q0``) for the servo gains' largest ``M_jj``.
 INERTIA_POSTURES = 20
 #: Flexible obstacles as soft contacts: MuJoCo's solref (time constant s, damping ratio) and
-#: solimp (impedance 0.01 at any depth: the contact force is about 1 % of what pushes into it).
+#: solimp (impedance 0.01 at any depth, where MuJoCo's default is 0.9-0.95).
 SOFT_SOLREF = (0.1, 1.0)
 SOFT_SOLIMP = (0.01, 0.01, 0.001, 0.5, 2.0)
 #: Flexible obstacles as sensors: contacts detected at distance <= margin + gap = 0, active
