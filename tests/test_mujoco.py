@@ -194,6 +194,15 @@ def test_cli_refuses_planar_and_reports_tracking(tmp_path):
         MujocoOptions(physics_dt=0.003).substeps(0.01)
 
 
+def test_scenes_lists_what_mujoco_cannot_run(capsys):
+    from qpredund.cli import main
+
+    assert main(["scenes", "--engine", "mujoco", "--only", "paper:a", "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "paper:a: not run with --engine mujoco: scene 'paper': robot kind 'planar'" in out
+    assert "0 of 0 runs meet every criterion; 1 scenes not run" in out
+
+
 URDF = """\
 <?xml version="1.0"?>
 <robot name="arm2">
