@@ -48,7 +48,10 @@ velocity bound is active: the claim "QP = Eq. (21) while no limit binds"), ``bou
 ``exceeds_velocity_limit``, ``min_rigid_clearance_m``, ``contacts``, ``first_contact_t_s``,
 ``trouble`` (reasons, see :meth:`~qpredund.simulation.Trace.trouble`; never empty for a run
 with ``unanswered_steps``, steps with no ``qd``), ``statuses``,
-``reference_magnitude_mps`` and ``scenario``.
+``reference_magnitude_mps``, ``scenario``, ``engine`` (``"kinematic"`` or ``"mujoco"``) and
+``physics`` (what the physics engine measured,
+:meth:`qpredund.sim.record.PhysicsRecord.summary`; ``null`` for the kinematic engine; its table:
+:func:`format_physics_rows`).
 
 A scenario with constraints (a ``[constraints]`` table, or ``compare --constraints``) is a
 *constraint scene* instead: its runs are Eq. (21), the QP with joint limits only and the QP with

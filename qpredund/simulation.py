@@ -95,6 +95,7 @@ from .servo import Servo
 from .state import StepState
 
 if TYPE_CHECKING:
+    from .sim.mujoco_engine import MujocoOptions
     from .sim.record import PhysicsRecord
 
 #: The engines of :func:`simulate` (``--engine``): exact integration, or MuJoCo's physics.
@@ -497,7 +498,7 @@ def _finite(value: float) -> float | None:
 def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
              solver: Solver | str | None = None, *, progress: bool | None = None,
              cross_check: bool | None = None, engine: str = "kinematic",
-             physics: Any = None) -> Trace:
+             physics: MujocoOptions | None = None) -> Trace:
     """Run ``scenario`` with one method (and solver for the QP); see the module docstring.
 
     Args:
@@ -514,7 +515,8 @@ def simulate(scenario: Scenario, method: Method | str = Method.CLOSED_FORM,
                            plant=make_plant(scenario, engine, physics))
 
 
-def make_plant(scenario: Scenario, engine: str = "kinematic", physics: Any = None) -> Plant:
+def make_plant(scenario: Scenario, engine: str = "kinematic",
+               physics: MujocoOptions | None = None) -> Plant:
     """The plant of ``engine`` for ``scenario`` (MuJoCo's model is built here, and refused with a
     message naming the scene when it cannot be)."""
     from .errors import InvalidScenario
