@@ -32,7 +32,10 @@ velocity bound is active: the claim "QP = Eq. (21) while no limit binds"), ``bou
 ``exceeds_velocity_limit``, ``min_rigid_clearance_m``, ``contacts``, ``first_contact_t_s``,
 ``trouble`` (reasons, see :meth:`~qpredund.simulation.Trace.trouble`; never empty for a run
 with ``unanswered_steps``, steps with no ``qd``), ``statuses``,
-``reference_magnitude_mps`` and ``scenario``.
+``reference_magnitude_mps``, ``scenario``, ``engine`` (``"kinematic"`` or ``"mujoco"``) and
+``physics`` (what the physics engine measured,
+:meth:`qpredund.sim.record.PhysicsRecord.summary`; ``null`` for the kinematic engine; its table:
+:func:`qpredund.experiments.compare.format_physics_rows`).
 """
 
 from __future__ import annotations
@@ -95,4 +98,6 @@ def row(trace: Trace) -> dict[str, Any]:
         "statuses": trace.status_counts(),
         "reference_magnitude_mps": trace.reference_magnitude,
         "scenario": trace.scenario,
+        "engine": trace.engine,
+        "physics": summary["physics"],
     }
