@@ -132,8 +132,10 @@ class Plant(Protocol):
     def advance(self, qdot: FloatArray, dt: float) -> FloatArray:
         """``qdot`` (rad/s) commanded for ``dt`` (s): the joint positions at the end, rad."""
 
-    def record(self, trace: Trace) -> PhysicsRecord | None:
-        """What the plant measured over the run (``None``: nothing beyond the trace)."""
+    def record(self, qdot: FloatArray, clearance: FloatArray) -> PhysicsRecord | None:
+        """What the plant measured over the run (``None``: nothing beyond the trace), given the
+        run's commands (steps x dof, rad/s) and the link model's clearances (states x segments x
+        obstacles, m)."""
 
 
 class ExactIntegration:
@@ -151,7 +153,7 @@ class ExactIntegration:
         self.q = self.q + qdot * dt
         return self.q
 
-    def record(self, trace: Trace) -> PhysicsRecord | None:
+    def record(self, qdot: FloatArray, clearance: FloatArray) -> PhysicsRecord | None:
         return None
 
 
@@ -663,7 +665,7 @@ def run_closed_loop(scenario: Scenario, servo: Servo, *, progress: bool | None =
                   nominal_steps=nominal, path_done=bool(path_done),
                   references=reference_log, scene=scene_table(scenario),
                   acceleration_relaxation=relaxation, engine=plant.engine)
-    trace.physics = plant.record(trace)
+    trace.physics = plant.record(trace.qdot, trace.clearance)
     return trace
 
 

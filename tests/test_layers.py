@@ -39,10 +39,10 @@ LAYERS: tuple[dict[str, tuple[str, ...]], ...] = (
     {"formulation": ("formulation.py", "solvers/")},
     {"controller": ("controller.py", "closed_form.py")},
     # the request path and the loop side, side by side: the step API over the controller (built
-    # from a scenario), the kinematic closed loop; "__init__.py": the package's face (Controller,
-    # formulate, Problem, and the Servo loaded when first named)
+    # from a scenario), the closed loop and its plants (sim/: MuJoCo); "__init__.py": the
+    # package's face (Controller, formulate, Problem, and the Servo loaded when first named)
     {"request": ("wire.py", "dispatch.py"),
-     "loop": ("scenario.py", "servo.py", "simulation.py", "__init__.py")},
+     "loop": ("scenario.py", "servo.py", "simulation.py", "sim/", "__init__.py")},
     {"experiments": ("experiments/",), "service": ("service/",)},
     # the client speaks the service's keys, Zenoh configuration and world messages (service/keys.py,
     # config.py, world.py), so it stands above the service, which never imports it

@@ -37,7 +37,6 @@ from .record import DISTANCE_CAP, ContactEvent, PhysicsRecord
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
-    from ..simulation import Trace
 
 #: pip install line of the optional extra.
 EXTRA = "pip install 'qpredund[mujoco]'"
@@ -236,9 +235,9 @@ class MujocoPlant:
 
     # -- the record ---------------------------------------------------------------------------
 
-    def record(self, trace: Trace) -> PhysicsRecord:
+    def record(self, qdot: FloatArray, clearance: FloatArray) -> PhysicsRecord:
         physics, model = self.physics, self.model
-        steps, dof = trace.qdot.shape
+        steps, dof = qdot.shape
         n_obstacles = len(self._obstacles)
 
         def stack(rows: list[Any], width: int, dtype: Any = np.float64) -> np.ndarray:
@@ -248,7 +247,7 @@ class MujocoPlant:
         events = []
         for raw in self._events:
             obstacle = self._obstacles[raw["obstacle"]]
-            column = trace.clearance[min(raw["step"], trace.clearance.shape[0] - 1), :,
+            column = clearance[min(raw["step"], clearance.shape[0] - 1), :,
                                      index[obstacle.id]]
             events.append(ContactEvent(
                 t=raw["t"], step=raw["step"], body=model.body(raw["body"]).name,
@@ -266,7 +265,7 @@ class MujocoPlant:
             obstacle_ids=tuple(o.id for o in self._obstacles),
             obstacle_flexible=tuple(bool(f) for f in self._flexible),
             impact_limits=np.array([o.max_impact_speed for o in self._obstacles], dtype=np.float64),
-            qdot=trace.qdot.copy(), qdot_achieved=stack(self._achieved, dof),
+            qdot=qdot.copy(), qdot_achieved=stack(self._achieved, dof),
             qdot_mean=stack(self._mean, dof), saturated=stack(self._saturated, dof, int),
             contact_steps=stack(self._contact_steps, n_obstacles, int),
             impact_speed=stack(self._impact, n_obstacles),
