@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_engine_arguments, add_scenario_arguments, physics_options, warn_unseen_joints
+from .options import (
+    add_engine_arguments,
+    add_scenario_arguments,
+    physics_options,
+    warn_start_inside_safety,
+    warn_unseen_joints,
+)
 
 DESCRIPTION = """\
 Simulate one scenario with every method: Eq. (21) (closed-form, Fig. 2), its particular part
@@ -92,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         physics = physics_options(args)
         make_plant(scenario, args.engine, physics)   # a scene the engine refuses, before any run
         warn_unseen_joints(scenario, "compare")
+        warn_start_inside_safety(scenario, "compare")
         rows = (compare_sweep(scenario, engine=args.engine, physics=physics) if args.sweep
                 else compare(scenario, engine=args.engine, physics=physics))
     except InvalidScenario as exc:

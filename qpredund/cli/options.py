@@ -74,3 +74,26 @@ def warn_unseen_joints(scenario, command: str) -> None:
     if sentence:
         print(f"qpredund {command}: warning: {scenario.name}: robot {scenario.robot.name!r}: "
               f"{sentence}", file=sys.stderr)
+
+
+def warn_start_inside_safety(scenario, command: str) -> None:
+    """Tell stderr when a link starts closer to a rigid obstacle than the safety distance ``d_s``
+    of the scenario's (or the default) collision rows: the damper rows then demand separation
+    before the task may progress, and a run can stall near a task scale of 0."""
+    from ..geometry import clearances
+    from ..limits import ConstraintOptions
+
+    options = scenario.constraints if scenario.constraints is not None else ConstraintOptions()
+    if not scenario.obstacles:
+        return
+    found = clearances(scenario.robot, scenario.q0, scenario.obstacles, scenario.link_radius,
+                       scenario.link_radii)
+    safety = float(options.safety_distance)
+    inside = sorted((c.distance, c.segment, c.obstacle_id) for c in found
+                    if not c.obstacle.flexible and c.distance < safety)
+    for distance, segment, obstacle in inside:
+        print(f"qpredund {command}: warning: {scenario.name}: link {segment} starts "
+              f"{distance * 1e3:.1f} mm from {obstacle}, inside the safety distance "
+              f"{safety * 1e3:.0f} mm: the collision rows push it out first and the task may "
+              f"stall (start further away, or lower constraints.safety_distance)", file=sys.stderr)
+

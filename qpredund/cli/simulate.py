@@ -9,6 +9,7 @@ from .options import (
     add_scenario_arguments,
     output_directory,
     physics_options,
+    warn_start_inside_safety,
     warn_unseen_joints,
 )
 
@@ -67,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if out is None:
         return 2
     warn_unseen_joints(scenario, "simulate")
+    warn_start_inside_safety(scenario, "simulate")
     servo = Servo.from_scenario(scenario, args.method, args.solver if args.method == "qp" else None)
     trace = run_closed_loop(scenario, servo, plant=plant)
     written = [trace.write_csv(out / "trace.csv"), trace.write_json(out / "trace.json")]
