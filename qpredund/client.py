@@ -63,6 +63,7 @@ if TYPE_CHECKING:
     from .geometry.obstacles import Obstacle
     from .limits import ConstraintOptions
     from .posture import Posture
+    from .references import ReferenceLaw
 
 __all__ = ["Client", "ClientError", "ProtocolError", "ServiceError", "ServiceTimeout",
            "ServiceUnavailable", "model_request"]
@@ -105,6 +106,13 @@ def _robot_name(name: str) -> str:
     return name
 
 
+def _world_name(name: str) -> str:
+    """``name`` if it is one key chunk (a world's name on ``<prefix>/worlds/<name>/obstacles``)."""
+    if not valid_chunk(name):
+        raise InvalidRequest(f"world: {name!r} is not a world name (letters, digits, '_', '-', '.')")
+    return name
+
+
 def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
                   references: Mapping[str, ArrayLike] | None = None,
                   weights: Mapping[str, float] | None = None, *,
@@ -113,6 +121,8 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
                   constraints: ConstraintOptions | pb.Constraints | Mapping[str, Any] | None = None,
                   qdot_previous: ArrayLike | None = None,
                   posture: Posture | Mapping[str, Any] | None = None,
+                  law: ReferenceLaw | None = None, law_points: Sequence[str] = (),
+                  world: str = "",
                   method: Method | str = Method.QP, solver: Solver | str = DEFAULT_SOLVER,
                   strict: bool = False, cross_check: bool = False, ee_weight: float = 0.0,
                   client_id: str = "", seq: int = 0) -> pb.SolveRequest:
@@ -137,6 +147,12 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
         posture: a posture term (:class:`~qpredund.posture.Posture`, or a mapping
             ``{"q_nominal": [...], "weight": 0.01, "gain": 1.0}``): keeps the joints the task leaves
             free near ``q_nominal`` (rad).
+        law, law_points: the server computes the references (``SolveRequest.references``): the
+            :class:`~qpredund.references.ReferenceLaw` applied at ``q`` to the obstacles (the
+            request's and its world's) for ``law_points`` (empty: every point that may carry a
+            reference), with ``weights``; not with ``references``.
+        world: the name of a world the server holds (published by a perception node), whose
+            obstacles the references and the collision rows use.
         method, solver, strict, cross_check, ee_weight, client_id, seq: as in ``SolveRequest``.
 
     Raises:
@@ -166,6 +182,16 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
                                   client_id=client_id, seq=seq)
         references = dict(references or {})
         weights = dict(weights or {})
+        if law is not None:
+            if references:
+                raise InvalidRequest("references: given with law (the server computes the "
+                                     "references from the law; send one or the other)")
+            from .wire import reference_request
+            request.references.CopyFrom(reference_request(law, tuple(law_points), weights))
+        elif law_points:
+            raise InvalidRequest("law_points: given without law")
+        if world:
+            request.world = _world_name(world)
         for point, weight in weights.items():  # a weight of a point without a reference is unused
             as_weight(weight, f"weights[{point!r}]")
         for point, velocity in references.items():
@@ -186,7 +212,8 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
             request.qdot_min[:] = lower.tolist()
         if upper is not None:
             request.qdot_max[:] = upper.tolist()
-        _add_constraints(request, dof, obstacles, constraints, qdot_previous)
+        _add_constraints(request, dof, obstacles, constraints, qdot_previous,
+                         server_references=law is not None)
         if posture is not None:
             from .posture import Posture
             try:
@@ -207,7 +234,8 @@ def model_request(robot: str, q: ArrayLike, ee_velocity: ArrayLike,
 
 
 def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any],
-                     constraints: Any, qdot_previous: ArrayLike | None) -> None:
+                     constraints: Any, qdot_previous: ArrayLike | None, *,
+                     server_references: bool = False) -> None:
     """Fill ``obstacles`` and ``constraints`` of ``request`` (see :func:`model_request`)."""
     from .arrays import as_vector
     from .errors import InvalidScenario
@@ -229,9 +257,11 @@ def _add_constraints(request: pb.SolveRequest, dof: int, obstacles: Sequence[Any
                                  f"Obstacle message, got {type(obstacle).__name__}")
     obstacles_from_proto(request.obstacles)  # ids unique, geometry valid (raises InvalidRequest)
     if constraints is None:
-        if request.obstacles:
-            raise InvalidRequest("obstacles: given without constraints (pass constraints="
-                                 "{'collision': True} to keep the links from them)")
+        if (request.obstacles or request.world) and not server_references:
+            field = "world" if request.world else "obstacles"
+            raise InvalidRequest(f"{field}: given without constraints or law (pass constraints="
+                                 "{'collision': True} to keep the links from them, or law= for "
+                                 "the server's references)")
         if qdot_previous is not None:
             raise InvalidRequest("qdot_previous: only the acceleration rows of constraints use it "
                                  "(pass constraints={'qddot_max': ...})")

@@ -53,7 +53,11 @@ from .scenario import Scenario
 from .service.world import WorldOptions
 from .servo import Answer, Servo
 from .simulation import Trace, run_closed_loop
-from .wire import constraints_to_proto, obstacle_to_proto
+from .wire import (
+    constraints_to_proto,
+    obstacle_to_proto,
+    reference_request as wire_reference_request,
+)
 
 STATUS_FROM_PROTO = {
     pb.STATUS_OK: Status.OK, pb.STATUS_SCALED: Status.SCALED,
@@ -87,16 +91,7 @@ def reference_request(scenario: Scenario) -> pb.ReferenceRequest:
     if scenario.reference_source != "obstacles" or law is None:
         raise ValueError(f"{scenario.name}: references.source is {scenario.reference_source!r}, "
                          "not 'obstacles' (nothing for the server to compute)")
-    message = pb.ReferenceRequest(points=list(scenario.law_points))
-    message.from_obstacles.d_influence = law.d_influence
-    message.from_obstacles.d_safe = law.d_safe
-    message.from_obstacles.v_max = law.v_max
-    message.from_obstacles.profile = law.profile
-    for point, limit in dict(law.point_speed_limits).items():
-        message.from_obstacles.point_speed_limits[point] = limit
-    for point in scenario.law_points:
-        message.weights[point] = scenario.weights.get(point, 1.0)
-    return message
+    return wire_reference_request(law, scenario.law_points, scenario.weights)
 
 
 def simulate_remote(client: Client, robot: str, scenario: Scenario,

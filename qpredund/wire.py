@@ -16,7 +16,7 @@ impact, position- and acceleration-limit rows (:func:`apply_request_constraints`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 if TYPE_CHECKING:  # the constraints import the robots (Pinocchio): loaded only when used
     from .limits import ConstraintOptions
     from .limits.registry import Option
+    from .references import ReferenceLaw
     from .robots.base import Robot
 
 #: Largest accepted request, bytes (a 512-DoF problem with a few terms fits well within it).
@@ -469,6 +470,23 @@ def constraint_options_from_proto(message: pb.Constraints) -> ConstraintOptions:
         return ConstraintOptions(**values)
     except InvalidScenario as exc:
         raise InvalidRequest(str(exc)) from None
+
+
+def reference_request(law: ReferenceLaw, points: Sequence[str],
+                      weights: Mapping[str, float] | None = None) -> pb.ReferenceRequest:
+    """``SolveRequest.references``: the reference law ``law`` for the server to apply at ``q`` to
+    ``points`` (empty: every point that may carry a reference), ``k_i`` per point from
+    ``weights`` (default 1)."""
+    message = pb.ReferenceRequest(points=list(points))
+    message.from_obstacles.d_influence = law.d_influence
+    message.from_obstacles.d_safe = law.d_safe
+    message.from_obstacles.v_max = law.v_max
+    message.from_obstacles.profile = law.profile
+    for point, limit in dict(law.point_speed_limits).items():
+        message.from_obstacles.point_speed_limits[point] = limit
+    for point in points:
+        message.weights[point] = float((weights or {}).get(point, 1.0))
+    return message
 
 
 def request_constraint_options(request: pb.SolveRequest, robot: Robot,
