@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Rust builds are slow on 2 cores: share one target folder across fresh clones unless told otherwise.
 export CARGO_TARGET_DIR ?= $(HOME)/.cache/qpredund/cargo-target
 
-.PHONY: demo test lint venv proto clean
+.PHONY: demo test lint rust venv proto clean
 
 venv: $(STAMP)
 
@@ -26,7 +26,13 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check qpredund
 	$(VENV)/bin/mypy
 
-test: lint
+# The Rust client, its example and the test executables of `cargo test`, built before pytest (the
+# tests only run them): a cold build takes 4-26 minutes on 2 cores, more than a test's timeout.
+# Prints its time; without cargo it says so and the Rust tests are skipped.
+rust: $(STAMP)
+	$(PY) -m qpredund.bench.cargo
+
+test: lint rust
 	@test -x $(CHROMIUM) || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "make test: could not install chromium; the viewer's browser tests will be skipped"
 	$(PY) -m pytest -q

@@ -41,7 +41,7 @@ from qpredund.service.process import start_server
 from qpredund.wire import request_from_problem
 
 from reliability_helpers import probe_session, replies, server_id
-from test_rust_client import CARGO, binary  # noqa: F401 - the Rust client's build fixture, reused
+from test_rust_client import CARGO, binary  # noqa: F401 - the build step's binary (make rust)
 
 pytestmark = [pytest.mark.reliability, pytest.mark.timeout(300)]
 

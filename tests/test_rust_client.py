@@ -1,9 +1,11 @@
-"""The Rust client (clients/rust): `cargo build`, `cargo test`, and its binary against a live server.
+"""The Rust client (clients/rust): `cargo test`, and its binary against a live server.
 
-Needs cargo; without it every test here is skipped, saying so. The build goes to
-``$CARGO_TARGET_DIR`` when set, else ``~/.cache/qpredund/cargo-target`` (outside the clone, so that
-fresh clones reuse it: the first build takes minutes on 2 cores). One profile (release) serves the
-build and ``cargo test``, so the dependencies are compiled once.
+Needs cargo; without it every test here is skipped, saying so. Nothing here builds: the build step
+of ``make test`` (``make rust``, :mod:`qpredund.bench.cargo`) builds the binary, the example and the
+test executables before pytest, because a cold build takes longer than a test's timeout (minutes on
+2 cores). A test whose binary is missing, or was built from other sources than this clone's, fails
+saying to run that step. The build goes to ``$CARGO_TARGET_DIR`` when set, else
+``~/.cache/qpredund/cargo-target`` (outside the clone, so that fresh clones reuse it).
 
 The live server is ``python -m qpredund serve --listen tcp/127.0.0.1:<free port>`` (multicast
 scouting is off by default), started as a subprocess and stopped by its PID.
@@ -26,11 +28,19 @@ from pathlib import Path
 
 import pytest
 
-from qpredund.bench.cargo import cargo_env, find_cargo
+from qpredund.bench.cargo import (
+    CRATE,
+    cargo_command,
+    cargo_env,
+    client_binary,
+    example_binary,
+    find_cargo,
+    prebuilt_problem,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
-CRATE = ROOT / "clients" / "rust"
-BUILD_TIMEOUT_S = 2400  # a cold release build of zenoh on 2 cores takes about 5 minutes
+#: `cargo test` only runs here (the build step compiled it); the bound is the test's timeout's.
+CARGO_TEST_TIMEOUT_S = 240
 SERVER_READY_TIMEOUT_S = 60.0
 ROBOT = "planar3"  # served by default (qpredund/service/config.py)
 
@@ -41,27 +51,30 @@ pytestmark = [
     pytest.mark.rust,
     pytest.mark.skipif(CARGO is None, reason="cargo not found (PATH, ~/.cargo/bin): the Rust "
                        "client tests need a Rust toolchain; install it with rustup to run them"),
-    pytest.mark.timeout(BUILD_TIMEOUT_S + 600),
 ]
 
 
 def run_cargo(*args: str) -> subprocess.CompletedProcess[str]:
-    assert CARGO is not None
     started = time.monotonic()
-    done = subprocess.run([CARGO, *args, "--release", "--locked", "-j", "2"], cwd=CRATE,
-                          env=cargo_env(), capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
+    done = subprocess.run(cargo_command(*args), cwd=CRATE, env=cargo_env(), capture_output=True,
+                          text=True, timeout=CARGO_TEST_TIMEOUT_S)
     print(f"cargo {' '.join(args)}: {time.monotonic() - started:.1f} s")
     assert done.returncode == 0, (f"cargo {' '.join(args)} failed ({done.returncode}):\n"
                                   f"{done.stdout[-4000:]}\n{done.stderr[-8000:]}")
     return done
 
 
+def prebuilt(path: Path) -> Path:
+    """``path``, made by the build step from this clone's sources; else the test fails saying so."""
+    problem = prebuilt_problem(path)
+    if problem:
+        pytest.fail(problem, pytrace=False)
+    return path
+
+
 @pytest.fixture(scope="module")
 def binary() -> Path:
-    run_cargo("build")
-    path = Path(cargo_env()["CARGO_TARGET_DIR"]) / "release" / "qpredund-client"
-    assert path.is_file(), f"cargo build made no {path}"
-    return path
+    return prebuilt(client_binary())
 
 
 def free_port() -> int:
@@ -158,6 +171,8 @@ RTT = re.compile(r"^round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+
 
 
 def test_cargo_test_passes(binary: Path) -> None:
+    """The test executables were compiled by the build step with the binary (its check stands for
+    theirs: same sources), so this only runs them."""
     done = run_cargo("test")
     results = re.findall(r"^test result: (\w+)\. (\d+) passed; (\d+) failed", done.stdout, re.M)
     assert results and all(r[0] == "ok" and r[2] == "0" for r in results), done.stdout[-4000:]
@@ -271,8 +286,7 @@ def test_example_avoids_a_branch_with_the_collision_rows():
     """clients/rust/examples/avoid_branch.rs against a server of configs/serve_ur5.toml (issue 17)."""
     from qpredund.service.process import start_server
 
-    run_cargo("build", "--example", "avoid_branch")
-    example = Path(cargo_env()["CARGO_TARGET_DIR"]) / "release" / "examples" / "avoid_branch"
+    example = prebuilt(example_binary("avoid_branch"))
     server = start_server(config=ROOT / "configs" / "serve_ur5.toml")
     try:
         done = subprocess.run([str(example), "--connect", server.endpoint], capture_output=True,

@@ -24,14 +24,19 @@ from pathlib import Path
 
 import pytest
 
-from qpredund.bench.cargo import cargo_env
-from test_rust_client import BUILD_TIMEOUT_S, CARGO, ROOT
+from qpredund.bench.cargo import cargo_command, cargo_env
+from test_rust_client import CARGO, ROOT
+
+#: Each clone compiles the crate itself (its build script's run, the library, the binary, the vector
+#: test), never the dependencies: the build step of ``make test`` compiled them into the shared
+#: folder. Measured: CLONE_S_MEASURED
+CLONE_TIMEOUT_S = 900
 
 pytestmark = [
     pytest.mark.rust,
     pytest.mark.skipif(CARGO is None, reason="cargo not found (PATH, ~/.cargo/bin): the Rust "
                        "client tests need a Rust toolchain; install it with rustup to run them"),
-    pytest.mark.timeout(2 * BUILD_TIMEOUT_S + 600),
+    pytest.mark.timeout(2 * CLONE_TIMEOUT_S + 60),
 ]
 
 #: What the crate reads from the clone: itself, the wire schema (build.rs) and the vectors (tests).
@@ -51,12 +56,11 @@ def make_clone(destination: Path) -> Path:
 
 def build_and_test(clone: Path) -> subprocess.CompletedProcess[str]:
     """The vector tests (they need the build script's generated code and the vectors on disk)."""
-    assert CARGO is not None
     crate = clone / "clients" / "rust"
     started = time.monotonic()
-    done = subprocess.run([CARGO, "test", "--release", "--locked", "-j", "2", "--test", "vectors"],
-                          cwd=crate, env=cargo_env(proto=clone / PROTO), capture_output=True,
-                          text=True, timeout=BUILD_TIMEOUT_S)
+    done = subprocess.run(cargo_command("test", "--test", "vectors"), cwd=crate,
+                          env=cargo_env(proto=clone / PROTO), capture_output=True, text=True,
+                          timeout=CLONE_TIMEOUT_S)
     print(f"cargo test --test vectors in {crate}: {time.monotonic() - started:.1f} s")
     return done
 

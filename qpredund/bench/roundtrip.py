@@ -54,7 +54,6 @@ import json
 import os
 import pickle
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -65,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from . import handler, headofline
-from .cargo import cargo_env
+from .cargo import BINARY, CRATE, DEFAULT_TARGET_DIR, cargo_command, cargo_env, find_cargo
 from .common import Progress, Stats, ratio, say, target, time_call
 from .procs import child_env, start_echo, start_server
 from .sequences import ControlSequence
@@ -95,7 +94,6 @@ use_velocity_limits = false
 """
 CLIENT_ID = "bench-roundtrip"
 _RUST_LINE = re.compile(r"round trip \(us\): p50 ([\d.]+)\s+p99 ([\d.]+)\s+max ([\d.]+)")
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def find_rust_client() -> tuple[str | None, str]:
@@ -105,33 +103,26 @@ def find_rust_client() -> tuple[str | None, str]:
         if os.access(explicit, os.X_OK):
             return explicit, ""
         return None, f"QPREDUND_CLIENT_BIN={explicit} is not executable"
-    roots = [os.environ.get("CARGO_TARGET_DIR"),
-             str(Path.home() / ".cache" / "qpredund" / "cargo-target"),
-             str(ROOT / "clients" / "rust" / "target")]
+    roots = [os.environ.get("CARGO_TARGET_DIR"), str(DEFAULT_TARGET_DIR), str(CRATE / "target")]
     for root in filter(None, roots):
         for profile in ("release", "debug"):
-            candidate = Path(root) / profile / "qpredund-client"
+            candidate = Path(root) / profile / BINARY
             if candidate.is_file() and os.access(candidate, os.X_OK):
                 return str(candidate), ""
-    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
-    if not os.access(cargo, os.X_OK):
+    if find_cargo() is None:
         return None, "cargo not found and no qpredund-client binary built"
-    return None, ("no qpredund-client binary built; build it with `cargo build --release "
-                  "--manifest-path clients/rust/Cargo.toml` (CARGO_TARGET_DIR defaults to "
-                  "~/.cache/qpredund/cargo-target in the Makefile), or pass --build-rust")
+    return None, ("no qpredund-client binary built; build it with `make rust` (into CARGO_TARGET_DIR, "
+                  "by default ~/.cache/qpredund/cargo-target), or pass --build-rust")
 
 
 def build_rust_client(timeout: float = 1800.0) -> tuple[str | None, str]:
-    """Build the binary with cargo (release; the Makefile's target folder) and find it."""
-    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
-    if not os.access(cargo, os.X_OK):
+    """Build the binary with cargo (the project's profile and target folder) and find it."""
+    if find_cargo() is None:
         return None, "cargo not found"
-    env = cargo_env(child_env())
     say("round trip: building the Rust client (cargo build --release), minutes on 2 cores")
     try:
-        done = subprocess.run([cargo, "build", "--release", "--manifest-path",
-                               str(ROOT / "clients" / "rust" / "Cargo.toml"), "--bin",
-                               "qpredund-client"], env=env, capture_output=True, text=True,
+        done = subprocess.run(cargo_command("build", "--bin", BINARY), cwd=CRATE,
+                              env=cargo_env(child_env()), capture_output=True, text=True,
                               timeout=timeout, check=False)
     except (OSError, subprocess.TimeoutExpired) as exc:
         return None, f"cargo build failed: {exc}"
