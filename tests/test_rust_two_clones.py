@@ -29,7 +29,8 @@ from test_rust_client import CARGO, ROOT
 
 #: Each clone compiles the crate itself (its build script's run, the library, the binary, the vector
 #: test), never the dependencies: the build step of ``make test`` compiled them into the shared
-#: folder. Measured: CLONE_S_MEASURED
+#: folder. Both clones took 79 s at a load average of 5-6 on 2 cores; the bound is for the crate
+#: alone (a cold build of the dependencies took 13-20 minutes).
 CLONE_TIMEOUT_S = 900
 
 pytestmark = [
