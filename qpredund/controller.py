@@ -8,7 +8,12 @@ it with the chosen method, checks the answer and returns a :class:`~qpredund.res
   ``s``, then the least cost (3). ``s = 1``: status ``ok``; ``s < 1``: status ``scaled`` with
   ``task_scale = s``, or, with ``strict``, status ``infeasible`` and no ``qd``. Only when even rest
   is infeasible within the acceleration limits are they widened, by ``sigma`` (a variable of the
-  same QP, reported as ``acceleration_relaxation``). A hard row that rest violates (a damper
+  same QP, reported as ``acceleration_relaxation``). Every solver's answer is the exact optimum
+  of a certified active set (OSQP's and ProxQP's iterates finished on theirs, every
+  infeasibility verdict checked: :mod:`~qpredund.solvers.polish`), and an answer with ``s < 1``
+  that could still grow (the penalty's weight below cost (3)'s slope at the bounded optimum:
+  :func:`~qpredund.solvers.polish.can_increase`) is solved again with heavier weights
+  (:data:`WEIGHT_STEP`). A hard row that rest violates (a damper
   below ``d_s`` demanding separation) scales its demand with ``s``
   (:func:`~qpredund.formulation.demanding_rows`), so holding still with no approach is always an
   answer; when the rest of the hard rows (impact rows, the velocity/position box) exclude
@@ -36,7 +41,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
 
@@ -54,7 +59,7 @@ from .formulation import (
 from .problem import FloatArray, Problem
 from .result import DEFAULT_SOLVER, Method, Result, Solver, Status
 from .solvers import QPSolver, SolverOutcome, SolverOutput, SolverSettings, make_solver
-from .solvers.polish import polish
+from .solvers.polish import can_increase
 
 if TYPE_CHECKING:
     from .limits.base import Limit
@@ -73,6 +78,10 @@ ACTIVE_TOLERANCE = 1e-6
 SCALE_TOLERANCE = 1e-7
 #: An acceleration relaxation below this is solver noise and reported as 0.
 RELAXATION_NOISE = 1e-9
+#: When an answer's task scale ``s < 1`` could still grow (:func:`~.solvers.polish.can_increase`),
+#: the task penalty's weights are multiplied by this and the QP solved again, up to this factor.
+WEIGHT_STEP = 100.0
+MAX_WEIGHT_FACTOR = 1e4
 #: The message of an answer of the shortcut (module docstring).
 SHORTCUT_MESSAGE = ("no bound or row active: the optimum on the task alone, Eq. (21), is the QP's "
                     "(solver not called)")
@@ -186,11 +195,15 @@ class Controller:
                                residual=residual)
         program = scaled_task_program(qp, optimum)
         output, x = self._run(program)
-        if x is None and output.outcome is SolverOutcome.INFEASIBLE:
-            # ProxQP declares some feasible problems with hard-binding bounds infeasible: one
-            # robust retry before believing it (DAQP and OSQP verdicts are certificates).
-            assert self._backend is not None  # _run solved with it
-            output, x = self._answer(program, self._backend.solve(program, robust=True))
+        factor = 1.0
+        while (x is not None and program.scale(x) < 1.0 - SCALE_TOLERANCE
+               and factor < MAX_WEIGHT_FACTOR and can_increase(
+                   program, x, program.dof, (program.dof + 1,) if program.has_relaxation else ())):
+            # s could still grow: cost (3)'s slope at the bounded optimum exceeded w1 (estimated
+            # without the bounds), so the penalty was not exact. Heavier weights, solved again.
+            factor *= WEIGHT_STEP
+            program = scaled_task_program(qp, optimum, weight_factor=factor)
+            output, x = self._run(program)
         if x is None:
             if output.outcome is SolverOutcome.INFEASIBLE:
                 return _Answer(None, Status.INFEASIBLE,
@@ -215,30 +228,17 @@ class Controller:
                        scale, output.iterations, sigma)
 
     def _run(self, program: ScaledTaskProgram) -> tuple[SolverOutput, FloatArray | None]:
-        """Solve ``program``; one cold retry when the solver fails (a stale warm start can stall)."""
+        """Solve ``program`` and check the answer; one cold retry when the solver fails (a stale
+        warm start can stall). Every backend's answer is exact (an iterative one's is finished by
+        its active set: :mod:`.solvers.polish`), and its infeasibility verdict a certificate."""
         assert self._backend is not None
-        output, x = self._answer(program, self._backend.solve(program))
-        if x is None and output.outcome is SolverOutcome.FAILED and self._backend.warm_starts:
+        output = self._backend.solve(program)
+        if output.outcome is SolverOutcome.FAILED and self._backend.warm_starts:
             self._backend.reset()
-            output, x = self._answer(program, self._backend.solve(program))
-        return output, x
-
-    def _answer(self, program: ScaledTaskProgram,
-                output: SolverOutput) -> tuple[SolverOutput, FloatArray | None]:
-        """``output`` and its checked solution. An iterative solver's iterate is first polished to
-        the exact optimum of its active set where the KKT conditions certify it
-        (:mod:`.solvers.polish`); so is an iterate at the iteration limit, which then counts as
-        solved."""
-        assert self._backend is not None
-        if output.x is None or output.outcome is SolverOutcome.INFEASIBLE:
+            output = self._backend.solve(program)
+        if output.x is None or output.outcome is not SolverOutcome.SOLVED:
             return output, None
-        polished = None if self._backend.exact else polish(program, output.x)
-        if output.outcome is not SolverOutcome.SOLVED:
-            if polished is None:
-                return output, None
-            output = replace(output, outcome=SolverOutcome.SOLVED,
-                             detail=f"{output.detail}; its iterate's active set certified optimal")
-        return output, _checked(program, output.x if polished is None else polished)
+        return output, _checked(program, output.x)
 
     # -- the closed forms --------------------------------------------------------------------
 

@@ -408,13 +408,16 @@ def column_scaled(qp: DenseQP, d: FloatArray) -> DenseQP:
 
 
 
-def scaled_task_program(qp: QuadraticProgram,
-                        optimum: TaskOptimum | None = None) -> ScaledTaskProgram:
+def scaled_task_program(qp: QuadraticProgram, optimum: TaskOptimum | None = None, *,
+                        weight_factor: float = 1.0) -> ScaledTaskProgram:
     """The controller's QP for ``qp`` (module docstring): variables ``x = (qd, s[, sigma])``.
 
     ``optimum``: ``qp``'s :class:`~qpredund.closed_form.TaskOptimum` with ``Sigma1^`` when the
     caller has it: its certificate skips the eigendecomposition of :func:`floored_hessian` and
-    :func:`cost_unit` reuses its factorisation.
+    :func:`cost_unit` reuses its factorisation. ``weight_factor`` multiplies ``w`` and ``w1``
+    (and so ``W``, ``W1``): the controller raises it when the answer's ``s < 1`` could still grow
+    (the slope of cost (3) at the bounded optimum exceeded ``w1``, which :func:`cost_unit`
+    estimates without the bounds).
     """
     n = qp.n
     relaxation = qp.relaxation
@@ -426,6 +429,7 @@ def scaled_task_program(qp: QuadraticProgram,
         if hessian is not qp.P:
             optimum = None       # computed with Sigma1^, not the floored Sigma1~
     unit = cost_unit(qp, hessian, optimum)
+    unit *= weight_factor
     weight, linear = TASK_WEIGHT * unit, TASK_LINEAR_WEIGHT * unit
     slope = 2.0 * weight + linear              # w (1 - s)^2 + w1 (1 - s) = w s^2 - slope s + c
     P = np.zeros((size, size))

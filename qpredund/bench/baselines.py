@@ -24,17 +24,25 @@ from .sequences import Raw
 QPSOLVERS_NAME = {"osqp": "osqp", "proxsuite": "proxqp"}
 
 
-def qpsolvers_settings(solver: str, settings: SolverSettings | None = None) -> dict[str, Any]:
-    """Keyword arguments of ``qpsolvers.solve_qp`` equivalent to the controller's settings.
+#: The hand-written OSQP call's tolerance and iteration limit: the accuracy of the controller's
+#: answers (exact on their active set, qpredund/solvers/polish.py), which its own OSQP reaches at
+#: a looser tolerance (``SolverSettings.osqp_eps``) because the polish finishes the iterate.
+BASELINE_OSQP_EPS = 1e-8
+BASELINE_OSQP_MAX_ITER = 20_000
 
-    OSQP: ``eps_abs = eps_rel = 1e-8``, polishing with 20 refinement steps, the same iteration
-    limit and infeasibility tolerances as the controller's workspace. ProxQP: ``eps_abs`` as the
-    controller's (1e-8), ``eps_rel = 0``, the same iteration limit.
+
+def qpsolvers_settings(solver: str, settings: SolverSettings | None = None) -> dict[str, Any]:
+    """Keyword arguments of ``qpsolvers.solve_qp`` for an answer as accurate as the controller's.
+
+    OSQP: ``eps_abs = eps_rel = 1e-8`` (:data:`BASELINE_OSQP_EPS`), polishing with the
+    controller's refinement steps, 20000 iterations, the controller's infeasibility tolerances.
+    ProxQP: ``eps_abs`` as the controller's (1e-8), ``eps_rel = 0``, the same iteration limit.
     """
     s = settings or SolverSettings()
     if solver == "osqp":
-        return {"eps_abs": s.osqp_eps, "eps_rel": s.osqp_eps, "polishing": s.osqp_polish,
-                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.osqp_max_iter,
+        return {"eps_abs": BASELINE_OSQP_EPS, "eps_rel": BASELINE_OSQP_EPS,
+                "polishing": s.osqp_polish, "polish_refine_iter": s.osqp_polish_refine_iter,
+                "max_iter": BASELINE_OSQP_MAX_ITER,
                 "eps_prim_inf": 1e-7, "eps_dual_inf": 1e-7, "verbose": False,
                 "raise_error": False}
     if solver == "proxsuite":

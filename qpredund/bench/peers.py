@@ -55,13 +55,16 @@ def pink_available() -> tuple[bool, str]:
 
 
 def pink_options(solver: str, dt: float) -> dict[str, Any]:
-    """qpsolvers keyword arguments for Pink, equivalent to the controller's settings (docstring)."""
+    """qpsolvers keyword arguments for Pink, as accurate as the controller's answers (docstring;
+    OSQP: :data:`~qpredund.bench.baselines.BASELINE_OSQP_EPS`)."""
     from ..solvers.base import SolverSettings
+    from .baselines import BASELINE_OSQP_EPS, BASELINE_OSQP_MAX_ITER
 
     s = SolverSettings()
     if solver == "osqp":
-        return {"eps_abs": s.osqp_eps * dt, "eps_rel": s.osqp_eps, "polishing": s.osqp_polish,
-                "polish_refine_iter": s.osqp_polish_refine_iter, "max_iter": s.osqp_max_iter,
+        return {"eps_abs": BASELINE_OSQP_EPS * dt, "eps_rel": BASELINE_OSQP_EPS,
+                "polishing": s.osqp_polish, "polish_refine_iter": s.osqp_polish_refine_iter,
+                "max_iter": BASELINE_OSQP_MAX_ITER,
                 "eps_prim_inf": 1e-7 * dt, "eps_dual_inf": 1e-7 * dt, "raise_error": False}
     return {"eps_abs": s.proxsuite_eps * dt, "eps_rel": 0.0, "max_iter": s.proxsuite_max_iter}
 

@@ -15,13 +15,11 @@ iteration count, never the answer of these strictly convex QPs).
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import daqp
 import numpy as np
 
-from ..formulation import DenseQP, ScaledTaskProgram, column_scaled
-from .base import SolverOutcome, SolverOutput, SolverSettings
+from ..formulation import DenseQP
+from .base import SolverOutcome, SolverOutput, SolverSettings, in_normalised_columns
 
 #: DAQP exit flags: > 0 solved; -1 primal infeasible; -2 cycling; -3 unbounded; -4 iteration limit;
 #: -5 non-convex; -6 overdetermined initial active set.
@@ -61,23 +59,19 @@ class DaqpSolver:
         sense[qp.n:qp.n + qp.n_eq] = _EQUALITY
         return sense
 
-    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
-        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first.
+    def solve(self, qp: DenseQP) -> SolverOutput:
+        """Solve ``qp``.
 
         A :class:`~qpredund.formulation.ScaledTaskProgram` is solved in ``(qd, s / c[, sigma /
         c])`` (:meth:`~qpredund.formulation.ScaledTaskProgram.penalty_normalisation`): a dual
         method factorises the Hessian, and the penalties' curvature made it ill-conditioned.
         """
-        if isinstance(qp, ScaledTaskProgram):
-            d = qp.penalty_normalisation()
-            output = self._solve(column_scaled(qp, d), robust)
-            return output if output.x is None else replace(output, x=output.x * d)
-        return self._solve(qp, robust)
+        return in_normalised_columns(qp, self._solve)
 
-    def _solve(self, qp: DenseQP, robust: bool) -> SolverOutput:
+    def _solve(self, qp: DenseQP) -> SolverOutput:
         key = (qp.n, qp.n_eq, qp.n_in)
         A, upper, lower = self._data(qp)
-        if robust or self._model is None or self._key != key:
+        if self._model is None or self._key != key:
             model = daqp.Model()
             s = self.settings
             flag, _ = model.setup(np.ascontiguousarray(qp.P), qp.q, A, upper, lower, self._sense(qp))

@@ -14,7 +14,7 @@ import osqp
 import scipy.sparse as sp
 
 from ..formulation import DenseQP
-from .base import SolverOutcome, SolverOutput, SolverSettings
+from .base import SolverOutcome, SolverOutput, SolverSettings, in_normalised_columns
 
 _INFINITY = 1e30  # OSQP_INFTY: OSQP treats bounds beyond it as absent
 
@@ -133,10 +133,14 @@ class OsqpSolver:
         self._pattern, self._workspace = pattern, workspace
         self._fresh = True  # set up with this QP's values: the first solve needs no update
 
-    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
-        """Solve ``qp``; ``robust`` sets up afresh (a cold start) first."""
-        if robust:
-            self.reset()
+    def solve(self, qp: DenseQP) -> SolverOutput:
+        """Solve ``qp``, the controller's QP in normalised columns (:func:`.in_normalised_columns`,
+        docs/one-qp.md: posed in ``s`` OSQP's tolerances, relative to a gradient the penalty's
+        slope dominates, left it 0.12 rad/s off on a UR5's weakly seen wrist; scaled, 4e-8); an
+        iterate at the iteration limit comes back too, for the polish (:mod:`.polish`)."""
+        return in_normalised_columns(qp, self._solve)
+
+    def _solve(self, qp: DenseQP) -> SolverOutput:
         if self._pattern is None or self._pattern.key != (qp.n, qp.n_eq, qp.n_in):
             try:
                 self._setup(qp)

@@ -17,14 +17,13 @@ import numpy as np
 import proxsuite
 
 from ..formulation import DenseQP
-from .base import SolverOutcome, SolverOutput, SolverSettings
+from .base import SolverOutcome, SolverOutput, SolverSettings, in_normalised_columns
 
 _proxqp = proxsuite.proxqp
 
 _OUTCOMES = {
     _proxqp.PROXQP_SOLVED: SolverOutcome.SOLVED,
     _proxqp.PROXQP_PRIMAL_INFEASIBLE: SolverOutcome.INFEASIBLE,
-    _proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: SolverOutcome.INFEASIBLE,
 }
 
 
@@ -64,21 +63,15 @@ class ProxsuiteSolver:
         workspace.init(qp.P, qp.q, qp.A, qp.b, qp.G, np.full(qp.n_in, -np.inf), qp.h, qp.lb, qp.ub)
         self._key, self._workspace = (qp.n, qp.n_eq, qp.n_in), workspace
 
-    def solve(self, qp: DenseQP, *, robust: bool = False) -> SolverOutput:
-        """Solve ``qp``; ``robust`` sets up afresh and solves for the closest feasible point.
+    def solve(self, qp: DenseQP) -> SolverOutput:
+        """Solve ``qp``, the controller's QP in normalised columns (:func:`.in_normalised_columns`:
+        6-12 iterations on the scenes' steps where posed in ``s`` it took 15-26); an iterate at
+        the iteration limit comes back too, for the polish (:mod:`.polish`, which also checks an
+        infeasibility verdict: ProxQP's declares some feasible problems with hard-binding bounds
+        infeasible, at any threshold)."""
+        return in_normalised_columns(qp, self._solve)
 
-        ProxQP's infeasibility test declares some feasible problems with hard-binding bounds
-        infeasible (found by the hypothesis tests), at any threshold. With
-        ``primal_infeasibility_solving`` it returns the optimum of those instead; it is slow on
-        truly infeasible problems, so the controller asks for it only once an LP has shown the
-        problem feasible.
-        """
-        if robust:
-            self._setup(qp)
-            self._workspace.settings.primal_infeasibility_solving = True
-            output = self._run(qp, closest_feasible_is_solved=True)
-            self.reset()
-            return output
+    def _solve(self, qp: DenseQP) -> SolverOutput:
         if self._key != (qp.n, qp.n_eq, qp.n_in):
             self._setup(qp)
         else:
@@ -90,21 +83,16 @@ class ProxsuiteSolver:
                                    l=np.full(qp.n_in, -np.inf), u=qp.h, l_box=qp.lb, u_box=qp.ub,
                                    update_preconditioner=True, rho=s.default_rho,
                                    mu_eq=s.default_mu_eq, mu_in=s.default_mu_in)
-        return self._run(qp)
-
-    def _run(self, qp: DenseQP, closest_feasible_is_solved: bool = False) -> SolverOutput:
         self._workspace.solve()
         results = self._workspace.results
         status = results.info.status
         outcome = _OUTCOMES.get(status, SolverOutcome.FAILED)
-        if closest_feasible_is_solved and status == _proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE:
-            # On a problem known to be feasible the closest feasible point is a solution; the
-            # controller still checks it against the bounds and the task.
-            outcome = SolverOutcome.SOLVED
         iterations = int(results.info.iter)
-        if outcome is not SolverOutcome.SOLVED:
-            # The next problem should not start from a diverged iterate.
-            self.reset()
-            return SolverOutput(None, outcome, iterations, f"ProxQP: {status.name}")
-        return SolverOutput(np.array(results.x, dtype=np.float64), outcome, iterations,
-                            f"ProxQP: {status.name}")
+        if outcome is SolverOutcome.SOLVED:
+            return SolverOutput(np.array(results.x, dtype=np.float64), outcome, iterations,
+                                f"ProxQP: {status.name}")
+        iterate = (np.array(results.x, dtype=np.float64)
+                   if status == _proxqp.PROXQP_MAX_ITER_REACHED else None)
+        # The next problem should not start from a diverged iterate.
+        self.reset()
+        return SolverOutput(iterate, outcome, iterations, f"ProxQP: {status.name}")
