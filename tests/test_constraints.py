@@ -17,9 +17,8 @@ from qpredund.examples import PAPER_THETA0
 from qpredund.geometry import Capsule, Circle, Sphere, clearances
 from qpredund.robots import PlanarArm, build_problem, panda_arm
 
+#: Every solver, each held to the random-problem tests (issue 28).
 SOLVERS = ("osqp", "proxsuite", "daqp")
-#: Held to the random-problem tests (OSQP is not accurate on the task-scale QP: tests/test_core.py).
-ACCURATE = ("proxsuite", "daqp")
 FAST = settings(max_examples=30, deadline=None)
 ROW_TOLERANCE = 1e-6
 Q0 = np.array(PAPER_THETA0)          # joints at (-1, 0), (-1, 1), ee at (-1, 2)
@@ -311,16 +310,16 @@ def test_every_row_holds_whenever_there_is_an_answer(data) -> None:
     problem = build_constrained_problem(
         arm, q, {"link1": [floats(-1, 1), floats(-1, 1)], "link2": [floats(-1, 1), floats(-1, 1)]},
         {}, [floats(-1, 1), floats(-1, 1)], obstacles, options)
-    verdict = None
-    for solver in ACCURATE[::-1]:        # DAQP first: its verdict on infeasibility is a certificate
+    exact = None
+    for solver in SOLVERS[::-1]:         # DAQP first: the others must give its verdict
         result = Controller(solver=solver).solve(problem)
-        verdict = verdict or result.status
-        allowed = {Status.OK, Status.SCALED, Status.INFEASIBLE}
-        if solver == "proxsuite":
-            # ProxQP gives no infeasibility verdict, and can run out of iterations where the
-            # acceleration relaxation is large (README, "Solvers"); DAQP must answer.
-            allowed.add(Status.SOLVER_FAILED)
-        assert result.status in allowed, result.message
+        exact = exact or result
+        assert result.status in {Status.OK, Status.SCALED, Status.INFEASIBLE}, result.message
+        # Every solver's answer is exact (the polish of OSQP's and ProxQP's iterates, whose
+        # infeasibility verdicts it checks too): DAQP's verdict, scale and relaxation.
+        assert result.status is exact.status, (solver, result.message, exact.message)
+        assert abs(result.task_scale - exact.task_scale) <= 1e-6, solver
+        assert abs(result.acceleration_relaxation - exact.acceleration_relaxation) <= 1e-6, solver
         if result.ok:
             assert_rows_hold(problem, result.qdot, result.acceleration_relaxation,
                              result.task_scale)
@@ -347,7 +346,7 @@ def test_a_separation_demand_scales_with_the_task_instead_of_widening_accelerati
     branch = Circle([-0.94, 1.0], 0.05, id="branch")      # d = 0.01 m: separation demanded
     options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01)  # but no room
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch], options)
-    for solver in ACCURATE:
+    for solver in SOLVERS:
         result = Controller(solver=solver).solve(problem)
         assert result.status is Status.SCALED and result.acceleration_relaxation == 0.0
         assert 0.0 <= result.task_scale < 1.0
@@ -359,8 +358,7 @@ def test_a_separation_demand_scales_with_the_task_instead_of_widening_accelerati
     for solver in SOLVERS:
         result = Controller(solver=solver).solve(roomy)
         assert result.acceleration_relaxation == 0.0
-        if solver != "osqp":
-            assert result.status is Status.OK                 # the full separation rate fits
+        assert result.status is Status.OK                     # the full separation rate fits
 
 
 def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
@@ -372,7 +370,7 @@ def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
     options = ConstraintOptions(position_limits=False, qddot_max=1.0, dt=0.01,
                                 qdot_previous=previous)
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [], options)
-    for solver in ACCURATE:
+    for solver in SOLVERS:
         result = Controller(solver=solver).solve(problem)
         assert result.ok and result.acceleration_relaxation > 0.0, result.message
         assert "acceleration limits widened" in result.message
@@ -384,7 +382,7 @@ def test_acceleration_limits_yield_only_when_rest_is_infeasible(arm) -> None:
         assert narrower.status == 2                           # infeasible
     roomy = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [],
                               options.replace(qddot_max=100.0))
-    for solver in ACCURATE:
+    for solver in SOLVERS:
         assert Controller(solver=solver).solve(roomy).acceleration_relaxation == 0.0
 
 
@@ -396,14 +394,14 @@ def test_infeasible_even_at_rest_is_reported_not_raised(arm) -> None:
     problem = apply_constraints(elbow_problem(arm, push=(0.0, 0.0)), arm, Q0, [branch],
                                 ONLY_COLLISION)
     tight = replace(problem, qdot_min=np.full(3, -1e-4), qdot_max=np.full(3, 1e-4))  # no room
-    for solver in ("daqp",):    # ProxQP calls this 1e-4 rad/s box infeasible (no certificate)
+    for solver in SOLVERS:      # ProxQP calls this 1e-4 rad/s box infeasible: the polish checks it
         result = Controller(solver=solver).solve(tight)
         assert result.status is Status.SCALED and result.qdot is not None, result.message
         _, speed = approach_speed(arm, Q0, branch, "link2", result.qdot)
         assert speed <= 1e-9
     # J_n qd = 0 needs qd_1 = 0 at Q0: a box with qd_1 >= 0.5 excludes it
     pinned = replace(problem, qdot_min=np.full(3, 0.5), qdot_max=np.full(3, 0.6))
-    for solver in ("osqp", "daqp"):      # ProxQP gives no infeasibility verdict (test_core.py)
+    for solver in SOLVERS:    # ProxQP's missing verdict: the polish's certificate (test_core.py)
         result = Controller(solver=solver).solve(pinned)
         assert result.status is Status.INFEASIBLE and result.qdot is None
         assert result.message

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from qpredund import Controller, InvalidProblem, Method, Problem, Status, Term, formulate, solve
@@ -13,13 +12,12 @@ from qpredund.controller import relative_difference
 from qpredund.formulation import floored_hessian
 from qpredund.examples import PAPER_THETA0, paper_example, planar_point_jacobian
 
-from strategies import problems
+from exact import assert_exact, lp_scale, minimum_norm_optimum
+from strategies import one_active_bound, problems, singular_problems
 
+#: Every solver, each held to the random-problem accuracy tests (issue 28: OSQP and ProxQP are
+#: finished by the active set of their iterate, qpredund/solvers/polish.py).
 SOLVERS = ("osqp", "proxsuite", "daqp")
-#: The solvers held to the random-problem accuracy tests. OSQP (ADMM) is not: on the task-scale QP
-#: its tolerances are measured against the penalty's gradient (~1e4 times cost (3)'s) and its
-#: answers were 1e-4..1 off Eq. (21) on a third of the random problems (README, "Solvers").
-ACCURATE = ("proxsuite", "daqp")
 FAST = settings(max_examples=40, deadline=None)
 
 
@@ -150,7 +148,7 @@ def test_rank_deficient_task_jacobian_is_singular() -> None:
 
 # -- the QP ------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @FAST
 @given(problem=problems(bounded="wide"))
 def test_qp_equals_closed_form_while_no_bound_binds(solver: str, problem: Problem) -> None:
@@ -168,7 +166,7 @@ def test_qp_equals_closed_form_while_no_bound_binds(solver: str, problem: Proble
     assert result.cross_check_max_diff <= 1e-6
 
 
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @FAST
 @given(problem=problems(bounded="binding"))
 def test_qp_respects_bounds_and_meets_the_task_when_bounds_bind(solver: str, problem: Problem) -> None:
@@ -176,13 +174,24 @@ def test_qp_respects_bounds_and_meets_the_task_when_bounds_bind(solver: str, pro
     assume(np.any(np.abs(unbounded) > 1.0 + 1e-3))
     result = solve(problem, "qp", solver)
     assert result.status is Status.OK, result.message
-    assert np.all(result.qdot >= problem.qdot_min - 1e-9)
-    assert np.all(result.qdot <= problem.qdot_max + 1e-9)
-    np.testing.assert_allclose(problem.ee_jacobian @ result.qdot, problem.ee_velocity, atol=1e-5)
     assert result.active_bounds, "the bounds bind, so some joint must sit at one"
-    # Optimal: no worse than the other backend.
-    other = solve(problem, "qp", next(s for s in ACCURATE if s != solver))
-    assert result.cost <= other.cost * (1 + 1e-5) + 1e-7
+    # The exact optimum (an independent solve of the QP at s = 1) to 1e-6 relative.
+    assert_exact(problem, result.qdot, result.task_scale, label=solver)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@settings(max_examples=60, deadline=None)
+@given(case=one_active_bound())
+def test_one_active_bound_on_a_conditioned_hessian_is_exact(solver: str, case) -> None:
+    """Issue 28's hidden family: n = 3, cond(Sigma1^) = 240, exactly one bound active (some barely:
+    the unbounded optimum up to 1e-6 beyond it); ProxQP's answer was 2.1e-6 relative off the exact
+    optimum on one such case, and the polish of its iterate skipped it."""
+    problem, optimum = case
+    for shortcut in (True, False):
+        result = Controller("qp", solver, shortcut=shortcut).solve(problem)
+        assert result.status is Status.OK, result.message
+        assert np.max(np.abs(result.qdot - optimum)) <= 1e-6 * max(1.0, np.max(np.abs(optimum)))
+        assert_exact(problem, result.qdot, result.task_scale, label=solver)
 
 
 def _feasible(problem: Problem, scale: float) -> bool:
@@ -202,7 +211,7 @@ def _largest_scale_by_bisection(problem: Problem) -> float:
     return low
 
 
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @settings(max_examples=25, deadline=None)
 @given(problem=problems(bounded="tight"))
 def test_scaled_case_is_lexicographic(solver: str, problem: Problem) -> None:
@@ -233,9 +242,9 @@ def test_bounds_that_exclude_rest_are_infeasible(solver: str) -> None:
     impossible = Problem([], np.array([[1.0, 1.0]]), [-0.5], [0.1, 0.1], [1.0, 1.0])
     result = solve(impossible, "qp", solver)
     assert result.qdot is None
-    # DAQP and OSQP certify infeasibility; ProxQP runs out of iterations without a verdict.
-    expected = Status.SOLVER_FAILED if solver == "proxsuite" else Status.INFEASIBLE
-    assert result.status is expected, result.message
+    # DAQP and OSQP certify infeasibility; ProxQP runs out of iterations without a verdict, and
+    # the active-set polish from its iterate gives the certificate.
+    assert result.status is Status.INFEASIBLE, result.message
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -314,84 +323,20 @@ def test_infinite_bounds_leave_a_side_open_and_problem_is_immutable() -> None:
 
 # -- the one QP: task scale, singular Hessians ----------------------------------------------------
 
-def _lp_scale(problem: Problem) -> float:
-    """``max s  s.t.  J qd = s Xd, bounds`` by HiGHS: the exact lexicographic first stage."""
-    n = problem.dof
-    objective = np.zeros(n + 1)
-    objective[-1] = -1.0
-    out = linprog(objective, A_eq=np.hstack([problem.ee_jacobian, -problem.ee_velocity[:, None]]),
-                  b_eq=np.zeros(problem.task_size),
-                  bounds=list(zip(problem.qdot_min, problem.qdot_max)) + [(0.0, 1.0)],
-                  method="highs")
-    assert out.status == 0
-    return float(out.x[-1])
-
-
-def _cost_at_scale(problem: Problem, scale: float) -> float:
-    """``min cost (3)  s.t.  J qd = scale Xd, bounds``: an independent QP (DAQP called directly on
-    the fixed-scale problem, no task-scale variable, no penalty)."""
-    import daqp
-
-    qp = formulate(problem)
-    n, m = problem.dof, problem.task_size
-    upper = np.concatenate([problem.qdot_max, scale * problem.ee_velocity])
-    lower = np.concatenate([problem.qdot_min, scale * problem.ee_velocity])
-    sense = np.concatenate([np.zeros(n), np.full(m, 5)]).astype(np.int32)
-    x, _, flag, _ = daqp.solve(np.array(qp.P), np.array(qp.q), np.array(problem.ee_jacobian),
-                               upper, lower, sense, eps_prox=0.0)
-    assert flag > 0, flag
-    return problem.reference_cost(x)
-
-
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @settings(max_examples=30, deadline=None)
 @given(problem=problems(bounded="tight"))
 def test_scale_matches_an_independent_lp_and_cost_an_independent_qp(solver: str,
                                                                      problem: Problem) -> None:
-    expected = _lp_scale(problem)
+    """The task scale within 1e-5 of the LP's, the task met at it to 1e-6 and, on a thin feasible
+    set where qd itself jumps with s, the cost at that s within 1e-6 of an independent QP's."""
     result = solve(problem, "qp", solver)
     assert result.ok, result.message
-    assert result.task_scale == pytest.approx(expected, abs=1e-5)
-    assert (result.status is Status.OK) == (expected >= 1.0 - 1e-7)
-    # On a thin feasible set qd itself jumps with s: compare feasibility and the cost at that s.
-    qd = result.qdot
-    assert np.all(qd >= problem.qdot_min - 1e-9) and np.all(qd <= problem.qdot_max + 1e-9)
-    assert result.ee_residual <= 1e-5 * max(1.0, float(np.linalg.norm(problem.ee_velocity)))
-    reference = _cost_at_scale(problem, result.task_scale)
-    assert abs(result.cost - reference) <= 1e-6 * max(1.0, abs(reference))
+    assert (result.status is Status.OK) == (lp_scale(problem) >= 1.0 - 1e-7)
+    assert_exact(problem, result.qdot, result.task_scale, label=solver)
 
 
-@st.composite
-def singular_problems(draw) -> Problem:
-    """Random problems whose Sigma1^ is singular: every Jacobian blind to a random direction ``v``
-    (a joint motion that moves no control point, like a flange on the last joint's axis)."""
-    base = draw(problems(bounded="wide", min_dof=4))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    v = rng.normal(size=base.dof)
-    v /= np.linalg.norm(v)
-    blind = np.eye(base.dof) - np.outer(v, v)
-    terms = tuple(Term(t.jacobian @ blind, t.velocity, t.weight, t.point) for t in base.terms)
-    return Problem(terms, base.ee_jacobian @ blind, base.ee_velocity, base.qdot_min, base.qdot_max)
-
-
-def _minimum_norm_optimum(problem: Problem) -> np.ndarray:
-    """The least-norm minimiser of cost (3) on ``J qd = Xd`` (no bound binds): ``qd = x_p + Z y``
-    with ``x_p = J+ Xd``, ``Z`` an orthonormal basis of ``null(J)`` and ``y`` the least-norm
-    minimiser of the reduced cost, so ``|qd|^2 = |x_p|^2 + |y|^2``."""
-    from scipy.linalg import null_space
-
-    qp = formulate(problem)
-    J = problem.ee_jacobian
-    particular = np.linalg.pinv(J) @ problem.ee_velocity
-    Z = null_space(J)
-    values, vectors = np.linalg.eigh(Z.T @ qp.P @ Z)
-    keep = values > 1e-9 * np.max(np.linalg.eigvalsh(qp.P))   # flat directions: y has no part there
-    gradient = vectors.T @ (Z.T @ (qp.P @ particular + qp.q))
-    y = -vectors[:, keep] @ (gradient[keep] / values[keep])
-    return particular + Z @ y
-
-
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @settings(max_examples=25, deadline=None)
 @given(problem=singular_problems(), other=problems(bounded="wide", min_dof=4))
 def test_singular_problems_give_the_minimum_norm_optimum_warm_or_cold(solver: str, problem: Problem,
@@ -403,14 +348,12 @@ def test_singular_problems_give_the_minimum_norm_optimum_warm_or_cold(solver: st
         warm_controller.solve(other)      # a different problem first: the workspace is warm
     warm_controller.solve(problem)
     warm = warm_controller.solve(problem)
-    expected = _minimum_norm_optimum(problem)
-    assume(np.max(np.abs(expected)) < 100.0)
+    assume(np.max(np.abs(minimum_norm_optimum(problem))) < 100.0)
     # Along the floored direction the curvature is 1e-6 of the largest, so rounding in the other
-    # directions is amplified there: DAQP (exact on its active set) and ProxQP (polished onto its
-    # active set, solvers/polish.py) were measured within 3e-7 relative on random problems (ProxQP
-    # unpolished: ~1e-4); the issue's own figure for warm against cold was 1e-5.
-    tolerance = 1e-6 * max(1.0, float(np.max(np.abs(expected))))
-    assert np.max(np.abs(cold.qdot - expected)) <= tolerance
+    # directions is amplified there; every solver ends on the exact solution of its active set
+    # (DAQP's own, the polish of OSQP's and ProxQP's iterates), measured within 3e-7 relative.
+    assert_exact(problem, cold.qdot, cold.task_scale, singular=True, label=solver)
+    tolerance = 1e-6 * max(1.0, float(np.max(np.abs(cold.qdot))))
     assert np.max(np.abs(warm.qdot - cold.qdot)) <= tolerance
 
 

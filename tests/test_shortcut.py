@@ -14,11 +14,11 @@ from qpredund.formulation import floored_hessian
 
 from strategies import problems
 
-ACCURATE = ("daqp", "proxsuite")
+SOLVERS = ("daqp", "proxsuite", "osqp")
 FAST = settings(max_examples=40, deadline=None)
 
 
-@pytest.mark.parametrize("solver", ACCURATE)
+@pytest.mark.parametrize("solver", SOLVERS)
 @FAST
 @given(problem=problems(bounded="wide"))
 def test_the_shortcut_answer_is_the_solvers_answer(solver: str, problem: Problem) -> None:
@@ -30,10 +30,9 @@ def test_the_shortcut_answer_is_the_solvers_answer(solver: str, problem: Problem
     assert short.message == SHORTCUT_MESSAGE
     assert short.solver is called.solver
     assert short.active_bounds == () and short.active_constraints == ()
-    # DAQP is exact on its active set (1e-8 held over 400 examples); ProxQP stops at residuals of
-    # 1e-8, which left 2e-7 on an ill-conditioned example with |qd| ~ 90 (the shortcut is Eq. (21))
-    tolerance = {"daqp": 1e-8, "proxsuite": 1e-6}[solver]
-    assert relative_difference(short.qdot, called.qdot) <= tolerance
+    # Every solver is exact on its active set (DAQP's own; OSQP's and ProxQP's iterates finished
+    # on theirs): 1e-8 (ProxQP unfinished left 2e-7 on an ill-conditioned example, |qd| ~ 90).
+    assert relative_difference(short.qdot, called.qdot) <= 1e-8
     assert short.cost == pytest.approx(called.cost, rel=1e-6, abs=1e-9)
     assert short.ee_residual <= 1e-9 * max(1.0, float(np.abs(problem.ee_velocity).max()))
 
