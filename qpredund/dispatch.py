@@ -23,10 +23,11 @@ from ._generated.qpredund.v1 import controller_pb2 as pb
 from .controller import Controller
 from .errors import InvalidProblem, InvalidRequest
 from .problem import Problem
-from .result import Method, Result, Solver
+from .result import DEFAULT_SOLVER, Method, Result, Solver
 from .wire import (
     METHOD_FROM_PROTO,
     SOLVER_FROM_PROTO,
+    SOLVER_NAMES,
     invalid_response,
     problem_from_request,
     response_from_result,
@@ -39,7 +40,7 @@ Run = Callable[[pb.SolveRequest, Problem, Method, Solver], Result]
 
 
 def choose(request: pb.SolveRequest, method: Method = Method.QP,
-           solver: Solver = Solver.OSQP) -> tuple[Method, Solver]:
+           solver: Solver = DEFAULT_SOLVER) -> tuple[Method, Solver]:
     """The request's method and solver; ``*_UNSPECIFIED`` gets ``method`` / ``solver``.
 
     Raises:
@@ -52,7 +53,7 @@ def choose(request: pb.SolveRequest, method: Method = Method.QP,
     if chosen_method is None:
         raise InvalidRequest(f"method: unknown value {request.method}")
     if chosen_solver is None:
-        raise InvalidRequest(f"solver: unknown value {request.solver}")
+        raise InvalidRequest(f"solver: unknown value {request.solver} (known: {SOLVER_NAMES})")
     return chosen_method, chosen_solver
 
 
@@ -78,7 +79,7 @@ class ControllerPool:
 
 def answer_request(request: pb.SolveRequest, run: Run | ControllerPool,
                    build_problem: ProblemBuilder = problem_from_request, *,
-                   method: Method = Method.QP, solver: Solver = Solver.OSQP,
+                   method: Method = Method.QP, solver: Solver = DEFAULT_SOLVER,
                    finish: Callable[[pb.SolveResponse, Problem], None] | None = None
                    ) -> tuple[pb.SolveResponse, bool]:
     """``(SolveResponse, ok)`` for one request; ``ok`` is False for an invalid request.

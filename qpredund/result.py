@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass
 from typing import Any
 
+from .errors import InvalidProblem
 from .lazy import derived, materialised
 from .problem import FloatArray
 
@@ -21,12 +22,26 @@ class Method(enum.Enum):
 
 
 class Solver(enum.Enum):
+    """The QP solvers; the values are the names in Python, TOML and the CLI."""
+
     OSQP = "osqp"
     PROXSUITE = "proxsuite"
     DAQP = "daqp"
 
+    @classmethod
+    def _missing_(cls, value: object) -> Solver:
+        """``Solver("x")`` for a name that is not one: refused, naming the real ones."""
+        raise InvalidProblem(f"solver: unknown solver {value!r} (known: {solver_names()})")
 
-#: The QP solver used when none is named (chosen by measurement: README, "Solvers").
+
+def solver_names() -> str:
+    """``"daqp (default), proxsuite, osqp"``: the solvers, the default first."""
+    others = [s.value for s in Solver if s is not DEFAULT_SOLVER]
+    return ", ".join([f"{DEFAULT_SOLVER.value} (default)", *others])
+
+
+#: The QP solver used when none is named, everywhere (Controller, dispatch, the service's
+#: defaults, the CLI): DAQP, chosen by measurement (README, "Solvers").
 DEFAULT_SOLVER = Solver.DAQP
 
 

@@ -57,6 +57,8 @@ SOLVER_FROM_PROTO: dict[pb.Solver, Solver] = {
     pb.SOLVER_DAQP: Solver.DAQP,
 }
 SOLVER_TO_PROTO: dict[Solver, pb.Solver] = {s: v for v, s in SOLVER_FROM_PROTO.items() if v}
+#: The solver enum's names, for the error of an unknown value.
+SOLVER_NAMES = ", ".join(pb.Solver.Name(v) for v in SOLVER_FROM_PROTO)
 STATUS_TO_PROTO: dict[Status, pb.Status] = {
     Status.OK: pb.STATUS_OK,
     Status.SCALED: pb.STATUS_SCALED,
@@ -131,7 +133,7 @@ def _check_counts(request: pb.SolveRequest) -> None:
     if request.method not in METHOD_FROM_PROTO:
         raise InvalidRequest(f"method: unknown value {request.method}")
     if request.solver not in SOLVER_FROM_PROTO:
-        raise InvalidRequest(f"solver: unknown value {request.solver}")
+        raise InvalidRequest(f"solver: unknown value {request.solver} (known: {SOLVER_NAMES})")
     if not math.isfinite(request.ee_weight) or request.ee_weight < 0:
         raise InvalidRequest(f"ee_weight: must be finite and >= 0, got {request.ee_weight!r}")
     if len(request.obstacles) > MAX_OBSTACLES:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..result import DEFAULT_SOLVER, Solver
 from .options import add_scenario_arguments, output_directory, warn_unseen_joints
 
 DESCRIPTION = """\
@@ -26,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         choices=["closed-form", "closed-form-particular", "moore-penrose",
                                  "moore-penrose-particular", "qp"],
                         help="how qd is computed (default: closed-form, Eq. (21))")
-    parser.add_argument("--solver", default="daqp", choices=["daqp", "proxsuite", "osqp"],
-                        help="QP solver (method qp only; default osqp)")
+    parser.add_argument("--solver", default=DEFAULT_SOLVER.value, choices=[s.value for s in Solver],
+                        help=f"QP solver (method qp only; default {DEFAULT_SOLVER.value})")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     parser.add_argument("--no-plots", action="store_true", help="write the trace only")
     parser.set_defaults(func=run)
