@@ -78,10 +78,12 @@ RUNS: tuple[tuple[Method, Solver | None], ...] = (
     (Method.QP, Solver.PROXSUITE),
 )
 
-#: The solvers of the constrained QP runs, as in the constraint scenes (:mod:`qpredund.scenes`): the
-#: default and ProxSuite. OSQP is left out: on the always-feasible QP with collision rows its ADMM
-#: answers often fail the controller's checks (paper_contrast at magnitude a: 1183 of 1500 steps).
-CONSTRAINED_SOLVERS: tuple[Solver, ...] = (DEFAULT_SOLVER, Solver.PROXSUITE)
+#: The solvers of the constrained QP runs, as in the constraint scenes (:mod:`qpredund.scenes`):
+#: every one, the default first. (OSQP was left out until its answers were finished on their
+#: active set, :mod:`qpredund.solvers.polish`: on paper_contrast at magnitude a 1183 of 1500
+#: steps had failed the controller's checks.)
+CONSTRAINED_SOLVERS: tuple[Solver, ...] = (
+    DEFAULT_SOLVER, *(s for s in (Solver.PROXSUITE, Solver.OSQP) if s is not DEFAULT_SOLVER))
 
 #: The keys every row has (the ``compare --json`` contract).
 ROW_KEYS = ("method", "solver", "collided", "min_clearance_m", "max_ee_error_m", "max_abs_qdot",
@@ -165,7 +167,7 @@ def compare(scenario: Scenario, *, progress: bool | None = None) -> list[dict[st
 
 def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Solver | None]]:
     """``compare --sweep``: for each ``[sweep]`` magnitude, the runs of :data:`RUNS` and the QP with
-    the default collision constraints (:func:`qpredund.scenes.default_constraints`, both solvers):
+    the default collision constraints (:func:`qpredund.scenes.default_constraints`, every solver):
     ``(label, constraints, scenario, method, solver)``; ``constraints`` is ``"none"`` (closed
     forms), ``"velocity"`` (the QP's joint-velocity bounds) or ``"collision+limits"``."""
     from .scenes import default_constraints

@@ -1,7 +1,7 @@
 """Constraint scenes: Eq. (21) with its references against the QP with limits and with collisions.
 
 The paper keeps the links away from obstacles only through the reference velocities; a scene with
-a ``[constraints]`` table (or any scenario given :func:`default_constraints`) is run four ways:
+a ``[constraints]`` table (or any scenario given :func:`default_constraints`) is run five ways:
 
 ================  ==========  ============  ================================================================
 run               old name    method        what bounds ``qd``
@@ -11,7 +11,8 @@ run               old name    method        what bounds ``qd``
                   limits``                  ``[constraints]`` (no collision rows)
 ``qp+collision``  ``qp-       qp, DAQP      the same plus the damper rows (rigid obstacles) and the impact
                   constrained``             rows (flexible obstacles) of :mod:`qpredund.constraints`
-``qp+collision``  (same)      qp, ProxSuite the same, the other solver
+``qp+collision``  (same)      qp, ProxSuite the same with the other solvers (their iterates finished on their
+``qp+collision``  (same)      qp, OSQP      active set: :mod:`qpredund.solvers.polish`)
 ================  ==========  ============  ================================================================
 
 A run is named after its method and what it adds (``run`` in the rows); ``run_alias`` keeps the
@@ -107,17 +108,18 @@ def default_constraints(scenario: Scenario) -> ConstraintOptions:
 
 
 def scene_runs(scenario: Scenario) -> tuple[SceneRun, ...]:
-    """The four runs of the module docstring (``[constraints]``, or the defaults without one)."""
+    """The runs of the module docstring (``[constraints]``, or the defaults without one): the
+    collision rows with every solver of :data:`~qpredund.compare.CONSTRAINED_SOLVERS`."""
+    from .compare import CONSTRAINED_SOLVERS
+
     options = scenario.constraints or default_constraints(scenario)
     limits = scenario.with_constraints(options.replace(collision=False))
     constrained = scenario.with_constraints(options.replace(collision=True))
     return (SceneRun("closed-form", Method.CLOSED_FORM, None, "none",
                      scenario.with_constraints(None), "eq21"),
             SceneRun("qp+limits", Method.QP, DEFAULT_SOLVER, "limits", limits, "qp-limits"),
-            SceneRun("qp+collision", Method.QP, DEFAULT_SOLVER, "collision+limits", constrained,
-                     "qp-constrained"),
-            SceneRun("qp+collision", Method.QP, Solver.PROXSUITE, "collision+limits",
-                     constrained, "qp-constrained"))
+            *(SceneRun("qp+collision", Method.QP, solver, "collision+limits", constrained,
+                       "qp-constrained") for solver in CONSTRAINED_SOLVERS))
 
 
 def run_scene(scenario: Scenario, runs: Sequence[SceneRun] | None = None, *,
@@ -474,10 +476,11 @@ def _target_cell(row: dict[str, Any]) -> str:
 
 
 def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
-    """The table of ``qpredund scenes``: one row per QP run with the "Done when" numbers."""
+    """The table of ``qpredund scenes``: one row per QP run with the "Done when" numbers and the
+    solver's time per step (mean and largest, µs: each solver's beside the others')."""
     headers = ("scene", "run", "solver", "steps", "no qd", "rigid", "impacts over", "violations",
                "max acc/limit", "relaxed", "max jump", "limit flips", "to target mm",
-               "off path mm", "time s", "misses")
+               "off path mm", "time s", "solve us mean/max", "misses")
     body = []
     for r in rows:
         body.append((r["scene"], r["run"], r["solver"].removeprefix("SOLVER_").lower(),
@@ -490,5 +493,6 @@ def format_done_when_rows(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['max_qdot_jump']:.3f}", str(r["velocity_limit_reversals"]),
                      _target_cell(r), f"{r['max_path_distance_m'] * 1e3:.3f}",
                      f"{r['duration_s']:.2f}{'' if r['path_done'] else '!'}",
+                     f"{r['mean_solve_us']:.0f}/{r['max_solve_us']:.0f}",
                      "; ".join(r["misses"]) or "-"))
     return format_table(headers, body)

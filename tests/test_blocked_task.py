@@ -22,7 +22,7 @@ from qpredund.geometry import Capsule
 from qpredund.limits import BlockedTaskLimit, ClearanceParameters
 from qpredund.limits.blocked_task import blocked_direction
 from qpredund.reachability import best_clearance_at
-from qpredund.result import DEFAULT_SOLVER
+from qpredund.result import DEFAULT_SOLVER, Solver
 from qpredund.scenario import load_scenario
 from qpredund.scenes import done_when_misses, run_scene, scene_row, scene_runs
 from qpredund.state import StepState
@@ -139,10 +139,10 @@ def test_the_targets_of_the_stuck_scenes_are_blocked_and_the_issue_case_is_not()
         assert (found.clearance < 0.02) is blocked, (name, found.clearance)
 
 
-def _collision_run(name: str, **options):
+def _collision_run(name: str, solver=DEFAULT_SOLVER, **options):
     scenario = load_scenario(CONFIGS / f"{name}.toml")
     run, = [r for r in scene_runs(scenario) if r.constraints == "collision+limits"
-            and r.solver is DEFAULT_SOLVER]
+            and r.solver is solver]
     if options:
         from dataclasses import replace
         run = replace(run, scenario=run.scenario.with_constraints(
@@ -151,9 +151,13 @@ def _collision_run(name: str, **options):
     return scene_row(run, trace), trace
 
 
+@pytest.mark.parametrize("solver", [DEFAULT_SOLVER, Solver.OSQP])
 @pytest.mark.parametrize("name", ["ur5_branch", "ur5_forearm_branch"])
-def test_a_blocked_target_stops_the_arm_at_the_safety_distance_without_chattering(name) -> None:
-    row, trace = _collision_run(name)
+def test_a_blocked_target_stops_the_arm_at_the_safety_distance_without_chattering(name,
+                                                                                  solver) -> None:
+    """Also with OSQP (issue 28): its ADMM stalls at its iteration limit on most steps once
+    stuck (a thin feasible set), and every one is finished on its active set."""
+    row, trace = _collision_run(name, solver)
     assert done_when_misses(row) == []
     assert row["velocity_limit_reversals"] == 0 and row["max_qdot_jump"] < 1.0
     assert row["min_rigid_clearance_m"] >= 0.02 - 1e-4
@@ -175,7 +179,7 @@ def test_holding_still_at_the_branch_is_answered_by_every_solver() -> None:
     as the bound on ``s`` it is (formulation.task_space_rows)."""
     from qpredund import Controller
     from qpredund.constraints import apply_constraints
-    from qpredund.result import Solver, Status
+    from qpredund.result import Status
 
     row, trace = _collision_run("ur5_forearm_branch")
     scenario = load_scenario(CONFIGS / "ur5_forearm_branch.toml")
@@ -186,7 +190,7 @@ def test_holding_still_at_the_branch_is_answered_by_every_solver() -> None:
     labels = problem.inequality_labels
     bound = dict(zip(labels, problem.inequality_bound))
     assert np.isfinite(bound["blocked:forearm_link/branch"])
-    for solver in (Solver.DAQP, Solver.PROXSUITE):
+    for solver in Solver:
         result = Controller("qp", solver).solve(problem)
         assert result.status is Status.OK, (solver, result.message)
         assert np.all(np.isfinite(result.qdot))
@@ -202,7 +206,7 @@ def test_a_row_in_the_task_row_space_bounds_the_task_scale() -> None:
 
     from qpredund import Controller
     from qpredund.formulation import formulate, task_space_rows
-    from qpredund.result import Solver, Status
+    from qpredund.result import Status
     from qpredund.robots import build_problem, panda_arm
 
     robot = panda_arm()
@@ -222,7 +226,7 @@ def test_a_row_in_the_task_row_space_bounds_the_task_scale() -> None:
     assert task_space_rows(formulate(nudged)) == {}
     at_half = Controller("closed-form").solve(replace(plain, ee_velocity=0.5 * ee_velocity))
     assert np.all(np.abs(at_half.qdot) < 0.9 * robot.qdot_max)   # no bound binds at s = 0.5
-    for solver in (Solver.DAQP, Solver.PROXSUITE):
+    for solver in Solver:
         result = Controller("qp", solver).solve(problem)
         assert result.status is Status.SCALED and result.task_scale == pytest.approx(0.5, abs=1e-7)
         np.testing.assert_allclose(result.qdot, at_half.qdot, atol=1e-6)

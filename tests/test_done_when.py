@@ -4,8 +4,8 @@ scenes (``qpredund scenes`` runs all of them with the same check, ``done_when_mi
 Per QP run: every step answered by the QP; no rigid contact and no impact above its limit (runs
 with collision rows); no limit violated, accelerations up to the reported relaxation; without an
 acceleration limit no joint jumping between opposite velocity limits; the end within 2 mm of the
-path's last point and the hand within 5 mm of the path. With the default solver (DAQP) and
-ProxSuite. A scene that misses a criterion by geometry is an expected failure with its measurement.
+path's last point and the hand within 5 mm of the path. With the default solver (DAQP),
+ProxSuite and OSQP. A scene that misses a criterion by geometry is an expected failure with its measurement.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _scene(name: str):
 
 
 #: (scene label, which QP runs): "all" = limits only and collision rows (DAQP), collision rows
-#: (ProxSuite); "collision" = the collision runs (DAQP, ProxSuite). The subset covers every kind:
+#: (ProxSuite, OSQP); "collision" = the collision runs (DAQP, ProxSuite, OSQP). The subset covers every kind:
 #: the planar paper arm (rows bind: paper_fig7d, paper_contrast at magnitude a), a 7-DoF arm with
 #: flexible leaves, impact rows, acceleration limits and scaled steps (harvest_panda), a spatial
 #: arm without binding rows (harvest), and the issue's UR5 case (damper binds on a 6-DoF arm).
@@ -65,7 +65,7 @@ def scene_rows(request):
 def test_every_criterion_holds_on_every_run(scene_rows):
     name, results = scene_rows
     solvers = {run.solver for run, _, row in results if run.constraints == "collision+limits"}
-    assert solvers == {DEFAULT_SOLVER, Solver.PROXSUITE}
+    assert solvers == {DEFAULT_SOLVER, Solver.PROXSUITE, Solver.OSQP}
     for run, _, row in results:
         assert done_when_misses(row) == [], (name, run.name, run.solver)
 
@@ -138,7 +138,7 @@ def test_scenes_cli_checks_the_rows(capsys):
     rows = json.loads(capsys.readouterr().out)
     assert [(r["run"], r["solver"]) for r in rows] == [
         ("qp+limits", "SOLVER_DAQP"), ("qp+collision", "SOLVER_DAQP"),
-        ("qp+collision", "SOLVER_PROXSUITE")]
+        ("qp+collision", "SOLVER_PROXSUITE"), ("qp+collision", "SOLVER_OSQP")]
     assert all(r["misses"] == [] and r["scene"] == "paper_fig7d" for r in rows)
     assert main(["scenes", "--only", "nope"]) == 2
     assert "unknown nope" in capsys.readouterr().err
@@ -146,7 +146,7 @@ def test_scenes_cli_checks_the_rows(capsys):
 
 def test_the_issues_ur5_case_with_an_acceleration_limit():
     """The issue's UR5 run "with qddot_max set" hit 20x the limit and then stopped dead: with
-    3 rad/s^2 every step is answered, within the limit, nothing relaxed (DAQP and ProxSuite)."""
+    3 rad/s^2 every step is answered, within the limit, nothing relaxed (every solver)."""
 
     base = _scene("ur5_branch_down")
     scenario = base.with_constraints(base.constraints.replace(qddot_max=3.0))

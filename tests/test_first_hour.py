@@ -340,8 +340,8 @@ def test_model_mode_names_the_ee_frame_as_the_end_effector():
 def test_scene_runs_are_named_after_their_methods_with_the_old_names_as_aliases():
     from qpredund.scenes import scene_runs
     runs = scene_runs(load_scenario(CONFIGS / "ur5_branch.toml"))
-    assert [r.name for r in runs] == ["closed-form", "qp+limits", "qp+collision", "qp+collision"]
-    assert [r.alias for r in runs] == ["eq21", "qp-limits", "qp-constrained", "qp-constrained"]
+    assert [r.name for r in runs] == ["closed-form", "qp+limits"] + ["qp+collision"] * 3
+    assert [r.alias for r in runs] == ["eq21", "qp-limits"] + ["qp-constrained"] * 3
     assert {r.method.value for r in runs} <= {r.name.split("+")[0] for r in runs}
 
 
@@ -405,9 +405,10 @@ def test_references_along_links_keep_the_forearm_off_where_control_points_collid
     assert at_points.collided and at_points.contacts[0].segment == "forearm_link"
     assert not along.collided and along.min_clearance() > 0.0
     assert along.max_ee_error < 1e-3 and along.all_ok
-    # the QP agrees with Eq. (21) on the link terms too (no bound binds here), with the default
-    # solver (DAQP) and ProxSuite; OSQP's ADMM stops 0.1 rad/s off on the weakly weighted wrist_3
-    for solver in ("daqp", "proxsuite"):
+    # the QP agrees with Eq. (21) on the link terms too (no bound binds here), with every solver
+    # (OSQP's ADMM alone stopped 0.12 rad/s off on the weakly weighted wrist_3; its iterates are
+    # finished on their active set since issue 28)
+    for solver in ("daqp", "proxsuite", "osqp"):
         qp = simulate(links, "qp", solver)
         assert qp.max_qdot_diff_vs_closed_form() < 1e-6, solver
 

@@ -44,7 +44,7 @@ CF, CFP = "METHOD_CLOSED_FORM", "METHOD_CLOSED_FORM_PARTICULAR"
 MP, MPP = "METHOD_MOORE_PENROSE", "METHOD_MOORE_PENROSE_PARTICULAR"
 QP = "METHOD_QP"
 SOLVERS = ("SOLVER_OSQP", "SOLVER_PROXSUITE")            # the velocity-limited QP rows (compare's)
-CONSTRAINED_SOLVERS = ("SOLVER_DAQP", "SOLVER_PROXSUITE")  # the constrained rows (the scenes')
+CONSTRAINED_SOLVERS = ("SOLVER_DAQP", "SOLVER_PROXSUITE", "SOLVER_OSQP")  # the constrained rows
 LABELS = "abcd"
 
 
@@ -53,7 +53,7 @@ def get(rows, label, method, solver="", constraints="none"):
 
 
 def test_the_sweep_has_every_run_and_every_step_answered(rows):
-    assert len(rows) == len(sweep_runs(load_scenario("paper_contrast"))) == 4 * 8
+    assert len(rows) == len(sweep_runs(load_scenario("paper_contrast"))) == 4 * 9
     for r in rows.values():
         assert r["statuses"] == {"ok": 500}, r
         assert r["path_done"] and r["duration_s"] == pytest.approx(5.0)
@@ -147,4 +147,4 @@ def test_sweep_flag_rejects_a_single_variant():
 def test_methods_are_the_compare_runs():
     runs = sweep_runs(load_scenario("paper_contrast"))
     assert {(m, s) for _, c, _, m, s in runs if c == "collision+limits"} == {
-        (Method.QP, Solver.DAQP), (Method.QP, Solver.PROXSUITE)}
+        (Method.QP, Solver.DAQP), (Method.QP, Solver.PROXSUITE), (Method.QP, Solver.OSQP)}

@@ -16,6 +16,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from qpredund import InvalidScenario, Method, Solver, Status
+from qpredund.compare import CONSTRAINED_SOLVERS
 from qpredund.result import DEFAULT_SOLVER
 from qpredund.constraints import ConstraintOptions
 from qpredund.geometry import clearances, point_proximity
@@ -38,7 +39,7 @@ SHORT = 1.6
 
 @pytest.fixture(scope="module")
 def harvest_results(harvest):
-    """The three QP runs over the whole scene (DAQP: limits, constrained; ProxSuite: constrained)."""
+    """The QP runs over the whole scene (DAQP: limits, constrained; ProxSuite, OSQP: constrained)."""
     runs = [r for r in scene_runs(harvest) if r.method is Method.QP]
     return run_scene(harvest, runs, progress=False)
 
@@ -101,7 +102,8 @@ def test_runs_of_a_scene(harvest):
     runs = scene_runs(harvest)
     assert [(r.name, r.method, r.solver) for r in runs] == [
         ("closed-form", Method.CLOSED_FORM, None), ("qp+limits", Method.QP, Solver.DAQP),
-        ("qp+collision", Method.QP, Solver.DAQP), ("qp+collision", Method.QP, Solver.PROXSUITE)]
+        ("qp+collision", Method.QP, Solver.DAQP), ("qp+collision", Method.QP, Solver.PROXSUITE),
+        ("qp+collision", Method.QP, Solver.OSQP)]
     assert runs[0].scenario.constraints is None
     assert not runs[1].scenario.constraints.collision and runs[1].scenario.constraints.position_limits
     assert runs[2].scenario.constraints.collision
@@ -162,10 +164,11 @@ def test_harvest_constraints_hold_at_every_step(harvest_results):
     assert impact is not None and impact <= 0.05 + 1e-6                # leaf_front was touched
 
 
-def test_harvest_constraints_hold_with_proxsuite(harvest_results):
-    """The same check with ProxSuite over the whole scene."""
+@pytest.mark.parametrize("solver", [Solver.PROXSUITE, Solver.OSQP])
+def test_harvest_constraints_hold_with_the_other_solvers(harvest_results, solver):
+    """The same check with ProxSuite and OSQP over the whole scene."""
     (run, trace), = [(r, t) for r, t in harvest_results
-                     if r.name == "qp+collision" and r.solver is Solver.PROXSUITE]
+                     if r.name == "qp+collision" and r.solver is solver]
     assert constraint_violations(trace, run.scenario) == []
     assert trace.constraint_steps().get("impact", 0) > 0
 
@@ -199,7 +202,7 @@ def test_paper_7d_does_not_collide_so_no_row_binds(paper_7d_results):
     (as tests/test_paper_claims.py records); the constrained QP holds, tracks, and never needs a row."""
     eq21 = by_name(paper_7d_results, "closed-form")
     assert not eq21.contacts and eq21.min_clearance() > 0.4
-    for solver in (DEFAULT_SOLVER, Solver.PROXSUITE):
+    for solver in CONSTRAINED_SOLVERS:
         (run, trace), = [(r, t) for r, t in paper_7d_results
                          if r.name == "qp+collision" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
@@ -214,7 +217,7 @@ def test_bad_reference_eq21_collides_the_constrained_qp_does_not(bad_reference_r
     assert TRACKING_TOLERANCE < eq21.max_ee_error < 2 * TRACKING_TOLERANCE
     limits = by_name(bad_reference_results, "qp+limits")
     assert [c for c in limits.contacts if c.kind == "rigid"]        # velocity limits do not help
-    for solver in (DEFAULT_SOLVER, Solver.PROXSUITE):
+    for solver in CONSTRAINED_SOLVERS:
         (run, trace), = [(r, t) for r, t in bad_reference_results
                          if r.name == "qp+collision" and r.solver is solver]
         assert constraint_violations(trace, run.scenario) == []
@@ -258,7 +261,7 @@ def test_every_step_of_every_scene_is_answered_by_the_qp(harvest_results, paper_
             if run.method is Method.QP:
                 _assert_every_step_answered_safely(run, trace)
                 checked += 1
-    assert checked == 3 + 3 + 3
+    assert checked == 3 * (1 + len(CONSTRAINED_SOLVERS))
     (run, trace), = [(r, t) for r, t in harvest_results
                      if r.name == "qp+collision" and r.solver is DEFAULT_SOLVER]
     assert any(s is Status.SCALED for s in trace.status)       # the constraints did bind
@@ -292,9 +295,10 @@ def test_compare_cli_on_a_constraint_scene(args):
                                capture_output=True, text=True, timeout=120)
     assert completed.returncode == 0, completed.stderr
     rows = json.loads(completed.stdout)
-    assert [r["run"] for r in rows] == ["closed-form", "qp+limits", "qp+collision", "qp+collision"]
-    assert [r["run_alias"] for r in rows] == ["eq21", "qp-limits", "qp-constrained",
-                                              "qp-constrained"]
+    assert [(r["run"], r["solver"]) for r in rows] == [
+        ("closed-form", ""), ("qp+limits", "SOLVER_DAQP"), ("qp+collision", "SOLVER_DAQP"),
+        ("qp+collision", "SOLVER_PROXSUITE"), ("qp+collision", "SOLVER_OSQP")]
+    assert [r["run_alias"] for r in rows] == ["eq21", "qp-limits"] + ["qp-constrained"] * 3
     table = subprocess.run([sys.executable, "-m", "qpredund", "compare", *args],
                            capture_output=True, text=True, timeout=120)
     assert table.returncode == 0 and "qp+collision" in table.stdout

@@ -17,10 +17,10 @@ on the same state; 0 for closed-form itself; null for the other closed forms), m
 extras (see qpredund.compare).
 --constraints adds the default constraint rows (qpredund.constraints) to a scenario without a
 [constraints] table; a scenario with constraints is compared as a constraint scene: Eq. (21),
-the QP with joint limits only, the QP with collision constraints (OSQP and ProxSuite), with rigid
+the QP with joint limits only, the QP with collision constraints (DAQP, ProxSuite, OSQP), with rigid
 contacts, clearances, impact speeds, tracking, limit violations and solve times (qpredund.scenes).
 --sweep runs every magnitude of the scenario's [sweep] (Figs. 6-7: a < b < c < d) with the six
-runs and the QP with the default collision constraints (OSQP, ProxSuite); rows add variant and
+runs and the QP with the default collision constraints (DAQP, ProxSuite, OSQP); rows add variant and
 constraints (qpredund.compare.compare_sweep).
 Every row reports the path metrics: time-lag error against the nominal-time target, distance
 from the path, the run's duration (a scaled step slows the path's clock) and the largest

@@ -12,7 +12,7 @@ scenarios, each [sweep] magnitude, and the scenario files of a checkout's config
 above its limit, no limit violated (accelerations up to the reported relaxation), no joint
 jumping between opposite velocity limits, the end within 2 mm of the path's last point and the
 hand within 5 mm of the path. Runs: the QP with limits only (default solver) and with the
-collision rows (default solver and ProxSuite).
+collision rows (every solver: DAQP, the default, ProxSuite and OSQP).
 Exit codes: 0 done (1 with --check when a criterion is missed), 2 invalid arguments."""
 
 
