@@ -27,9 +27,9 @@ class SolverSettings:
     Every answer is the exact optimum of a certified active set (:mod:`.polish`), so an iterative
     solver's tolerance decides how good its guess of that set is, and its iteration limit what a
     step costs where it converges slowly (docs/one-qp.md, "Every solver exact"): OSQP at 1e-6 with
-    its own polishing and at most 1000 iterations guessed right on all but 120 of the 2130 steps
-    of the scenes that need the solver, where on the stuck UR5 scenes it ran to 20000 iterations
-    (55 ms a step) at 1e-8; ProxQP runs at 1e-8 absolute (cold-started, see its module). DAQP
+    its own polishing and at most 1000 iterations guessed right on all but 204 of the 3319 solver
+    steps of 7 scenes (all 204 on the stuck UR5 scenes), where at 1e-8 and 20000 iterations it ran
+    to the limit there (55 ms a step); ProxQP runs at 1e-8 absolute (cold-started, see its module). DAQP
     (active set) is exact on its final active set; ``daqp_primal_tol`` is how far an inactive row
     may be violated (a tighter 1e-12 declared a feasible step infeasible).
     """
