@@ -55,9 +55,11 @@ def exception_classes(files: dict[str, str]) -> dict[str, tuple[str, list[str]]]
 
 
 def outside_the_tree(found: dict[str, tuple[str, list[str]]]) -> dict[str, str]:
-    """The classes of :func:`exception_classes` with no ``QpredundError`` among their ancestors."""
+    """The classes of :func:`exception_classes` with no ``QpredundError`` (or, for a warning,
+    ``QpredundWarning``) among their ancestors."""
     def in_tree(name: str, seen: frozenset[str] = frozenset()) -> bool:
-        if name == "QpredundError":
+        # warnings are a tree of their own (QpredundWarning): told, never raised as errors
+        if name in ("QpredundError", "QpredundWarning"):
             return True
         if name not in found or name in seen:
             return False

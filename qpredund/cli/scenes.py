@@ -14,7 +14,7 @@ scenarios, each [sweep] magnitude, and the scenario files of a checkout's config
 above its limit, no limit violated (accelerations up to the reported relaxation), no joint
 jumping between opposite velocity limits, the end within 2 mm of the path's last point and the
 hand within 5 mm of the path. Runs: the QP with limits only (default solver) and with the
-collision rows (default solver and ProxSuite).
+collision rows (every solver: DAQP, the default, ProxSuite and OSQP).
 --engine mujoco runs them in MuJoCo (the extra qpredund[mujoco]) and holds each run also to what
 MuJoCo saw (no rigid contact and no impact over its limit with the collision rows, the joint
 velocity tracking within its bound), with the physics table after the main one; a scene MuJoCo

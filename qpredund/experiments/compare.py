@@ -32,11 +32,11 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..errors import InvalidScenario
-from ..result import DEFAULT_SOLVER, Method, Solver
+from ..result import Method, Solver
 from ..scenario import Scenario
 from ..simulation import Trace, progress_enabled, simulate
 from .rows import row
-from .scenes import compare_scene, default_constraints, format_scene_rows
+from .scenes import CONSTRAINED_SOLVERS, compare_scene, default_constraints, format_scene_rows
 from .table import format_table, number_cell, path_cells
 
 #: The runs of ``compare``, in order: (method, solver or None).
@@ -48,11 +48,6 @@ RUNS: tuple[tuple[Method, Solver | None], ...] = (
     (Method.QP, Solver.OSQP),
     (Method.QP, Solver.PROXSUITE),
 )
-
-#: The solvers of the constrained QP runs, as in the constraint scenes (:mod:`.scenes`): the
-#: default and ProxSuite. OSQP is left out: on the always-feasible QP with collision rows its ADMM
-#: answers often fail the controller's checks (paper_contrast at magnitude a: 1183 of 1500 steps).
-CONSTRAINED_SOLVERS: tuple[Solver, ...] = (DEFAULT_SOLVER, Solver.PROXSUITE)
 
 
 def run_all(scenario: Scenario, runs: Sequence[tuple[Method, Solver | None]] = RUNS, *,
@@ -86,7 +81,7 @@ def compare(scenario: Scenario, *, progress: bool | None = None, engine: str = "
 
 def sweep_runs(scenario: Scenario) -> list[tuple[str, str, Scenario, Method, Solver | None]]:
     """``compare --sweep``: for each ``[sweep]`` magnitude, the runs of :data:`RUNS` and the QP with
-    the default collision constraints (:func:`.scenes.default_constraints`, both solvers):
+    the default collision constraints (:func:`.scenes.default_constraints`, every solver):
     ``(label, constraints, scenario, method, solver)``; ``constraints`` is ``"none"`` (closed
     forms), ``"velocity"`` (the QP's joint-velocity bounds) or ``"collision+limits"``."""
     runs = []
