@@ -51,7 +51,7 @@ class LawReferences(CostTerm):
     def terms(self, state: StepState) -> tuple[Term, ...]:
         if not self.points:
             return ()
-        computed = self.law(state.robot, state.q, state.obstacles)
+        computed = self.velocities(state)
         jacobians = state.point_jacobians
         return tuple(Term(jacobian=jacobians[point], velocity=computed[point],
                           weight=self.weights.get(point, 1.0), point=point)
